@@ -1,0 +1,1 @@
+//! Python bindings for racesim (filled in by the bindings issue).

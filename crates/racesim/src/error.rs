@@ -1,0 +1,52 @@
+//! Error types. Every message names the offending value and what is allowed.
+
+use thiserror::Error;
+
+/// A track file or track description that cannot be turned into a valid circuit.
+#[derive(Debug, Error)]
+pub enum TrackError {
+    /// The file could not be read.
+    #[error("cannot read track file {path}: {source}")]
+    Io {
+        /// Path that failed.
+        path: String,
+        /// Underlying I/O error.
+        source: std::io::Error,
+    },
+    /// The file's content does not follow its format.
+    #[error("cannot parse {what}: {message}")]
+    Parse {
+        /// What was being parsed (a file name or a format name).
+        what: String,
+        /// What was wrong, with the offending value.
+        message: String,
+    },
+    /// The geometry is parsed but not a valid closed circuit.
+    #[error("invalid track geometry: {0}")]
+    Geometry(String),
+    /// No shipped track has this name.
+    #[error("unknown track {name:?}; shipped tracks are: {available}")]
+    UnknownTrack {
+        /// The name asked for.
+        name: String,
+        /// Comma-separated list of the names that exist.
+        available: String,
+    },
+}
+
+/// An invalid configuration, action or call on the simulator.
+#[derive(Debug, Error)]
+pub enum SimError {
+    /// A track error surfaced while building a simulator.
+    #[error(transparent)]
+    Track(#[from] TrackError),
+    /// A configuration value outside its allowed range.
+    #[error("invalid config: {0}")]
+    Config(String),
+    /// An action that cannot be applied (NaN, infinite, wrong length).
+    #[error("invalid action: {0}")]
+    Action(String),
+    /// A caller-provided buffer or array of the wrong size.
+    #[error("invalid buffer: {0}")]
+    Buffer(String),
+}

@@ -1,0 +1,29 @@
+//! racesim: a vectorized F1TENTH-scale racing simulator.
+//!
+//! One step of one environment flows one way through the rooms of this crate:
+//! actions -> [`vehicle`] integrates every car -> [`collision`] checks footprints ->
+//! [`progress`] and [`reward`] score the step -> sensors ([`lidar`], [`camera`],
+//! [`occupancy`]) observe -> [`batch`] writes the caller's buffers.
+//! Static geometry ([`track::Track`], the sensors' acceleration structures) is
+//! built once and shared between environments behind an `Arc`.
+
+pub mod batch;
+pub mod camera;
+pub mod collision;
+pub mod config;
+pub mod drivers;
+pub mod env;
+pub mod error;
+pub mod geometry;
+pub mod lidar;
+pub mod occupancy;
+pub mod progress;
+pub mod render;
+pub mod reward;
+pub mod rng;
+pub mod scenario;
+pub mod track;
+pub mod vehicle;
+
+pub use error::{SimError, TrackError};
+pub use parry2d::math::{Pose, Vector};

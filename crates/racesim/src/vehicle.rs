@@ -1,0 +1,136 @@
+//! Kinematic bicycle model of an F1TENTH-scale car.
+//!
+//! Reference point: the center of the rear axle. State: `x`, `y` (meters),
+//! `yaw` (radians), `speed` (m/s, along the heading), `steer` (radians).
+//! Per physics step of `dt`: steering and speed first move toward their
+//! commanded targets under the limits of [`VehicleParams`]; the pose then
+//! follows the exact arc of a bicycle with that speed and steering angle
+//! (turn radius `L / tan(steer)`), so constant inputs trace an exact circle.
+
+use crate::config::VehicleParams;
+use crate::geometry::Obb;
+use parry2d::math::Vector;
+
+/// The state of one car.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CarState {
+    /// Rear-axle x, meters.
+    pub x: f64,
+    /// Rear-axle y, meters.
+    pub y: f64,
+    /// Heading, radians (wrapped to (-pi, pi]).
+    pub yaw: f64,
+    /// Longitudinal speed, m/s.
+    pub speed: f64,
+    /// Front-wheel steering angle, radians.
+    pub steer: f64,
+}
+
+/// A normalized command: motor in `[min_motor, 1]`, steering in `[-1, 1]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Control {
+    /// Motor command (target speed as a fraction of the top speed).
+    pub motor: f32,
+    /// Steering command (target angle as a fraction of the largest angle; + is left).
+    pub steer: f32,
+}
+
+impl Control {
+    /// Clips the command into the action box (documented: out-of-range actions are clipped).
+    pub fn clipped(self, params: &VehicleParams) -> Control {
+        Control {
+            motor: self.motor.clamp(params.min_motor, 1.0),
+            steer: self.steer.clamp(-1.0, 1.0),
+        }
+    }
+}
+
+impl CarState {
+    /// A car at rest at `(x, y)` with heading `yaw`.
+    pub fn at(x: f64, y: f64, yaw: f64) -> Self {
+        CarState {
+            x,
+            y,
+            yaw,
+            ..Default::default()
+        }
+    }
+
+    /// Rear-axle position as an f32 vector.
+    pub fn position(&self) -> Vector {
+        Vector::new(self.x as f32, self.y as f32)
+    }
+
+    /// Unit heading vector.
+    pub fn heading(&self) -> Vector {
+        Vector::new(self.yaw.cos() as f32, self.yaw.sin() as f32)
+    }
+
+    /// The point `offset_m` ahead of the rear axle along the heading.
+    pub fn point_ahead(&self, offset_m: f32) -> Vector {
+        let o = offset_m as f64;
+        Vector::new(
+            (self.x + o * self.yaw.cos()) as f32,
+            (self.y + o * self.yaw.sin()) as f32,
+        )
+    }
+
+    /// The car's footprint rectangle.
+    pub fn footprint(&self, params: &VehicleParams) -> Obb {
+        Obb::new(
+            self.point_ahead(params.center_offset_m()),
+            self.yaw as f32,
+            params.length_m,
+            params.width_m,
+        )
+    }
+
+    /// Advances one physics step of `dt_s` seconds under `control` (already clipped).
+    pub fn step(&mut self, control: Control, params: &VehicleParams, dt_s: f64) {
+        // Steering: rate-limited toward the target angle.
+        let steer_target = control.steer as f64 * params.max_steer_rad as f64;
+        let max_dsteer = params.max_steer_rate_radps as f64 * dt_s;
+        self.steer += (steer_target - self.steer).clamp(-max_dsteer, max_dsteer);
+
+        // Speed: first-order servo toward the target, bounded acceleration, drag.
+        let v_target = control.motor as f64 * params.max_speed_mps as f64;
+        let accel = ((v_target - self.speed) / params.speed_time_constant_s as f64).clamp(
+            -(params.max_decel_mps2 as f64),
+            params.max_accel_mps2 as f64,
+        ) - params.drag_per_m as f64 * self.speed * self.speed.abs();
+        let v0 = self.speed;
+        let mut v1 = v0 + accel * dt_s;
+        // The servo never overshoots its target within a step.
+        if (v0 - v_target) * (v1 - v_target) < 0.0 {
+            v1 = v_target;
+        }
+        self.speed = v1.clamp(0.0, params.max_speed_mps as f64);
+
+        // Pose: exact arc at the step's mean speed and the new steering angle.
+        let v = 0.5 * (v0 + self.speed);
+        let dist = v * dt_s;
+        let curvature = self.steer.tan() / params.wheelbase_m as f64;
+        let dyaw = dist * curvature;
+        if dyaw.abs() < 1e-9 {
+            let mid = self.yaw + 0.5 * dyaw;
+            self.x += dist * mid.cos();
+            self.y += dist * mid.sin();
+        } else {
+            let r = 1.0 / curvature;
+            self.x += r * ((self.yaw + dyaw).sin() - self.yaw.sin());
+            self.y -= r * ((self.yaw + dyaw).cos() - self.yaw.cos());
+        }
+        self.yaw = wrap_angle(self.yaw + dyaw);
+    }
+}
+
+/// Wraps an angle to `(-pi, pi]`.
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let w = (a + PI).rem_euclid(TAU) - PI;
+    if w == -PI {
+        PI
+    } else {
+        w
+    }
+}
