@@ -1,1 +1,342 @@
-//! (placeholder)
+//! A batch of independent environments stepped together in parallel (rayon).
+//!
+//! The static [`World`] (track, sensor structures) is shared; each environment
+//! owns its small state and its random stream, seeded from (batch seed, index),
+//! so results are bit-identical whatever the number of threads. Outputs go into
+//! caller-provided contiguous structure-of-arrays buffers (for example
+//! `lidar: [N * num_rays] f32`), which the Python layer hands to numpy as-is.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::env::{Env, EnvConfig, EnvInfo, ObsSlot, StepOutcome, World, STATE_DIM};
+use crate::error::SimError;
+use crate::track::Track;
+use crate::vehicle::{CarState, Control};
+
+/// When finished environments are reset (Gymnasium's autoreset modes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AutoReset {
+    /// Never automatically: the caller resets with a mask.
+    Disabled,
+    /// The step after an episode ends resets that environment instead of stepping it:
+    /// the action is ignored, the reset observation is returned with reward 0 and
+    /// terminated = truncated = false.
+    NextStep,
+    /// An environment is reset in the same step its episode ends: the final
+    /// observation and info go to the `final_*` buffers, the reset ones to the main buffers.
+    SameStep,
+}
+
+/// Output buffers for observations of all environments (`None` = not wanted).
+/// Each present buffer holds `num_envs` consecutive per-environment blocks.
+#[derive(Default)]
+pub struct ObsBuffers<'a> {
+    /// `[N, num_rays]` ranges, meters.
+    pub lidar: Option<&'a mut [f32]>,
+    /// `[N, H, W, 3]` RGB bytes.
+    pub camera: Option<&'a mut [u8]>,
+    /// `[N, cells, cells]` 0/1 bytes.
+    pub occupancy: Option<&'a mut [u8]>,
+    /// `[N, STATE_DIM]` floats.
+    pub state: Option<&'a mut [f32]>,
+}
+
+/// Everything a step writes.
+pub struct StepBuffers<'a> {
+    /// Observations after the step (after the reset, for environments reset this step).
+    pub obs: ObsBuffers<'a>,
+    /// `[N]` rewards.
+    pub reward: &'a mut [f32],
+    /// `[N]` terminated flags.
+    pub terminated: &'a mut [bool],
+    /// `[N]` truncated flags.
+    pub truncated: &'a mut [bool],
+    /// `[N]` per-environment summaries.
+    pub info: &'a mut [EnvInfo],
+    /// Final observations of episodes that ended this step (used in [`AutoReset::SameStep`]).
+    pub final_obs: ObsBuffers<'a>,
+    /// `[N]` final summaries of episodes that ended this step (used in [`AutoReset::SameStep`]).
+    pub final_info: Option<&'a mut [EnvInfo]>,
+}
+
+/// `num_envs` environments on one shared world.
+pub struct Batch {
+    world: Arc<World>,
+    envs: Vec<Env>,
+    needs_reset: Vec<bool>,
+    autoreset: AutoReset,
+}
+
+/// Splits an optional buffer into `n` blocks of `k` elements (empty blocks if absent).
+fn split<'a, T>(buf: Option<&'a mut [T]>, k: usize, n: usize) -> Vec<&'a mut [T]> {
+    match buf {
+        Some(b) if k > 0 => b.chunks_mut(k).collect(),
+        _ => (0..n).map(|_| <&mut [T]>::default()).collect(),
+    }
+}
+
+fn check_len<T>(name: &str, buf: &Option<&mut [T]>, want: usize) -> Result<(), SimError> {
+    if let Some(b) = buf {
+        if b.len() != want {
+            return Err(SimError::Buffer(format!(
+                "{name} buffer has {} elements, expected {want}",
+                b.len()
+            )));
+        }
+    }
+    Ok(())
+}
+
+impl Batch {
+    /// `num_envs` environments on `track`; environment `i` draws from stream `i` of `seed`.
+    pub fn new(
+        track: Arc<Track>,
+        cfg: EnvConfig,
+        num_envs: usize,
+        seed: u64,
+        autoreset: AutoReset,
+    ) -> Result<Batch, SimError> {
+        if num_envs == 0 {
+            return Err(SimError::Config(
+                "num_envs must be at least 1, got 0".into(),
+            ));
+        }
+        let world = Arc::new(World::new(track, cfg)?);
+        let envs = (0..num_envs)
+            .into_par_iter()
+            .map(|i| Env::new(&world, seed, i as u64))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Batch {
+            world,
+            envs,
+            needs_reset: vec![false; num_envs],
+            autoreset,
+        })
+    }
+
+    /// Number of environments.
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// The shared world (track, configuration, sensors).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The environments.
+    pub fn envs(&self) -> &[Env] {
+        &self.envs
+    }
+
+    /// The autoreset mode.
+    pub fn autoreset(&self) -> AutoReset {
+        self.autoreset
+    }
+
+    fn check_obs(&self, obs: &ObsBuffers) -> Result<(), SimError> {
+        let n = self.num_envs();
+        let w = &self.world;
+        check_len("lidar", &obs.lidar, n * w.lidar_len())?;
+        check_len("camera", &obs.camera, n * w.camera_len())?;
+        check_len("occupancy", &obs.occupancy, n * w.occupancy_len())?;
+        check_len("state", &obs.state, n * STATE_DIM)?;
+        Ok(())
+    }
+
+    fn slots<'a>(&self, obs: ObsBuffers<'a>) -> Vec<ObsSlot<'a>> {
+        let n = self.num_envs();
+        let w = &self.world;
+        let lidar = split(obs.lidar, w.lidar_len(), n);
+        let camera = split(obs.camera, w.camera_len(), n);
+        let occupancy = split(obs.occupancy, w.occupancy_len(), n);
+        let state = split(obs.state, STATE_DIM, n);
+        lidar
+            .into_iter()
+            .zip(camera)
+            .zip(occupancy)
+            .zip(state)
+            .map(|(((lidar, camera), occupancy), state)| ObsSlot {
+                lidar,
+                camera,
+                occupancy,
+                state,
+            })
+            .collect()
+    }
+
+    /// Resets the environments selected by `mask` (all when `None`), reseeding every
+    /// environment's stream from `seed` first when given. `poses` (`[N * num_cars]`,
+    /// ego first in each environment) places the cars instead of the scenario's start.
+    /// Observations and infos are written for every environment.
+    pub fn reset(
+        &mut self,
+        seed: Option<u64>,
+        mask: Option<&[bool]>,
+        poses: Option<&[CarState]>,
+        obs: ObsBuffers,
+        info: &mut [EnvInfo],
+    ) -> Result<(), SimError> {
+        let n = self.num_envs();
+        let cars = self.world.num_cars();
+        if let Some(m) = mask {
+            if m.len() != n {
+                return Err(SimError::Buffer(format!(
+                    "reset mask has {} entries, expected num_envs = {n}",
+                    m.len()
+                )));
+            }
+        }
+        if let Some(p) = poses {
+            if p.len() != n * cars {
+                return Err(SimError::Buffer(format!(
+                    "reset poses have {} entries, expected num_envs * num_cars = {n} * {cars}",
+                    p.len()
+                )));
+            }
+        }
+        if info.len() != n {
+            return Err(SimError::Buffer(format!(
+                "info buffer has {} entries, expected {n}",
+                info.len()
+            )));
+        }
+        self.check_obs(&obs)?;
+        let slots = self.slots(obs);
+        let world = &*self.world;
+        self.envs
+            .par_iter_mut()
+            .zip(slots)
+            .zip(info.par_iter_mut())
+            .zip(self.needs_reset.par_iter_mut())
+            .enumerate()
+            .try_for_each(|(i, (((env, slot), info), needs))| {
+                if let Some(s) = seed {
+                    env.reseed(s, i as u64);
+                }
+                if mask.is_none_or(|m| m[i]) {
+                    env.reset(world, poses.map(|p| &p[i * cars..(i + 1) * cars]))?;
+                    *needs = false;
+                }
+                env.observe(world, slot);
+                *info = env.info(world);
+                Ok(())
+            })
+    }
+
+    /// Steps every environment with `actions` (`[N * 2]`: motor, steering per env).
+    ///
+    /// Actions must be finite (NaN or infinite values are an error naming the env);
+    /// finite out-of-range values are clipped into the action box.
+    pub fn step(&mut self, actions: &[f32], bufs: StepBuffers) -> Result<(), SimError> {
+        let n = self.num_envs();
+        if actions.len() != 2 * n {
+            return Err(SimError::Action(format!(
+                "expected {} values (num_envs = {n} x (motor, steering)), got {}",
+                2 * n,
+                actions.len()
+            )));
+        }
+        if let Some(i) = actions.iter().position(|a| !a.is_finite()) {
+            return Err(SimError::Action(format!(
+                "env {} {} is {} (actions must be finite; finite values are clipped to \
+                 motor [{}, 1], steering [-1, 1])",
+                i / 2,
+                if i % 2 == 0 { "motor" } else { "steering" },
+                actions[i],
+                self.world.cfg.vehicle.min_motor
+            )));
+        }
+        for (name, len) in [
+            ("reward", bufs.reward.len()),
+            ("terminated", bufs.terminated.len()),
+            ("truncated", bufs.truncated.len()),
+            ("info", bufs.info.len()),
+        ] {
+            if len != n {
+                return Err(SimError::Buffer(format!(
+                    "{name} buffer has {len} entries, expected {n}"
+                )));
+            }
+        }
+        self.check_obs(&bufs.obs)?;
+        let same_step = self.autoreset == AutoReset::SameStep;
+        if same_step {
+            self.check_obs(&bufs.final_obs)?;
+            match &bufs.final_info {
+                Some(f) if f.len() == n => {}
+                _ => {
+                    return Err(SimError::Buffer(format!(
+                        "SameStep autoreset needs a final_info buffer of {n} entries"
+                    )))
+                }
+            }
+        }
+        let slots = self.slots(bufs.obs);
+        let final_slots = self.slots(bufs.final_obs);
+        let mut final_info = bufs.final_info;
+        let final_info_slots: Vec<Option<&mut EnvInfo>> = match final_info.as_deref_mut() {
+            Some(f) => f.iter_mut().map(Some).collect(),
+            None => (0..n).map(|_| None).collect(),
+        };
+        let world = &*self.world;
+        let autoreset = self.autoreset;
+        self.envs
+            .par_iter_mut()
+            .zip(self.needs_reset.par_iter_mut())
+            .zip(actions.par_chunks(2))
+            .zip(slots)
+            .zip(final_slots)
+            .zip(final_info_slots)
+            .zip(bufs.reward.par_iter_mut())
+            .zip(bufs.terminated.par_iter_mut())
+            .zip(bufs.truncated.par_iter_mut())
+            .zip(bufs.info.par_iter_mut())
+            .try_for_each(
+                |(
+                    (
+                        (
+                            ((((((env, needs), action), slot), final_slot), final_info), reward),
+                            terminated,
+                        ),
+                        truncated,
+                    ),
+                    info,
+                )| {
+                    if autoreset == AutoReset::NextStep && *needs {
+                        env.reset(world, None)?;
+                        *needs = false;
+                        env.observe(world, slot);
+                        *info = env.info(world);
+                        (*reward, *terminated, *truncated) = (0.0, false, false);
+                        return Ok(());
+                    }
+                    let control = Control {
+                        motor: action[0],
+                        steer: action[1],
+                    };
+                    let StepOutcome {
+                        reward: r,
+                        terminated: te,
+                        truncated: tr,
+                    } = env.step(world, control);
+                    (*reward, *terminated, *truncated) = (r, te, tr);
+                    let done = te || tr;
+                    if same_step && done {
+                        env.observe(world, final_slot);
+                        if let Some(fi) = final_info {
+                            *fi = env.info(world);
+                        }
+                        env.reset(world, None)?;
+                    } else if done && autoreset == AutoReset::NextStep {
+                        *needs = true;
+                    }
+                    env.observe(world, slot);
+                    *info = env.info(world);
+                    Ok(())
+                },
+            )
+    }
+}

@@ -132,4 +132,35 @@ impl Default for RewardConfig {
 }
 
 /// Physics step, seconds (100 Hz).
-pub const DT_S: f32 = 0.01;
+pub const DT_S: f64 = 0.01;
+
+/// First-person camera (placeholder until the camera room lands).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraConfig {
+    /// Image width, pixels.
+    pub width: usize,
+    /// Image height, pixels.
+    pub height: usize,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        CameraConfig {
+            width: 64,
+            height: 64,
+        }
+    }
+}
+
+/// Egocentric occupancy grid (placeholder until the camera room lands).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OccupancyConfig {
+    /// Cells per side.
+    pub cells: usize,
+}
+
+impl Default for OccupancyConfig {
+    fn default() -> Self {
+        OccupancyConfig { cells: 64 }
+    }
+}

@@ -1,1 +1,629 @@
-//! (placeholder)
+//! One racing environment: its configuration, the static world it lives in, and its state.
+//!
+//! A step flows one way: the ego's action and the opponents' drivers give controls ->
+//! every car integrates `action_repeat` physics steps -> collisions -> progress,
+//! laps and race result -> reward -> (after the last physics step) the sensors observe.
+
+use std::sync::Arc;
+
+use crate::camera::Camera;
+use crate::collision::car_contacts;
+use crate::config::{
+    CameraConfig, LidarConfig, OccupancyConfig, RewardConfig, VehicleParams, DT_S,
+};
+use crate::drivers::{Driver, DriverInput};
+use crate::error::SimError;
+use crate::geometry::Obb;
+use crate::lidar::Lidar;
+use crate::occupancy::OccupancyMap;
+use crate::progress::ProgressTracker;
+use crate::reward::step_reward;
+use crate::rng::Rng;
+use crate::scenario::{place, ScenarioConfig, ScenarioKind};
+use crate::track::Track;
+use crate::vehicle::{CarState, Control};
+
+/// Which sensors are computed (only observed sensors cost time).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sensors {
+    /// The 2D LiDAR scan of the ego car.
+    pub lidar: bool,
+    /// The ego's first-person RGB camera.
+    pub camera: bool,
+    /// The ego-centric occupancy grid.
+    pub occupancy: bool,
+}
+
+/// What happens when a car touches a wall or another body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CollisionMode {
+    /// The seed paper's rule: an ego collision terminates the episode.
+    Terminate,
+    /// Contact: the car is stopped where it was before the colliding physics step
+    /// (it loses its speed instead of passing through); the collision penalty still
+    /// applies and the episode continues.
+    Contact,
+}
+
+/// Number of values in the `state` observation: see [`STATE_FIELDS`].
+pub const STATE_DIM: usize = 7;
+/// Names (with units) of the `state` observation's values.
+pub const STATE_FIELDS: [&str; STATE_DIM] = [
+    "x_m",
+    "y_m",
+    "yaw_rad",
+    "speed_mps",
+    "steer_rad",
+    "yaw_rate_radps",
+    "track_fraction",
+];
+
+/// Full configuration of an environment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvConfig {
+    /// Car model (all cars share it).
+    pub vehicle: VehicleParams,
+    /// LiDAR geometry.
+    pub lidar: LidarConfig,
+    /// Camera.
+    pub camera: CameraConfig,
+    /// Occupancy grid.
+    pub occupancy: OccupancyConfig,
+    /// Reward terms.
+    pub reward: RewardConfig,
+    /// Who is on the track and where they start.
+    pub scenario: ScenarioConfig,
+    /// Observed sensors.
+    pub sensors: Sensors,
+    /// Physics steps per agent step (action held, sensors computed once at the end).
+    pub action_repeat: u32,
+    /// Episode time limit in physics steps (truncation).
+    pub max_episode_steps: u32,
+    /// Collision handling.
+    pub collision: CollisionMode,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            vehicle: VehicleParams::default(),
+            lidar: LidarConfig::default(),
+            camera: CameraConfig::default(),
+            occupancy: OccupancyConfig::default(),
+            reward: RewardConfig::default(),
+            scenario: ScenarioConfig::preset(ScenarioKind::Single),
+            sensors: Sensors {
+                lidar: true,
+                camera: false,
+                occupancy: false,
+            },
+            action_repeat: 1,
+            max_episode_steps: 2000,
+            collision: CollisionMode::Terminate,
+        }
+    }
+}
+
+impl EnvConfig {
+    /// Checks every value is in its allowed range.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.action_repeat == 0 || self.action_repeat > 1000 {
+            return Err(SimError::Config(format!(
+                "action_repeat must be in 1..=1000, got {}",
+                self.action_repeat
+            )));
+        }
+        if self.max_episode_steps == 0 {
+            return Err(SimError::Config(
+                "max_episode_steps must be at least 1 physics step, got 0".into(),
+            ));
+        }
+        let v = &self.vehicle;
+        for (name, x) in [
+            ("wheelbase_m", v.wheelbase_m),
+            ("length_m", v.length_m),
+            ("width_m", v.width_m),
+            ("max_speed_mps", v.max_speed_mps),
+            ("max_accel_mps2", v.max_accel_mps2),
+            ("max_decel_mps2", v.max_decel_mps2),
+            ("speed_time_constant_s", v.speed_time_constant_s),
+            ("max_steer_rad", v.max_steer_rad),
+            ("max_steer_rate_radps", v.max_steer_rate_radps),
+        ] {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(SimError::Config(format!(
+                    "vehicle {name} must be positive and finite, got {x}"
+                )));
+            }
+        }
+        if !(v.max_steer_rad < std::f32::consts::FRAC_PI_2) {
+            return Err(SimError::Config(format!(
+                "vehicle max_steer_rad must be below pi/2, got {}",
+                v.max_steer_rad
+            )));
+        }
+        if !(0.0..1.0).contains(&v.min_motor) {
+            return Err(SimError::Config(format!(
+                "vehicle min_motor must be in [0, 1), got {}",
+                v.min_motor
+            )));
+        }
+        let r = &self.reward;
+        for (name, x) in [
+            ("progress_scale", r.progress_scale),
+            ("collision_penalty", r.collision_penalty),
+            ("steer_change_penalty", r.steer_change_penalty),
+        ] {
+            if !x.is_finite() {
+                return Err(SimError::Config(format!(
+                    "reward {name} must be finite, got {x}"
+                )));
+            }
+        }
+        self.scenario.validate()
+    }
+}
+
+/// Static, shared world: the track and the sensors' per-track structures.
+pub struct World {
+    /// The circuit.
+    pub track: Arc<Track>,
+    /// The configuration every environment of this world uses.
+    pub cfg: EnvConfig,
+    /// LiDAR (built when observed or when a driver needs scans).
+    pub lidar: Option<Lidar>,
+    /// Camera (built when observed).
+    pub camera: Option<Camera>,
+    /// Occupancy grid (built when observed).
+    pub occupancy: Option<OccupancyMap>,
+}
+
+impl World {
+    /// Validates `cfg` and builds the sensors it needs.
+    pub fn new(track: Arc<Track>, cfg: EnvConfig) -> Result<World, SimError> {
+        cfg.validate()?;
+        let needs_lidar =
+            cfg.sensors.lidar || cfg.scenario.opponents.iter().any(|d| d.needs_scan());
+        let lidar = if needs_lidar {
+            Some(Lidar::new(&track, cfg.lidar.clone())?)
+        } else {
+            None
+        };
+        let camera = if cfg.sensors.camera {
+            Some(Camera::new(&track, cfg.camera.clone())?)
+        } else {
+            None
+        };
+        let occupancy = if cfg.sensors.occupancy {
+            Some(OccupancyMap::new(&track, cfg.occupancy.clone())?)
+        } else {
+            None
+        };
+        Ok(World {
+            track,
+            cfg,
+            lidar,
+            camera,
+            occupancy,
+        })
+    }
+
+    /// Number of cars per environment (ego first).
+    pub fn num_cars(&self) -> usize {
+        self.cfg.scenario.num_cars()
+    }
+
+    /// Floats per LiDAR observation (0 when not observed).
+    pub fn lidar_len(&self) -> usize {
+        if self.cfg.sensors.lidar {
+            self.cfg.lidar.num_rays
+        } else {
+            0
+        }
+    }
+
+    /// Bytes per camera frame (0 when not observed).
+    pub fn camera_len(&self) -> usize {
+        if self.cfg.sensors.camera {
+            self.cfg.camera.width * self.cfg.camera.height * 3
+        } else {
+            0
+        }
+    }
+
+    /// Cells per occupancy grid (0 when not observed).
+    pub fn occupancy_len(&self) -> usize {
+        if self.cfg.sensors.occupancy {
+            self.cfg.occupancy.cells * self.cfg.occupancy.cells
+        } else {
+            0
+        }
+    }
+}
+
+/// Outcome of a head-to-head race so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RaceResult {
+    /// Nobody has finished the first lap yet (or there are no opponents).
+    #[default]
+    Undecided,
+    /// The ego finished the first lap strictly before every opponent.
+    Won,
+    /// An opponent finished the first lap first (or at the same physics step).
+    Lost,
+}
+
+/// Per-environment summary after a step or reset (the ego car's view).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnvInfo {
+    /// Cumulative progress since the episode's start, laps (completed laps + fraction).
+    pub progress: f64,
+    /// Position on the track as a fraction of a lap from the start line, `[0, 1)`.
+    pub track_fraction: f64,
+    /// Completed laps this episode.
+    pub laps: u32,
+    /// Last completed lap's time, seconds (NaN before the first).
+    pub last_lap_time_s: f64,
+    /// Best lap time this episode, seconds (NaN before the first).
+    pub best_lap_time_s: f64,
+    /// The ego collided during this step.
+    pub collision: bool,
+    /// The ego faces against the driving direction.
+    pub wrong_way: bool,
+    /// Simulated time since the episode's start, seconds.
+    pub time_s: f64,
+    /// Agent steps taken this episode.
+    pub agent_steps: u32,
+    /// Sum of rewards this episode.
+    pub episode_return: f64,
+    /// Head-to-head race result.
+    pub race: RaceResult,
+}
+
+/// Scalar outcome of one agent step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepOutcome {
+    /// The step's reward.
+    pub reward: f32,
+    /// The episode ended by a collision (terminate mode).
+    pub terminated: bool,
+    /// The episode hit its time limit.
+    pub truncated: bool,
+}
+
+/// Where one environment's observation goes (empty slices for sensors not observed).
+pub struct ObsSlot<'a> {
+    /// `num_rays` floats.
+    pub lidar: &'a mut [f32],
+    /// `H * W * 3` bytes.
+    pub camera: &'a mut [u8],
+    /// `cells * cells` bytes.
+    pub occupancy: &'a mut [u8],
+    /// [`STATE_DIM`] floats.
+    pub state: &'a mut [f32],
+}
+
+/// Colors of other bodies in the camera.
+const OPPONENT_RGB: [u8; 3] = [40, 90, 230];
+const OBSTACLE_RGB: [u8; 3] = [220, 30, 30];
+
+/// The mutable state of one environment.
+#[derive(Clone, Debug)]
+pub struct Env {
+    cars: Vec<CarState>,
+    crashed: Vec<bool>,
+    drivers: Vec<Driver>,
+    progress: Vec<ProgressTracker>,
+    obstacles: Vec<Obb>,
+    rng: Rng,
+    physics_steps: u32,
+    agent_steps: u32,
+    prev_steer: f32,
+    collided: bool,
+    episode_return: f64,
+    race: RaceResult,
+    scratch_bodies: Vec<Obb>,
+    scratch_colored: Vec<(Obb, [u8; 3])>,
+    scratch_scan: Vec<f32>,
+}
+
+impl Env {
+    /// A new environment with its own random stream (`seed`, `index`), placed for its first episode.
+    pub fn new(world: &World, seed: u64, index: u64) -> Result<Env, SimError> {
+        let mut env = Env {
+            cars: Vec::new(),
+            crashed: Vec::new(),
+            drivers: world
+                .cfg
+                .scenario
+                .opponents
+                .iter()
+                .map(|k| Driver::new(k.clone()))
+                .collect(),
+            progress: Vec::new(),
+            obstacles: Vec::new(),
+            rng: Rng::new(seed, index),
+            physics_steps: 0,
+            agent_steps: 0,
+            prev_steer: 0.0,
+            collided: false,
+            episode_return: 0.0,
+            race: RaceResult::Undecided,
+            scratch_bodies: Vec::new(),
+            scratch_colored: Vec::new(),
+            scratch_scan: vec![0.0; world.cfg.lidar.num_rays],
+        };
+        env.reset(world, None)?;
+        Ok(env)
+    }
+
+    /// Restarts this environment's random stream.
+    pub fn reseed(&mut self, seed: u64, index: u64) {
+        self.rng = Rng::new(seed, index);
+    }
+
+    /// Starts a new episode; `poses` places every car (ego first) instead of the scenario's start.
+    pub fn reset(&mut self, world: &World, poses: Option<&[CarState]>) -> Result<(), SimError> {
+        let cfg = &world.cfg;
+        if let Some(p) = poses {
+            if p.len() != cfg.scenario.num_cars() {
+                return Err(SimError::Config(format!(
+                    "reset poses give {} cars but the scenario has {} (ego + {} opponents)",
+                    p.len(),
+                    cfg.scenario.num_cars(),
+                    cfg.scenario.opponents.len()
+                )));
+            }
+            if let Some(c) = p
+                .iter()
+                .find(|c| !(c.x.is_finite() && c.y.is_finite() && c.yaw.is_finite()))
+            {
+                return Err(SimError::Config(format!(
+                    "reset pose ({}, {}, {}) is not finite",
+                    c.x, c.y, c.yaw
+                )));
+            }
+        }
+        let placement = place(
+            &world.track,
+            &cfg.scenario,
+            &cfg.vehicle,
+            poses,
+            &mut self.rng,
+        )?;
+        self.cars = placement.cars;
+        self.obstacles = placement.obstacles;
+        self.crashed = vec![false; self.cars.len()];
+        self.progress = self
+            .cars
+            .iter()
+            .map(|c| ProgressTracker::new(&world.track, c.position()))
+            .collect();
+        for d in &mut self.drivers {
+            d.reset();
+        }
+        self.physics_steps = 0;
+        self.agent_steps = 0;
+        self.prev_steer = 0.0;
+        self.collided = false;
+        self.episode_return = 0.0;
+        self.race = RaceResult::Undecided;
+        Ok(())
+    }
+
+    /// The cars, ego first.
+    pub fn cars(&self) -> &[CarState] {
+        &self.cars
+    }
+
+    /// Each car's progress tracker, ego first.
+    pub fn progress(&self) -> &[ProgressTracker] {
+        &self.progress
+    }
+
+    /// The static obstacles of this episode.
+    pub fn obstacles(&self) -> &[Obb] {
+        &self.obstacles
+    }
+
+    /// Whether each car has crashed this episode (in terminate mode a crashed opponent stops where it is).
+    pub fn crashed(&self) -> &[bool] {
+        &self.crashed
+    }
+
+    /// One agent step with the ego's `action` (clipped into the action box).
+    pub fn step(&mut self, world: &World, action: Control) -> StepOutcome {
+        let cfg = &world.cfg;
+        let track = &*world.track;
+        let dt = DT_S;
+        let ego = action.clipped(&cfg.vehicle);
+
+        // Controls: the ego's action and each opponent driver's decision.
+        let mut controls = [Control::default(); 16];
+        controls[0] = ego;
+        for k in 0..self.drivers.len() {
+            let i = k + 1;
+            let scan = if self.drivers[k].kind().needs_scan() {
+                self.scan_from(world, i);
+                Some(&self.scratch_scan[..])
+            } else {
+                None
+            };
+            let input = DriverInput {
+                track,
+                car: &self.cars[i],
+                s_m: self.progress[i].s_m(),
+                scan,
+                lidar: &cfg.lidar,
+                vehicle: &cfg.vehicle,
+                dt_s: (DT_S * cfg.action_repeat as f64) as f32,
+            };
+            controls[i] = self.drivers[k].act(&input);
+        }
+
+        let progress_before = self.progress[0].progress_laps(track);
+        let mut out = StepOutcome::default();
+        self.collided = false;
+        let mut footprints = [Obb::new(Default::default(), 0.0, 0.0, 0.0); 16];
+        let n = self.cars.len();
+        for _ in 0..cfg.action_repeat {
+            let before: [CarState; 16] = std::array::from_fn(|i| {
+                if i < n {
+                    self.cars[i]
+                } else {
+                    CarState::default()
+                }
+            });
+            for i in 0..n {
+                if !(self.crashed[i] && cfg.collision == CollisionMode::Terminate) {
+                    self.cars[i].step(controls[i], &cfg.vehicle, dt);
+                }
+            }
+            self.physics_steps += 1;
+            let time_s = self.physics_steps as f64 * dt;
+            for i in 0..n {
+                footprints[i] = self.cars[i].footprint(&cfg.vehicle);
+            }
+            for i in 0..n {
+                let contact = car_contacts(track, &footprints[..n], i, &self.obstacles);
+                if contact.any() {
+                    if i == 0 {
+                        self.collided = true;
+                    }
+                    match cfg.collision {
+                        CollisionMode::Terminate => self.crashed[i] = true,
+                        CollisionMode::Contact => {
+                            self.cars[i] = CarState {
+                                speed: 0.0,
+                                ..before[i]
+                            };
+                        }
+                    }
+                }
+            }
+            for i in 0..n {
+                let car = &self.cars[i];
+                let lap = self.progress[i].update(track, car.position(), car.heading(), time_s);
+                if lap
+                    && self.progress[i].laps() == 1
+                    && self.race == RaceResult::Undecided
+                    && n > 1
+                {
+                    self.race = if i == 0 {
+                        RaceResult::Won
+                    } else {
+                        RaceResult::Lost
+                    };
+                }
+            }
+            if self.collided && cfg.collision == CollisionMode::Terminate {
+                out.terminated = true;
+                break;
+            }
+            if self.physics_steps >= cfg.max_episode_steps {
+                out.truncated = true;
+                break;
+            }
+        }
+        self.agent_steps += 1;
+        let delta = self.progress[0].progress_laps(track) - progress_before;
+        out.reward = step_reward(
+            &cfg.reward,
+            delta,
+            self.collided,
+            ego.steer - self.prev_steer,
+        );
+        self.prev_steer = ego.steer;
+        self.episode_return += out.reward as f64;
+        out
+    }
+
+    /// The LiDAR scan of car `i` (others and obstacles as targets) into the scratch buffer.
+    fn scan_from(&mut self, world: &World, i: usize) {
+        let Some(lidar) = &world.lidar else { return };
+        self.scratch_bodies.clear();
+        for (j, c) in self.cars.iter().enumerate() {
+            if j != i {
+                self.scratch_bodies.push(c.footprint(&world.cfg.vehicle));
+            }
+        }
+        self.scratch_bodies.extend_from_slice(&self.obstacles);
+        let car = &self.cars[i];
+        let origin = car.point_ahead(lidar.config().mount_offset_m);
+        lidar.scan(
+            origin,
+            car.yaw as f32,
+            &self.scratch_bodies,
+            &mut self.scratch_scan,
+        );
+    }
+
+    /// Computes the observed sensors of the ego car into `slot`.
+    pub fn observe(&mut self, world: &World, slot: ObsSlot) {
+        let vehicle = &world.cfg.vehicle;
+        let ego = self.cars[0];
+        self.scratch_bodies.clear();
+        self.scratch_colored.clear();
+        for (j, c) in self.cars.iter().enumerate().skip(1) {
+            let _ = j;
+            let f = c.footprint(vehicle);
+            self.scratch_bodies.push(f);
+            self.scratch_colored.push((f, OPPONENT_RGB));
+        }
+        for o in &self.obstacles {
+            self.scratch_bodies.push(*o);
+            self.scratch_colored.push((*o, OBSTACLE_RGB));
+        }
+        let yaw = ego.yaw as f32;
+        if !slot.lidar.is_empty() {
+            if let Some(lidar) = &world.lidar {
+                let origin = ego.point_ahead(lidar.config().mount_offset_m);
+                lidar.scan(origin, yaw, &self.scratch_bodies, slot.lidar);
+                lidar.add_noise(slot.lidar, &mut self.rng);
+            }
+        }
+        if !slot.camera.is_empty() {
+            if let Some(cam) = &world.camera {
+                cam.render(ego.position(), yaw, &self.scratch_colored, slot.camera);
+            }
+        }
+        if !slot.occupancy.is_empty() {
+            if let Some(occ) = &world.occupancy {
+                occ.render(ego.position(), yaw, &self.scratch_bodies, slot.occupancy);
+            }
+        }
+        if slot.state.len() == STATE_DIM {
+            let yaw_rate = ego.speed * ego.steer.tan() / vehicle.wheelbase_m as f64;
+            let values = [
+                ego.x,
+                ego.y,
+                ego.yaw,
+                ego.speed,
+                ego.steer,
+                yaw_rate,
+                self.progress[0].track_fraction(&world.track),
+            ];
+            for (o, v) in slot.state.iter_mut().zip(values) {
+                *o = v as f32;
+            }
+        }
+    }
+
+    /// The ego's summary.
+    pub fn info(&self, world: &World) -> EnvInfo {
+        let p = &self.progress[0];
+        EnvInfo {
+            progress: p.progress_laps(&world.track),
+            track_fraction: p.track_fraction(&world.track),
+            laps: p.laps(),
+            last_lap_time_s: p.last_lap_s(),
+            best_lap_time_s: p.best_lap_s(),
+            collision: self.collided,
+            wrong_way: p.wrong_way(),
+            time_s: self.physics_steps as f64 * DT_S,
+            agent_steps: self.agent_steps,
+            episode_return: self.episode_return,
+            race: self.race,
+        }
+    }
+}

@@ -1,1 +1,248 @@
-//! (placeholder: filled in by the camera/scenarios issue)
+//! Scenarios: who is on the track and where everyone starts.
+//!
+//! - `single`: the ego car alone.
+//! - `obstacles`: the ego car and K static car-shaped obstacles at random poses.
+//! - `head_to_head`: the ego car and rule-based opponents started ahead of it.
+//!
+//! Start poses are either a grid start (the ego on the start line, for evaluation)
+//! or a random start uniformly along the centerline with the heading along it
+//! (for training, so agents do not overfit to one segment).
+
+use crate::collision::{bodies_overlap, hits_wall};
+use crate::config::VehicleParams;
+use crate::drivers::DriverKind;
+use crate::error::SimError;
+use crate::geometry::Obb;
+use crate::rng::Rng;
+use crate::track::Track;
+use crate::vehicle::CarState;
+use parry2d::math::Vector;
+
+/// Where the ego car starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StartMode {
+    /// On the start line (arc length 0), heading along the centerline.
+    Grid,
+    /// Uniformly random arc length, on the centerline, heading along it.
+    Random,
+}
+
+/// The preset scenario families.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScenarioKind {
+    /// The ego car alone.
+    Single,
+    /// The ego car among static obstacles.
+    Obstacles,
+    /// The ego car racing rule-based opponents.
+    HeadToHead,
+}
+
+impl ScenarioKind {
+    /// Parses `single`, `obstacles` or `head_to_head`.
+    pub fn from_name(name: &str) -> Option<ScenarioKind> {
+        match name.replace('-', "_").as_str() {
+            "single" => Some(ScenarioKind::Single),
+            "obstacles" => Some(ScenarioKind::Obstacles),
+            "head_to_head" => Some(ScenarioKind::HeadToHead),
+            _ => None,
+        }
+    }
+
+    /// The names [`ScenarioKind::from_name`] accepts.
+    pub const NAMES: [&'static str; 3] = ["single", "obstacles", "head_to_head"];
+}
+
+/// Everything that decides who is on the track and where they start.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScenarioConfig {
+    /// Preset family (informational; the fields below decide).
+    pub kind: ScenarioKind,
+    /// Number of static obstacles placed at every reset.
+    pub num_obstacles: usize,
+    /// The opponents' drivers, one per opponent car.
+    pub opponents: Vec<DriverKind>,
+    /// Arc-length gap between consecutive cars at the start (opponents ahead of the ego), meters.
+    pub opponent_gap_m: f32,
+    /// Ego start mode.
+    pub start: StartMode,
+    /// Obstacles keep at least this arc-length distance from the ego's start, meters.
+    pub obstacle_clearance_m: f32,
+    /// Obstacles keep at least this arc-length distance from each other, so at most one
+    /// stands in any cross-section of the track, meters.
+    pub obstacle_spacing_m: f32,
+    /// Free width an obstacle must leave beside it (to one wall or the other), meters.
+    pub obstacle_min_passage_m: f32,
+    /// Obstacles keep this clearance from the walls, meters.
+    pub obstacle_wall_margin_m: f32,
+}
+
+impl ScenarioConfig {
+    /// The preset for `kind`: 0 obstacles / 5 obstacles / one waypoint-follower opponent 3 m ahead.
+    pub fn preset(kind: ScenarioKind) -> Self {
+        let mut cfg = ScenarioConfig {
+            kind,
+            num_obstacles: 0,
+            opponents: Vec::new(),
+            opponent_gap_m: 3.0,
+            start: StartMode::Random,
+            obstacle_clearance_m: 4.0,
+            obstacle_spacing_m: 2.5,
+            obstacle_min_passage_m: 0.8,
+            obstacle_wall_margin_m: 0.05,
+        };
+        match kind {
+            ScenarioKind::Single => {}
+            ScenarioKind::Obstacles => cfg.num_obstacles = 5,
+            ScenarioKind::HeadToHead => {
+                cfg.opponents = vec![DriverKind::WaypointFollower(Default::default())];
+                cfg.start = StartMode::Grid;
+            }
+        }
+        cfg
+    }
+
+    /// Number of cars (the ego plus the opponents).
+    pub fn num_cars(&self) -> usize {
+        1 + self.opponents.len()
+    }
+
+    /// Checks the values are usable.
+    pub fn validate(&self) -> Result<(), SimError> {
+        for (name, v) in [
+            ("opponent_gap_m", self.opponent_gap_m),
+            ("obstacle_clearance_m", self.obstacle_clearance_m),
+            ("obstacle_spacing_m", self.obstacle_spacing_m),
+            ("obstacle_min_passage_m", self.obstacle_min_passage_m),
+            ("obstacle_wall_margin_m", self.obstacle_wall_margin_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SimError::Config(format!(
+                    "scenario {name} must be finite and >= 0, got {v}"
+                )));
+            }
+        }
+        if self.num_obstacles > 64 {
+            return Err(SimError::Config(format!(
+                "num_obstacles must be at most 64, got {}",
+                self.num_obstacles
+            )));
+        }
+        if self.opponents.len() > 15 {
+            return Err(SimError::Config(format!(
+                "at most 15 opponents are supported, got {}",
+                self.opponents.len()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Initial placement of one episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Placement {
+    /// Cars, the ego first.
+    pub cars: Vec<CarState>,
+    /// Static obstacles.
+    pub obstacles: Vec<Obb>,
+}
+
+/// Pose of a car whose rear axle is at arc length `s_m` on the centerline, heading along it.
+pub fn centerline_car(track: &Track, s_m: f64) -> CarState {
+    let (p, yaw) = track.pose_at(s_m);
+    CarState::at(p.x as f64, p.y as f64, yaw as f64)
+}
+
+/// Tries per obstacle before giving up.
+const PLACEMENT_TRIES: usize = 2000;
+
+/// Places the cars (unless `poses` gives them) and the obstacles for a new episode.
+pub fn place(
+    track: &Track,
+    cfg: &ScenarioConfig,
+    vehicle: &VehicleParams,
+    poses: Option<&[CarState]>,
+    rng: &mut Rng,
+) -> Result<Placement, SimError> {
+    let len = track.length_m();
+    let cars: Vec<CarState> = match poses {
+        Some(p) => p.to_vec(),
+        None => {
+            let s0 = match cfg.start {
+                StartMode::Grid => 0.0,
+                StartMode::Random => rng.range(0.0, len),
+            };
+            (0..cfg.num_cars())
+                .map(|i| centerline_car(track, s0 + i as f64 * cfg.opponent_gap_m as f64))
+                .collect()
+        }
+    };
+    let ego_s = track.project(cars[0].position()).s_m;
+    let footprints: Vec<Obb> = cars.iter().map(|c| c.footprint(vehicle)).collect();
+    let mut obstacles: Vec<Obb> = Vec::with_capacity(cfg.num_obstacles);
+    let mut obstacle_s: Vec<f64> = Vec::with_capacity(cfg.num_obstacles);
+    let arc_dist = |a: f64, b: f64| {
+        let d = (a - b).rem_euclid(len);
+        d.min(len - d)
+    };
+    for k in 0..cfg.num_obstacles {
+        let mut placed = false;
+        for _ in 0..PLACEMENT_TRIES {
+            let s = rng.range(0.0, len);
+            if arc_dist(s, ego_s) < cfg.obstacle_clearance_m as f64 {
+                continue;
+            }
+            if obstacle_s
+                .iter()
+                .any(|&o| arc_dist(s, o) < cfg.obstacle_spacing_m as f64)
+            {
+                continue;
+            }
+            let (wr, wl) = track.widths_at(s);
+            let lateral = rng.range(-(wr as f64), wl as f64) as f32;
+            let yaw = rng.range(-std::f64::consts::PI, std::f64::consts::PI) as f32;
+            let (c, heading) = track.pose_at(s);
+            let normal = Vector::new(-heading.sin(), heading.cos());
+            let body = Obb::new(c + normal * lateral, yaw, vehicle.length_m, vehicle.width_m);
+            let grown = Obb {
+                half_length: body.half_length + cfg.obstacle_wall_margin_m,
+                half_width: body.half_width + cfg.obstacle_wall_margin_m,
+                ..body
+            };
+            if hits_wall(track, &grown) {
+                continue;
+            }
+            // Never block the track: the footprint's lateral extent must leave a passage
+            // of the required width to one of the walls.
+            let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+            for q in body.corners() {
+                let l = (q - c).dot(normal);
+                lo = lo.min(l);
+                hi = hi.max(l);
+            }
+            let passage = (lo + wr).max(wl - hi);
+            if passage < cfg.obstacle_min_passage_m {
+                continue;
+            }
+            if footprints.iter().any(|f| bodies_overlap(f, &body))
+                || obstacles.iter().any(|o| bodies_overlap(o, &body))
+            {
+                continue;
+            }
+            obstacles.push(body);
+            obstacle_s.push(s);
+            placed = true;
+            break;
+        }
+        if !placed {
+            return Err(SimError::Config(format!(
+                "could not place obstacle {} of {} on track {:?} after {PLACEMENT_TRIES} tries; \
+                 lower num_obstacles or the spacing/clearance constraints",
+                k + 1,
+                cfg.num_obstacles,
+                track.name
+            )));
+        }
+    }
+    Ok(Placement { cars, obstacles })
+}
