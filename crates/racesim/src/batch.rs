@@ -70,7 +70,7 @@ pub struct Batch {
 }
 
 /// Splits an optional buffer into `n` blocks of `k` elements (empty blocks if absent).
-fn split<'a, T>(buf: Option<&'a mut [T]>, k: usize, n: usize) -> Vec<&'a mut [T]> {
+fn split<T>(buf: Option<&mut [T]>, k: usize, n: usize) -> Vec<&mut [T]> {
     match buf {
         Some(b) if k > 0 => b.chunks_mut(k).collect(),
         _ => (0..n).map(|_| <&mut [T]>::default()).collect(),
@@ -276,8 +276,7 @@ impl Batch {
         }
         let slots = self.slots(bufs.obs);
         let final_slots = self.slots(bufs.final_obs);
-        let mut final_info = bufs.final_info;
-        let final_info_slots: Vec<Option<&mut EnvInfo>> = match final_info.as_deref_mut() {
+        let final_info_slots: Vec<Option<&mut EnvInfo>> = match bufs.final_info {
             Some(f) => f.iter_mut().map(Some).collect(),
             None => (0..n).map(|_| None).collect(),
         };

@@ -251,7 +251,7 @@ impl Driver {
             .unwrap_or(n - 1);
         let m = last + 1 - first;
         // Median filter over the window, then clip to the look-ahead.
-        let half_w = ((0.5 * p.median_window_rad / step) as usize).max(0);
+        let half_w = (0.5 * p.median_window_rad / step) as usize;
         self.filtered.clear();
         let mut window: Vec<f32> = Vec::with_capacity(2 * half_w + 1);
         for k in 0..m {

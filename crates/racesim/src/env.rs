@@ -136,7 +136,7 @@ impl EnvConfig {
                 )));
             }
         }
-        if !(v.max_steer_rad < std::f32::consts::FRAC_PI_2) {
+        if v.max_steer_rad >= std::f32::consts::FRAC_PI_2 {
             return Err(SimError::Config(format!(
                 "vehicle max_steer_rad must be below pi/2, got {}",
                 v.max_steer_rad

@@ -60,7 +60,7 @@ impl ProgressTracker {
             self.laps += 1;
             let lap = time_s - self.lap_start_s;
             self.last_lap_s = lap;
-            if !(self.best_lap_s <= lap) {
+            if self.best_lap_s.is_nan() || lap < self.best_lap_s {
                 self.best_lap_s = lap;
             }
             self.lap_start_s = time_s;
