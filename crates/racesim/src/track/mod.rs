@@ -256,3 +256,48 @@ impl Track {
         )
     }
 }
+
+pub mod contour;
+pub mod f1tenth;
+pub mod format;
+pub mod image;
+pub mod offset;
+pub mod shipped;
+
+pub use shipped::list_shipped;
+
+impl Track {
+    /// Loads a track from a shipped name, a `.toml` track file, a `.csv` centerline
+    /// (F1TENTH `x_m, y_m, w_tr_right_m, w_tr_left_m`) or a `.yaml` ROS map.
+    pub fn load(name_or_path: &str) -> Result<Track, TrackError> {
+        if let Some(text) = shipped::shipped_source(name_or_path) {
+            return format::parse_toml(text, name_or_path);
+        }
+        let path = std::path::Path::new(name_or_path);
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("toml") => {
+                let text = std::fs::read_to_string(path).map_err(|source| TrackError::Io {
+                    path: name_or_path.to_string(),
+                    source,
+                })?;
+                let stem = path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                format::parse_toml(&text, &stem)
+            }
+            Some("csv") => f1tenth::load_centerline_csv(path),
+            Some("yaml" | "yml") => f1tenth::load_map(path),
+            _ => Err(TrackError::UnknownTrack {
+                name: name_or_path.to_string(),
+                available: format!(
+                    "{} (or a path to a .toml, .csv or .yaml file)",
+                    list_shipped().join(", ")
+                ),
+            }),
+        }
+    }
+}

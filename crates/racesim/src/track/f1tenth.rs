@@ -1,0 +1,320 @@
+//! Import of the F1TENTH racetracks format: centerline CSV (`# x_m, y_m, w_tr_right_m,
+//! w_tr_left_m`) and ROS map_server maps (YAML + PNG/PGM image).
+
+use super::contour::{closed_perimeter, marching_squares, simplify_closed};
+use super::image::{decode, GrayImage};
+use super::offset::{to_f32, Centerline, P64};
+use super::{Track, Wall};
+use crate::error::TrackError;
+use std::path::{Path, PathBuf};
+
+/// Douglas-Peucker tolerance for map wall contours, pixels.
+pub const SIMPLIFY_TOLERANCE_PX: f64 = 0.5;
+/// Contours with a perimeter below this many pixels are specks and dropped.
+pub const MIN_CONTOUR_PERIMETER_PX: f64 = 5.0;
+
+fn parse_err(what: &str, message: impl Into<String>) -> TrackError {
+    TrackError::Parse {
+        what: what.to_string(),
+        message: message.into(),
+    }
+}
+
+fn read_text(path: &Path) -> Result<String, TrackError> {
+    std::fs::read_to_string(path).map_err(|source| TrackError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Parses a centerline CSV: `#` comment lines, then rows `x_m, y_m, w_tr_right_m, w_tr_left_m`
+/// (comma or semicolon separated), in driving order, implicitly closed.
+pub fn parse_centerline_csv(text: &str, what: &str) -> Result<Centerline, TrackError> {
+    let mut rows = Vec::new();
+    for (lineno, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = line.split([',', ';']).map(str::trim).collect();
+        let values: Vec<Option<f64>> = fields.iter().map(|f| f.parse::<f64>().ok()).collect();
+        if rows.is_empty() && values.iter().all(Option::is_none) {
+            continue; // an uncommented header line
+        }
+        if fields.len() != 4 || values.iter().any(Option::is_none) {
+            return Err(parse_err(
+                what,
+                format!(
+                    "line {}: expected 4 numbers x_m, y_m, w_tr_right_m, w_tr_left_m, got {line:?}",
+                    lineno + 1
+                ),
+            ));
+        }
+        let v: Vec<f64> = values.into_iter().flatten().collect();
+        rows.push([v[0], v[1], v[2], v[3]]);
+    }
+    Centerline::from_rows(&rows, what)
+}
+
+/// Loads a centerline CSV as a track with walls offset from the centerline.
+pub fn load_centerline_csv(path: &Path) -> Result<Track, TrackError> {
+    let what = path.display().to_string();
+    let cl = parse_centerline_csv(&read_text(path)?, &what)?;
+    let name = stem(path).trim_end_matches("_centerline").to_string();
+    cl.into_track(name, format!("F1TENTH centerline {what}"), true, Vec::new())
+}
+
+fn stem(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// The fields of a ROS map_server YAML file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapYaml {
+    /// Image file, relative to the YAML's folder unless absolute.
+    pub image: String,
+    /// Meters per pixel.
+    pub resolution: f64,
+    /// World pose of the image's lower-left pixel: x, y meters, yaw radians.
+    pub origin: [f64; 3],
+    /// Whether white means occupied.
+    pub negate: bool,
+    /// Occupancy probability above which a cell is occupied.
+    pub occupied_thresh: f64,
+    /// Occupancy probability below which a cell is free.
+    pub free_thresh: f64,
+}
+
+fn unquote(v: &str) -> &str {
+    let v = v.trim();
+    for q in ['"', '\''] {
+        if v.len() >= 2 && v.starts_with(q) && v.ends_with(q) {
+            return &v[1..v.len() - 1];
+        }
+    }
+    v
+}
+
+fn strip_comment(line: &str) -> &str {
+    let mut quote = None;
+    for (i, ch) in line.char_indices() {
+        match (quote, ch) {
+            (None, '"' | '\'') => quote = Some(ch),
+            (Some(q), c) if c == q => quote = None,
+            (None, '#') if i == 0 || line[..i].ends_with(char::is_whitespace) => {
+                return &line[..i];
+            }
+            _ => {}
+        }
+    }
+    line
+}
+
+/// Parses the flat `key: value` YAML of a ROS map (keys image, resolution, origin, negate,
+/// occupied_thresh, free_thresh are required; others such as `mode` are ignored).
+pub fn parse_map_yaml(text: &str, what: &str) -> Result<MapYaml, TrackError> {
+    let mut kv: Vec<(String, String)> = Vec::new();
+    for (lineno, raw) in text.lines().enumerate() {
+        let line = strip_comment(raw).trim();
+        if line.is_empty() || line == "---" {
+            continue;
+        }
+        let Some((k, v)) = line.split_once(':') else {
+            return Err(parse_err(
+                what,
+                format!("line {}: expected `key: value`, got {line:?}", lineno + 1),
+            ));
+        };
+        kv.push((k.trim().to_string(), v.trim().to_string()));
+    }
+    let get = |key: &str| -> Result<&str, TrackError> {
+        kv.iter()
+            .rev()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+            .ok_or_else(|| parse_err(what, format!("missing required key `{key}`")))
+    };
+    let number = |key: &str| -> Result<f64, TrackError> {
+        let v = unquote(get(key)?);
+        v.parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| parse_err(what, format!("`{key}` must be a finite number, got {v:?}")))
+    };
+    let image = unquote(get("image")?).to_string();
+    if image.is_empty() {
+        return Err(parse_err(
+            what,
+            "`image` is empty; it must name the map image file",
+        ));
+    }
+    let resolution = number("resolution")?;
+    if resolution <= 0.0 {
+        return Err(parse_err(
+            what,
+            format!("`resolution` must be positive meters per pixel, got {resolution}"),
+        ));
+    }
+    let origin_text = get("origin")?;
+    let inner = origin_text
+        .trim()
+        .strip_prefix('[')
+        .and_then(|s| s.strip_suffix(']'))
+        .ok_or_else(|| {
+            parse_err(
+                what,
+                format!("`origin` must be a list [x, y, yaw], got {origin_text:?}"),
+            )
+        })?;
+    let origin: Vec<f64> = inner
+        .split(',')
+        .map(|t| t.trim().parse::<f64>().ok().filter(|x| x.is_finite()))
+        .collect::<Option<Vec<f64>>>()
+        .filter(|v| v.len() == 3)
+        .ok_or_else(|| {
+            parse_err(
+                what,
+                format!("`origin` must be three finite numbers [x, y, yaw], got {origin_text:?}"),
+            )
+        })?;
+    let negate = match unquote(get("negate")?) {
+        "0" | "false" | "False" => false,
+        "1" | "true" | "True" => true,
+        v => {
+            return Err(parse_err(
+                what,
+                format!("`negate` must be 0 or 1, got {v:?}"),
+            ));
+        }
+    };
+    let occupied_thresh = number("occupied_thresh")?;
+    let free_thresh = number("free_thresh")?;
+    for (key, t) in [
+        ("occupied_thresh", occupied_thresh),
+        ("free_thresh", free_thresh),
+    ] {
+        if !(0.0..=1.0).contains(&t) {
+            return Err(parse_err(
+                what,
+                format!("`{key}` must be in [0, 1], got {t}"),
+            ));
+        }
+    }
+    Ok(MapYaml {
+        image,
+        resolution,
+        origin: [origin[0], origin[1], origin[2]],
+        negate,
+        occupied_thresh,
+        free_thresh,
+    })
+}
+
+/// Occupied cells per map_server's rule: `p = (1 - v)` (or `v` when negated), occupied if
+/// `p > occupied_thresh`; row-major, row 0 at the top.
+pub fn occupancy(img: &GrayImage, meta: &MapYaml) -> Vec<bool> {
+    img.data
+        .iter()
+        .map(|&v| {
+            let p = if meta.negate { v } else { 1.0 - v } as f64;
+            p > meta.occupied_thresh
+        })
+        .collect()
+}
+
+/// World coordinates of pixel coordinates `(col, height - 1 - row)`:
+/// `origin + R(yaw) * (p * resolution)`.
+pub fn pixel_to_world(p: P64, meta: &MapYaml) -> P64 {
+    let (s, c) = meta.origin[2].sin_cos();
+    let (x, y) = (p[0] * meta.resolution, p[1] * meta.resolution);
+    [
+        meta.origin[0] + c * x - s * y,
+        meta.origin[1] + s * x + c * y,
+    ]
+}
+
+/// Wall polylines of an occupancy map: marching-squares contours, simplified at
+/// [`SIMPLIFY_TOLERANCE_PX`], specks under [`MIN_CONTOUR_PERIMETER_PX`] dropped, in world meters,
+/// free space on the left.
+pub fn map_walls(img: &GrayImage, meta: &MapYaml) -> Vec<Wall> {
+    let occ = occupancy(img, meta);
+    marching_squares(&occ, img.width, img.height)
+        .into_iter()
+        .filter(|c| closed_perimeter(c) >= MIN_CONTOUR_PERIMETER_PX)
+        .map(|c| simplify_closed(&c, SIMPLIFY_TOLERANCE_PX))
+        .filter(|c| c.len() >= 3)
+        .map(|c| Wall {
+            points: c.iter().map(|&p| to_f32(pixel_to_world(p, meta))).collect(),
+            closed: true,
+        })
+        .collect()
+}
+
+/// The centerline CSV for the map `yaml_path`: `<base>_centerline.csv` beside it (where
+/// `<base>` is the YAML stem without a trailing `_map`), else `<stem>_centerline.csv`, else
+/// the first `*_centerline.csv` in the folder.
+pub fn find_centerline(yaml_path: &Path) -> Result<PathBuf, TrackError> {
+    let dir = yaml_path.parent().unwrap_or(Path::new("."));
+    let stem = stem(yaml_path);
+    let base = stem.strip_suffix("_map").unwrap_or(&stem);
+    let wanted = dir.join(format!("{base}_centerline.csv"));
+    for c in [wanted.clone(), dir.join(format!("{stem}_centerline.csv"))] {
+        if c.is_file() {
+            return Ok(c);
+        }
+    }
+    let mut any: Vec<PathBuf> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().ends_with("_centerline.csv"))
+        })
+        .collect();
+    any.sort();
+    any.into_iter().next().ok_or_else(|| {
+        TrackError::Geometry(format!(
+            "map {} needs a centerline CSV (x_m, y_m, w_tr_right_m, w_tr_left_m): looked for {} and any *_centerline.csv in {}",
+            yaml_path.display(),
+            wanted.display(),
+            dir.display()
+        ))
+    })
+}
+
+/// Loads a ROS map (YAML + image) with its centerline CSV: walls from the map's contours,
+/// centerline and widths from the CSV.
+pub fn load_map(yaml_path: &Path) -> Result<Track, TrackError> {
+    let what = yaml_path.display().to_string();
+    let meta = parse_map_yaml(&read_text(yaml_path)?, &what)?;
+    let dir = yaml_path.parent().unwrap_or(Path::new("."));
+    let image_path = dir.join(&meta.image);
+    let bytes = std::fs::read(&image_path).map_err(|source| TrackError::Io {
+        path: image_path.display().to_string(),
+        source,
+    })?;
+    let img = decode(&bytes, &image_path.display().to_string())?;
+    let walls = map_walls(&img, &meta);
+    if walls.is_empty() {
+        return Err(TrackError::Geometry(format!(
+            "map image {} has no occupied cells forming walls (occupied_thresh {}, negate {})",
+            image_path.display(),
+            meta.occupied_thresh,
+            meta.negate
+        )));
+    }
+    let csv_path = find_centerline(yaml_path)?;
+    let csv_what = csv_path.display().to_string();
+    let cl = parse_centerline_csv(&read_text(&csv_path)?, &csv_what)?;
+    let name = stem(yaml_path).trim_end_matches("_map").to_string();
+    cl.into_track(
+        name,
+        format!("F1TENTH map {what} with centerline {csv_what}"),
+        false,
+        walls,
+    )
+}

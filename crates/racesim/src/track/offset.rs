@@ -1,0 +1,271 @@
+//! Walls from a centerline: offset by the widths, then cut out the loops a tight
+//! corner folds into the offset curve. All math in f64.
+
+use super::{Track, Wall};
+use crate::error::TrackError;
+use parry2d::math::Vector;
+
+/// A point in f64, meters.
+pub type P64 = [f64; 2];
+
+/// A closing gap larger than this many median spacings means the points do not form a loop.
+pub const MAX_CLOSING_GAP_SPACINGS: f64 = 5.0;
+
+/// Which side of the driving direction an offset curve lies on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// Right of the driving direction (keeps the centerline order).
+    Right,
+    /// Left of the driving direction (reversed, so the track stays on its left).
+    Left,
+}
+
+/// Validated centerline rows: points with right and left widths, implicitly closed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Centerline {
+    /// Points in driving order, meters.
+    pub points: Vec<P64>,
+    /// Distance to the right wall at each point, meters.
+    pub width_right: Vec<f64>,
+    /// Distance to the left wall at each point, meters.
+    pub width_left: Vec<f64>,
+}
+
+impl Centerline {
+    /// Validates rows `[x_m, y_m, w_right_m, w_left_m]` from `what` (a file or format name):
+    /// finite, widths positive, at least 3 distinct points, and closed (a final point that
+    /// repeats the first is dropped; a closing gap over [`MAX_CLOSING_GAP_SPACINGS`] median
+    /// spacings is an error).
+    pub fn from_rows(rows: &[[f64; 4]], what: &str) -> Result<Centerline, TrackError> {
+        let parse = |message: String| TrackError::Parse {
+            what: what.to_string(),
+            message,
+        };
+        for (i, r) in rows.iter().enumerate() {
+            if r.iter().any(|v| !v.is_finite()) {
+                return Err(parse(format!(
+                    "centerline row {i} has a non-finite value: {r:?}; all values must be finite numbers"
+                )));
+            }
+            if r[2] <= 0.0 || r[3] <= 0.0 {
+                return Err(parse(format!(
+                    "centerline row {i} has widths right {} and left {}; widths must be positive meters",
+                    r[2], r[3]
+                )));
+            }
+        }
+        let mut rows: Vec<[f64; 4]> = rows.to_vec();
+        rows.dedup_by(|b, a| a[0] == b[0] && a[1] == b[1]);
+        while rows.len() > 1 {
+            let (f, l) = (rows[0], rows[rows.len() - 1]);
+            if f[0] == l[0] && f[1] == l[1] {
+                rows.pop();
+            } else {
+                break;
+            }
+        }
+        let n = rows.len();
+        if n < 3 {
+            return Err(parse(format!(
+                "centerline has {n} distinct points; a closed circuit needs at least 3"
+            )));
+        }
+        let dist = |a: &[f64; 4], b: &[f64; 4]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        let mut spacing: Vec<f64> = rows.windows(2).map(|w| dist(&w[0], &w[1])).collect();
+        spacing.sort_by(f64::total_cmp);
+        let median = spacing[spacing.len() / 2];
+        let gap = dist(&rows[n - 1], &rows[0]);
+        if gap > MAX_CLOSING_GAP_SPACINGS * median {
+            return Err(parse(format!(
+                "centerline is not closed: the last point ({}, {}) is {gap:.3} m from the first ({}, {}), \
+                 more than {MAX_CLOSING_GAP_SPACINGS} x the median spacing {median:.3} m; list a closed loop in driving order",
+                rows[n - 1][0], rows[n - 1][1], rows[0][0], rows[0][1]
+            )));
+        }
+        Ok(Centerline {
+            points: rows.iter().map(|r| [r[0], r[1]]).collect(),
+            width_right: rows.iter().map(|r| r[2]).collect(),
+            width_left: rows.iter().map(|r| r[3]).collect(),
+        })
+    }
+
+    /// Offset curve on `side`, loops removed (see [`offset_curve`] and [`remove_loops`]).
+    pub fn wall(&self, side: Side) -> Vec<P64> {
+        let widths = match side {
+            Side::Right => &self.width_right,
+            Side::Left => &self.width_left,
+        };
+        remove_loops(offset_curve(&self.points, widths, side))
+    }
+
+    /// Builds a [`Track`] with the two offset walls plus `extra_walls`.
+    pub fn into_track(
+        self,
+        name: impl Into<String>,
+        description: impl Into<String>,
+        offset: bool,
+        extra_walls: Vec<Wall>,
+    ) -> Result<Track, TrackError> {
+        let mut walls = Vec::with_capacity(2 + extra_walls.len());
+        if offset {
+            for side in [Side::Right, Side::Left] {
+                let pts = self.wall(side);
+                if pts.len() < 3 {
+                    return Err(TrackError::Geometry(format!(
+                        "the {side:?} wall collapsed to {} points after removing its loops; the widths are too large for the corners",
+                        pts.len()
+                    )));
+                }
+                walls.push(Wall {
+                    points: pts.iter().map(|p| to_f32(*p)).collect(),
+                    closed: true,
+                });
+            }
+        }
+        walls.extend(extra_walls);
+        Track::from_parts(
+            name,
+            description,
+            self.points.iter().map(|p| to_f32(*p)).collect(),
+            self.width_right.iter().map(|&w| w as f32).collect(),
+            self.width_left.iter().map(|&w| w as f32).collect(),
+            walls,
+        )
+    }
+}
+
+/// f64 point to the crate's f32 vector.
+pub fn to_f32(p: P64) -> Vector {
+    Vector::new(p[0] as f32, p[1] as f32)
+}
+
+fn sub(a: P64, b: P64) -> P64 {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+fn cross(a: P64, b: P64) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+
+/// Raw offset of the closed polyline `points` by `widths` on `side`, along each vertex's
+/// normal (perpendicular to the central difference `p[i+1] - p[i-1]`). The right curve keeps
+/// the driving order, the left one is reversed, so the track lies on the left of both.
+pub fn offset_curve(points: &[P64], widths: &[f64], side: Side) -> Vec<P64> {
+    let n = points.len();
+    let sign = match side {
+        Side::Right => -1.0,
+        Side::Left => 1.0,
+    };
+    let mut out: Vec<P64> = (0..n)
+        .map(|i| {
+            let t = sub(points[(i + 1) % n], points[(i + n - 1) % n]);
+            let len = t[0].hypot(t[1]).max(f64::MIN_POSITIVE);
+            let normal_left = [-t[1] / len, t[0] / len];
+            let w = sign * widths[i];
+            [
+                points[i][0] + normal_left[0] * w,
+                points[i][1] + normal_left[1] * w,
+            ]
+        })
+        .collect();
+    if side == Side::Left {
+        out.reverse();
+    }
+    out
+}
+
+/// Parameters `(t, u)` where segments `a-b` and `c-d` cross (`a + t (b - a) = c + u (d - c)`,
+/// both in `[0, 1]`), if they do; parallel segments count as not crossing.
+pub fn segment_crossing(a: P64, b: P64, c: P64, d: P64) -> Option<(f64, f64)> {
+    let e = sub(b, a);
+    let f = sub(d, c);
+    let denom = cross(e, f);
+    if denom == 0.0 {
+        return None;
+    }
+    let ac = sub(c, a);
+    let t = cross(ac, f) / denom;
+    let u = cross(ac, e) / denom;
+    ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u)).then_some((t, u))
+}
+
+fn arc_len(pts: &[P64]) -> f64 {
+    pts.windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum()
+}
+
+/// First crossing of two non-adjacent segments of the closed polyline `pts`, scanning
+/// segment `i` in order and taking the crossing nearest its start: `(i, j, point)`, `i < j`.
+pub fn first_self_crossing(pts: &[P64]) -> Option<(usize, usize, P64)> {
+    let n = pts.len();
+    if n < 4 {
+        return None;
+    }
+    for i in 0..n {
+        let (a, b) = (pts[i], pts[(i + 1) % n]);
+        let (lo, hi) = (
+            [a[0].min(b[0]), a[1].min(b[1])],
+            [a[0].max(b[0]), a[1].max(b[1])],
+        );
+        let mut best: Option<(f64, usize, P64)> = None;
+        for j in i + 2..n {
+            if i == 0 && j == n - 1 {
+                continue;
+            }
+            let (c, d) = (pts[j], pts[(j + 1) % n]);
+            if c[0].max(d[0]) < lo[0]
+                || c[0].min(d[0]) > hi[0]
+                || c[1].max(d[1]) < lo[1]
+                || c[1].min(d[1]) > hi[1]
+            {
+                continue;
+            }
+            if let Some((t, _)) = segment_crossing(a, b, c, d) {
+                if best.is_none_or(|(bt, _, _)| t < bt) {
+                    let x = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                    best = Some((t, j, x));
+                }
+            }
+        }
+        if let Some((_, j, x)) = best {
+            return Some((i, j, x));
+        }
+    }
+    None
+}
+
+/// Cuts every loop out of the closed polyline `pts` until no two non-adjacent segments
+/// cross: at each crossing of segments `i` and `j` the curve splits into two closed pieces
+/// joined at the crossing point; the longer piece (the outer envelope of a fold) is kept.
+pub fn remove_loops(mut pts: Vec<P64>) -> Vec<P64> {
+    pts.dedup();
+    while pts.len() > 1 && pts[0] == pts[pts.len() - 1] {
+        pts.pop();
+    }
+    while let Some((i, j, x)) = first_self_crossing(&pts) {
+        let n = pts.len();
+        // Piece A: x -> pts[i+1..=j] -> x. Piece B: x -> pts[j+1..n] -> pts[0..=i] -> x.
+        let mut a = Vec::with_capacity(j - i + 2);
+        a.push(x);
+        a.extend_from_slice(&pts[i + 1..=j]);
+        a.push(x);
+        let mut b = Vec::with_capacity(n - (j - i) + 2);
+        b.push(x);
+        b.extend_from_slice(&pts[j + 1..]);
+        b.extend_from_slice(&pts[..=i]);
+        b.push(x);
+        let mut kept = if arc_len(&a) > arc_len(&b) { a } else { b };
+        kept.pop();
+        kept.dedup();
+        while kept.len() > 1 && kept[0] == kept[kept.len() - 1] {
+            kept.pop();
+        }
+        if kept.len() >= n {
+            // No progress (degenerate crossing at a shared point); stop rather than loop.
+            break;
+        }
+        pts = kept;
+    }
+    pts
+}
