@@ -1,1 +1,782 @@
-//! Python bindings for racesim (filled in by the bindings issue).
+//! Python bindings for racesim: `racesim._racesim`.
+//!
+//! A [`PyBatch`] owns its output arrays (numpy, allocated once); `step` validates
+//! the actions, releases the GIL and lets the Rust batch write straight into them.
+//! The Python layer (`python/racesim`) wraps this in Gymnasium's vector API.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Arc;
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use racesim::batch::{AutoReset, Batch, ObsBuffers, StepBuffers};
+use racesim::drivers::DriverKind;
+use racesim::env::{CollisionMode, EnvConfig, EnvInfo, RaceResult, Sensors, STATE_DIM, STATE_FIELDS};
+use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
+use racesim::track::Track;
+use racesim::vehicle::CarState;
+use racesim::{SimError, TrackError, Vector};
+
+fn sim_err(e: SimError) -> PyErr {
+    match e {
+        SimError::Track(t) => track_err(t),
+        other => PyValueError::new_err(other.to_string()),
+    }
+}
+
+fn track_err(e: TrackError) -> PyErr {
+    match e {
+        TrackError::Io { .. } => PyFileNotFoundError::new_err(e.to_string()),
+        other => PyValueError::new_err(other.to_string()),
+    }
+}
+
+/// Runs `f`, turning a Rust panic into a Python RuntimeError instead of a crash.
+fn guarded<T>(what: &str, f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(PyRuntimeError::new_err(format!(
+                "internal error in racesim {what}: {msg} (please report this)"
+            )))
+        }
+    }
+}
+
+/// A racing circuit.
+#[pyclass(name = "Track", module = "racesim._racesim", frozen)]
+struct PyTrack {
+    inner: Arc<Track>,
+}
+
+#[pymethods]
+impl PyTrack {
+    /// Loads a shipped track by name, or a track file (.toml, F1TENTH centerline .csv or map .yaml).
+    #[staticmethod]
+    fn load(name_or_path: &str) -> PyResult<PyTrack> {
+        let t = guarded("Track.load", || Track::load(name_or_path).map_err(track_err))?;
+        Ok(PyTrack { inner: Arc::new(t) })
+    }
+
+    /// Track name.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    /// One-line description.
+    #[getter]
+    fn description(&self) -> String {
+        self.inner.description.clone()
+    }
+
+    /// Centerline length, meters.
+    #[getter]
+    fn length_m(&self) -> f64 {
+        self.inner.length_m()
+    }
+
+    /// Wall polylines: a list of (K, 2) float64 arrays, world meters (closed walls repeat no vertex).
+    #[getter]
+    fn walls<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyArray2<f64>>>> {
+        self.inner
+            .walls
+            .iter()
+            .map(|w| {
+                let rows: Vec<Vec<f64>> = w
+                    .points
+                    .iter()
+                    .map(|p| vec![p.x as f64, p.y as f64])
+                    .collect();
+                PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+            })
+            .collect()
+    }
+
+    /// Whether each wall polyline is closed.
+    #[getter]
+    fn walls_closed(&self) -> Vec<bool> {
+        self.inner.walls.iter().map(|w| w.closed).collect()
+    }
+
+    /// Centerline vertices in driving order, (N, 2) float64 meters.
+    #[getter]
+    fn centerline<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows: Vec<Vec<f64>> = self
+            .inner
+            .centerline
+            .iter()
+            .map(|p| vec![p.x as f64, p.y as f64])
+            .collect();
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Widths at each centerline vertex, (N, 2) float64 meters: (right, left).
+    #[getter]
+    fn widths<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows: Vec<Vec<f64>> = self
+            .inner
+            .width_right
+            .iter()
+            .zip(&self.inner.width_left)
+            .map(|(r, l)| vec![*r as f64, *l as f64])
+            .collect();
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Track position of (x, y) as a fraction of a lap from the start line, in [0, 1).
+    fn progress(&self, x: f64, y: f64) -> PyResult<f64> {
+        if !(x.is_finite() && y.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "progress needs finite coordinates, got ({x}, {y})"
+            )));
+        }
+        let p = self.inner.project(Vector::new(x as f32, y as f32));
+        Ok((p.s_m / self.inner.length_m()).clamp(0.0, 1.0 - f64::EPSILON))
+    }
+
+    /// Point (x, y) and heading (radians) on the centerline at arc length `s_m`.
+    fn pose_at(&self, s_m: f64) -> PyResult<(f64, f64, f64)> {
+        if !s_m.is_finite() {
+            return Err(PyValueError::new_err(format!("s_m must be finite, got {s_m}")));
+        }
+        let (p, yaw) = self.inner.pose_at(s_m);
+        Ok((p.x as f64, p.y as f64, yaw as f64))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Track(name={:?}, length_m={:.2}, walls={})",
+            self.inner.name,
+            self.inner.length_m(),
+            self.inner.walls.len()
+        )
+    }
+}
+
+/// Names of the tracks shipped with racesim.
+#[pyfunction]
+fn list_tracks() -> Vec<String> {
+    racesim::track::list_shipped().iter().map(|s| s.to_string()).collect()
+}
+
+/// Preallocated numpy arrays for the per-env summaries.
+struct InfoArrays {
+    progress: Py<PyArray1<f64>>,
+    track_fraction: Py<PyArray1<f64>>,
+    laps: Py<PyArray1<i64>>,
+    last_lap_time: Py<PyArray1<f64>>,
+    best_lap_time: Py<PyArray1<f64>>,
+    collision: Py<PyArray1<bool>>,
+    wrong_way: Py<PyArray1<bool>>,
+    time: Py<PyArray1<f64>>,
+    agent_steps: Py<PyArray1<i64>>,
+    episode_return: Py<PyArray1<f64>>,
+    race_result: Py<PyArray1<i64>>,
+}
+
+impl InfoArrays {
+    fn new(py: Python<'_>, n: usize) -> Self {
+        InfoArrays {
+            progress: PyArray1::zeros(py, n, false).unbind(),
+            track_fraction: PyArray1::zeros(py, n, false).unbind(),
+            laps: PyArray1::zeros(py, n, false).unbind(),
+            last_lap_time: PyArray1::zeros(py, n, false).unbind(),
+            best_lap_time: PyArray1::zeros(py, n, false).unbind(),
+            collision: PyArray1::from_vec(py, vec![false; n]).unbind(),
+            wrong_way: PyArray1::from_vec(py, vec![false; n]).unbind(),
+            time: PyArray1::zeros(py, n, false).unbind(),
+            agent_steps: PyArray1::zeros(py, n, false).unbind(),
+            episode_return: PyArray1::zeros(py, n, false).unbind(),
+            race_result: PyArray1::zeros(py, n, false).unbind(),
+        }
+    }
+
+    fn fill(&self, py: Python<'_>, infos: &[EnvInfo]) -> PyResult<()> {
+        fn put<T: numpy::Element + Copy>(
+            py: Python<'_>,
+            a: &Py<PyArray1<T>>,
+            infos: &[EnvInfo],
+            f: impl Fn(&EnvInfo) -> T,
+        ) -> PyResult<()> {
+            let mut rw = a.bind(py).readwrite();
+            let s = rw.as_slice_mut().map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            for (o, i) in s.iter_mut().zip(infos) {
+                *o = f(i);
+            }
+            Ok(())
+        }
+        put(py, &self.progress, infos, |i| i.progress)?;
+        put(py, &self.track_fraction, infos, |i| i.track_fraction)?;
+        put(py, &self.laps, infos, |i| i.laps as i64)?;
+        put(py, &self.last_lap_time, infos, |i| i.last_lap_time_s)?;
+        put(py, &self.best_lap_time, infos, |i| i.best_lap_time_s)?;
+        put(py, &self.collision, infos, |i| i.collision)?;
+        put(py, &self.wrong_way, infos, |i| i.wrong_way)?;
+        put(py, &self.time, infos, |i| i.time_s)?;
+        put(py, &self.agent_steps, infos, |i| i.agent_steps as i64)?;
+        put(py, &self.episode_return, infos, |i| i.episode_return)?;
+        put(py, &self.race_result, infos, |i| match i.race {
+            RaceResult::Undecided => 0,
+            RaceResult::Won => 1,
+            RaceResult::Lost => -1,
+        })?;
+        Ok(())
+    }
+
+    fn dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("progress", self.progress.bind(py))?;
+        d.set_item("track_fraction", self.track_fraction.bind(py))?;
+        d.set_item("laps", self.laps.bind(py))?;
+        d.set_item("last_lap_time", self.last_lap_time.bind(py))?;
+        d.set_item("best_lap_time", self.best_lap_time.bind(py))?;
+        d.set_item("collision", self.collision.bind(py))?;
+        d.set_item("wrong_way", self.wrong_way.bind(py))?;
+        d.set_item("time", self.time.bind(py))?;
+        d.set_item("agent_steps", self.agent_steps.bind(py))?;
+        d.set_item("episode_return", self.episode_return.bind(py))?;
+        d.set_item("race_result", self.race_result.bind(py))?;
+        Ok(d)
+    }
+}
+
+/// Preallocated numpy arrays for one set of observations.
+struct ObsArrays {
+    lidar: Option<Py<PyArray2<f32>>>,
+    camera: Option<Py<numpy::PyArray4<u8>>>,
+    occupancy: Option<Py<numpy::PyArray3<u8>>>,
+    state: Py<PyArray2<f32>>,
+}
+
+impl ObsArrays {
+    fn new(py: Python<'_>, batch: &Batch) -> Self {
+        let n = batch.num_envs();
+        let w = batch.world();
+        let cfg = &w.cfg;
+        ObsArrays {
+            lidar: cfg
+                .sensors
+                .lidar
+                .then(|| PyArray2::zeros(py, [n, cfg.lidar.num_rays], false).unbind()),
+            camera: cfg.sensors.camera.then(|| {
+                numpy::PyArray4::zeros(py, [n, cfg.camera.height, cfg.camera.width, 3], false)
+                    .unbind()
+            }),
+            occupancy: cfg.sensors.occupancy.then(|| {
+                numpy::PyArray3::zeros(py, [n, cfg.occupancy.cells, cfg.occupancy.cells], false)
+                    .unbind()
+            }),
+            state: PyArray2::zeros(py, [n, STATE_DIM], false).unbind(),
+        }
+    }
+
+    fn dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        if let Some(a) = &self.lidar {
+            d.set_item("lidar", a.bind(py))?;
+        }
+        if let Some(a) = &self.camera {
+            d.set_item("camera", a.bind(py))?;
+        }
+        if let Some(a) = &self.occupancy {
+            d.set_item("occupancy", a.bind(py))?;
+        }
+        d.set_item("state", self.state.bind(py))?;
+        Ok(d)
+    }
+}
+
+/// Borrows the arrays mutably for the duration of a call and exposes them as slices.
+struct ObsViews<'py> {
+    lidar: Option<numpy::PyReadwriteArray2<'py, f32>>,
+    camera: Option<numpy::PyReadwriteArray4<'py, u8>>,
+    occupancy: Option<numpy::PyReadwriteArray3<'py, u8>>,
+    state: numpy::PyReadwriteArray2<'py, f32>,
+}
+
+impl<'py> ObsViews<'py> {
+    fn new(py: Python<'py>, a: &ObsArrays) -> Self {
+        ObsViews {
+            lidar: a.lidar.as_ref().map(|x| x.bind(py).readwrite()),
+            camera: a.camera.as_ref().map(|x| x.bind(py).readwrite()),
+            occupancy: a.occupancy.as_ref().map(|x| x.bind(py).readwrite()),
+            state: a.state.bind(py).readwrite(),
+        }
+    }
+
+    fn buffers(&mut self) -> PyResult<ObsBuffers<'_>> {
+        let e = |e: numpy::AsSliceError| PyRuntimeError::new_err(e.to_string());
+        Ok(ObsBuffers {
+            lidar: match &mut self.lidar {
+                Some(x) => Some(x.as_slice_mut().map_err(e)?),
+                None => None,
+            },
+            camera: match &mut self.camera {
+                Some(x) => Some(x.as_slice_mut().map_err(e)?),
+                None => None,
+            },
+            occupancy: match &mut self.occupancy {
+                Some(x) => Some(x.as_slice_mut().map_err(e)?),
+                None => None,
+            },
+            state: Some(self.state.as_slice_mut().map_err(e)?),
+        })
+    }
+}
+
+/// A batch of racing environments stepped together in Rust.
+#[pyclass(name = "Batch", module = "racesim._racesim")]
+struct PyBatch {
+    batch: Batch,
+    obs: ObsArrays,
+    final_obs: ObsArrays,
+    reward: Py<PyArray1<f32>>,
+    terminated: Py<PyArray1<bool>>,
+    truncated: Py<PyArray1<bool>>,
+    info: InfoArrays,
+    final_info: InfoArrays,
+    infos: Vec<EnvInfo>,
+    final_infos: Vec<EnvInfo>,
+}
+
+fn parse_autoreset(s: &str) -> PyResult<AutoReset> {
+    match s {
+        "next_step" => Ok(AutoReset::NextStep),
+        "same_step" => Ok(AutoReset::SameStep),
+        "disabled" => Ok(AutoReset::Disabled),
+        _ => Err(PyValueError::new_err(format!(
+            "unknown autoreset mode {s:?}; allowed: 'next_step', 'same_step', 'disabled'"
+        ))),
+    }
+}
+
+const SENSOR_NAMES: [&str; 4] = ["lidar", "camera", "occupancy", "state"];
+
+#[pymethods]
+impl PyBatch {
+    /// Builds `num_envs` environments; see `racesim.RaceVectorEnv` for the meaning of each option.
+    #[new]
+    #[pyo3(signature = (
+        track, num_envs, *, seed = 0, scenario = "single", sensors = vec!["lidar".to_string()],
+        action_repeat = 1, max_episode_steps = 2000, autoreset = "next_step",
+        collision = "terminate", start = None, num_obstacles = None, opponents = None,
+        opponent_gap_m = None, progress_scale = None, collision_penalty = None,
+        steer_change_penalty = None, lidar_rays = None, lidar_fov_deg = None,
+        lidar_range_m = None, lidar_noise_std_m = None
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        track: &PyTrack,
+        num_envs: usize,
+        seed: u64,
+        scenario: &str,
+        sensors: Vec<String>,
+        action_repeat: u32,
+        max_episode_steps: u32,
+        autoreset: &str,
+        collision: &str,
+        start: Option<&str>,
+        num_obstacles: Option<usize>,
+        opponents: Option<Vec<String>>,
+        opponent_gap_m: Option<f32>,
+        progress_scale: Option<f32>,
+        collision_penalty: Option<f32>,
+        steer_change_penalty: Option<f32>,
+        lidar_rays: Option<usize>,
+        lidar_fov_deg: Option<f32>,
+        lidar_range_m: Option<f32>,
+        lidar_noise_std_m: Option<f32>,
+    ) -> PyResult<Self> {
+        let kind = ScenarioKind::from_name(scenario).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "unknown scenario {scenario:?}; allowed: {}",
+                ScenarioKind::NAMES.join(", ")
+            ))
+        })?;
+        let mut sc = ScenarioConfig::preset(kind);
+        if let Some(k) = num_obstacles {
+            sc.num_obstacles = k;
+        }
+        if let Some(names) = opponents {
+            sc.opponents = names
+                .iter()
+                .map(|n| {
+                    DriverKind::from_name(n).ok_or_else(|| {
+                        PyValueError::new_err(format!(
+                            "unknown driver {n:?}; allowed: {}",
+                            DriverKind::NAMES.join(", ")
+                        ))
+                    })
+                })
+                .collect::<PyResult<_>>()?;
+        }
+        if let Some(g) = opponent_gap_m {
+            sc.opponent_gap_m = g;
+        }
+        if let Some(s) = start {
+            sc.start = match s {
+                "grid" => StartMode::Grid,
+                "random" => StartMode::Random,
+                _ => {
+                    return Err(PyValueError::new_err(format!(
+                        "unknown start {s:?}; allowed: 'grid', 'random'"
+                    )))
+                }
+            };
+        }
+        let mut flags = Sensors {
+            lidar: false,
+            camera: false,
+            occupancy: false,
+        };
+        for s in &sensors {
+            match s.as_str() {
+                "lidar" => flags.lidar = true,
+                "camera" => flags.camera = true,
+                "occupancy" => flags.occupancy = true,
+                "state" => {}
+                _ => {
+                    return Err(PyValueError::new_err(format!(
+                        "unknown sensor {s:?}; allowed: {}",
+                        SENSOR_NAMES.join(", ")
+                    )))
+                }
+            }
+        }
+        let mut cfg = EnvConfig {
+            scenario: sc,
+            sensors: flags,
+            action_repeat,
+            max_episode_steps,
+            collision: match collision {
+                "terminate" => CollisionMode::Terminate,
+                "contact" => CollisionMode::Contact,
+                _ => {
+                    return Err(PyValueError::new_err(format!(
+                        "unknown collision mode {collision:?}; allowed: 'terminate', 'contact'"
+                    )))
+                }
+            },
+            ..Default::default()
+        };
+        if kind == ScenarioKind::HeadToHead {
+            cfg.reward.steer_change_penalty = 0.1;
+        }
+        if let Some(v) = progress_scale {
+            cfg.reward.progress_scale = v;
+        }
+        if let Some(v) = collision_penalty {
+            cfg.reward.collision_penalty = v;
+        }
+        if let Some(v) = steer_change_penalty {
+            cfg.reward.steer_change_penalty = v;
+        }
+        if let Some(v) = lidar_rays {
+            cfg.lidar.num_rays = v;
+        }
+        if let Some(v) = lidar_fov_deg {
+            cfg.lidar.fov_rad = v.to_radians();
+        }
+        if let Some(v) = lidar_range_m {
+            cfg.lidar.max_range_m = v;
+        }
+        if let Some(v) = lidar_noise_std_m {
+            cfg.lidar.noise_std_m = v;
+        }
+        let autoreset = parse_autoreset(autoreset)?;
+        let track = track.inner.clone();
+        let batch = guarded("Batch()", || {
+            py.detach(|| Batch::new(track, cfg, num_envs, seed, autoreset))
+                .map_err(sim_err)
+        })?;
+        let n = batch.num_envs();
+        Ok(PyBatch {
+            obs: ObsArrays::new(py, &batch),
+            final_obs: ObsArrays::new(py, &batch),
+            reward: PyArray1::zeros(py, n, false).unbind(),
+            terminated: PyArray1::from_vec(py, vec![false; n]).unbind(),
+            truncated: PyArray1::from_vec(py, vec![false; n]).unbind(),
+            info: InfoArrays::new(py, n),
+            final_info: InfoArrays::new(py, n),
+            infos: vec![EnvInfo::default(); n],
+            final_infos: vec![EnvInfo::default(); n],
+            batch,
+        })
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.batch.num_envs()
+    }
+
+    /// Cars per environment (ego first).
+    #[getter]
+    fn num_cars(&self) -> usize {
+        self.batch.world().num_cars()
+    }
+
+    /// LiDAR ray angles relative to the car's heading, radians.
+    #[getter]
+    fn lidar_angles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let c = &self.batch.world().cfg.lidar;
+        PyArray1::from_vec(py, (0..c.num_rays).map(|i| c.ray_angle(i)).collect())
+    }
+
+    /// LiDAR mount point ahead of the car's reference point (the rear axle center), meters.
+    #[getter]
+    fn lidar_offset(&self) -> f32 {
+        self.batch.world().cfg.lidar.mount_offset_m
+    }
+
+    /// LiDAR maximum range, meters.
+    #[getter]
+    fn lidar_range(&self) -> f32 {
+        self.batch.world().cfg.lidar.max_range_m
+    }
+
+    /// Camera image (height, width).
+    #[getter]
+    fn camera_shape(&self) -> (usize, usize) {
+        let c = &self.batch.world().cfg.camera;
+        (c.height, c.width)
+    }
+
+    /// Occupancy grid cells per side.
+    #[getter]
+    fn occupancy_cells(&self) -> usize {
+        self.batch.world().cfg.occupancy.cells
+    }
+
+    /// Names of the `state` observation's values.
+    #[getter]
+    fn state_fields(&self) -> Vec<&'static str> {
+        STATE_FIELDS.to_vec()
+    }
+
+    /// Smallest motor command.
+    #[getter]
+    fn min_motor(&self) -> f32 {
+        self.batch.world().cfg.vehicle.min_motor
+    }
+
+    /// Physics steps per agent step.
+    #[getter]
+    fn action_repeat(&self) -> u32 {
+        self.batch.world().cfg.action_repeat
+    }
+
+    /// The track.
+    #[getter]
+    fn track(&self) -> PyTrack {
+        PyTrack {
+            inner: self.batch.world().track.clone(),
+        }
+    }
+
+    /// The internal observation arrays (overwritten by every step/reset).
+    fn obs_arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.obs.dict(py)
+    }
+
+    /// The internal final-observation arrays (SAME_STEP autoreset).
+    fn final_obs_arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.final_obs.dict(py)
+    }
+
+    /// The internal info arrays.
+    fn info_arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.info.dict(py)
+    }
+
+    /// The internal final-info arrays (SAME_STEP autoreset).
+    fn final_info_arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.final_info.dict(py)
+    }
+
+    /// The internal (reward, terminated, truncated) arrays.
+    fn step_arrays<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>) {
+        (
+            self.reward.bind(py).clone(),
+            self.terminated.bind(py).clone(),
+            self.truncated.bind(py).clone(),
+        )
+    }
+
+    /// Resets environments (all, or where `mask` is true); `poses` is (num_envs, num_cars, 3) float64.
+    #[pyo3(signature = (seed = None, mask = None, poses = None))]
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        seed: Option<u64>,
+        mask: Option<PyReadonlyArray1<'_, bool>>,
+        poses: Option<PyReadonlyArray3<'_, f64>>,
+    ) -> PyResult<()> {
+        let n = self.batch.num_envs();
+        let cars = self.batch.world().num_cars();
+        let mask_vec: Option<Vec<bool>> = match &mask {
+            Some(m) => Some(m.as_array().iter().copied().collect()),
+            None => None,
+        };
+        let pose_vec: Option<Vec<CarState>> = match &poses {
+            Some(p) => {
+                let shape = p.shape();
+                if shape != [n, cars, 3] {
+                    return Err(PyValueError::new_err(format!(
+                        "poses must have shape (num_envs, num_cars, 3) = ({n}, {cars}, 3), got {shape:?}"
+                    )));
+                }
+                let a = p.as_array();
+                Some(
+                    a.outer_iter()
+                        .flat_map(|env| {
+                            env.outer_iter()
+                                .map(|c| CarState::at(c[0], c[1], c[2]))
+                                .collect::<Vec<_>>()
+                        })
+                        .collect(),
+                )
+            }
+            None => None,
+        };
+        let mut views = ObsViews::new(py, &self.obs);
+        let obs = views.buffers()?;
+        let batch = &mut self.batch;
+        let infos = &mut self.infos;
+        guarded("reset", || {
+            py.detach(|| batch.reset(seed, mask_vec.as_deref(), pose_vec.as_deref(), obs, infos))
+                .map_err(sim_err)
+        })?;
+        drop(views);
+        self.info.fill(py, &self.infos)
+    }
+
+    /// Steps all environments with `actions`, a (num_envs, 2) float32 array (motor, steering).
+    fn step(&mut self, py: Python<'_>, actions: numpy::PyReadonlyArray2<'_, f32>) -> PyResult<()> {
+        let n = self.batch.num_envs();
+        if actions.shape() != [n, 2] {
+            return Err(PyValueError::new_err(format!(
+                "actions must have shape (num_envs, 2) = ({n}, 2), got {:?}",
+                actions.shape()
+            )));
+        }
+        let acts = actions.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let mut views = ObsViews::new(py, &self.obs);
+        let mut final_views = ObsViews::new(py, &self.final_obs);
+        let mut reward = self.reward.bind(py).readwrite();
+        let mut terminated = self.terminated.bind(py).readwrite();
+        let mut truncated = self.truncated.bind(py).readwrite();
+        let bufs = StepBuffers {
+            obs: views.buffers()?,
+            reward: reward.as_slice_mut().map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
+            terminated: terminated
+                .as_slice_mut()
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
+            truncated: truncated
+                .as_slice_mut()
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
+            info: &mut self.infos,
+            final_obs: final_views.buffers()?,
+            final_info: Some(&mut self.final_infos),
+        };
+        let batch = &mut self.batch;
+        guarded("step", || py.detach(|| batch.step(acts, bufs)).map_err(sim_err))?;
+        drop((views, final_views, reward, terminated, truncated));
+        self.info.fill(py, &self.infos)?;
+        if self.batch.autoreset() == AutoReset::SameStep {
+            self.final_info.fill(py, &self.final_infos)?;
+        }
+        Ok(())
+    }
+
+    /// Per-car state of every environment: (num_envs, num_cars, 5) float64 of (x, y, yaw, speed, steer).
+    fn car_states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let rows: Vec<Vec<Vec<f64>>> = self
+            .batch
+            .envs()
+            .iter()
+            .map(|e| {
+                e.cars()
+                    .iter()
+                    .map(|c| vec![c.x, c.y, c.yaw, c.speed, c.steer])
+                    .collect()
+            })
+            .collect();
+        numpy::PyArray3::from_vec3(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Per-car progress of every environment: (num_envs, num_cars, 4) float64 of
+    /// (cumulative progress in laps, completed laps, last lap time s, best lap time s).
+    fn car_progress<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let track = &self.batch.world().track;
+        let rows: Vec<Vec<Vec<f64>>> = self
+            .batch
+            .envs()
+            .iter()
+            .map(|e| {
+                e.progress()
+                    .iter()
+                    .map(|p| {
+                        vec![
+                            p.progress_laps(track),
+                            p.laps() as f64,
+                            p.last_lap_s(),
+                            p.best_lap_s(),
+                        ]
+                    })
+                    .collect()
+            })
+            .collect();
+        numpy::PyArray3::from_vec3(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Static obstacles of environment `index`: (K, 5) float64 of (x, y, yaw, length, width).
+    fn obstacles<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let env = self.batch.envs().get(index).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "env index {index} out of range for num_envs = {}",
+                self.batch.num_envs()
+            ))
+        })?;
+        let rows: Vec<Vec<f64>> = env
+            .obstacles()
+            .iter()
+            .map(|o| {
+                vec![
+                    o.center.x as f64,
+                    o.center.y as f64,
+                    o.axis.y.atan2(o.axis.x) as f64,
+                    2.0 * o.half_length as f64,
+                    2.0 * o.half_width as f64,
+                ]
+            })
+            .collect();
+        if rows.is_empty() {
+            return Ok(PyArray2::zeros(py, [0, 5], false));
+        }
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+}
+
+/// The native module.
+#[pymodule]
+fn _racesim(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyTrack>()?;
+    m.add_class::<PyBatch>()?;
+    m.add_function(wrap_pyfunction!(list_tracks, m)?)?;
+    m.add("STATE_FIELDS", STATE_FIELDS.to_vec())?;
+    Ok(())
+}

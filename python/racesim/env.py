@@ -1,0 +1,66 @@
+"""`RaceEnv`: a single Gymnasium environment (a one-env batch with autoreset disabled)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+
+from racesim.vector import RaceVectorEnv
+
+
+class RaceEnv(gym.Env):
+    """One racing environment; takes the same options as `RaceVectorEnv` (without num_envs)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        for k in ("num_envs", "autoreset_mode"):
+            if k in kwargs:
+                raise ValueError(f"RaceEnv does not take {k!r}; use RaceVectorEnv for batches")
+        self._vec = RaceVectorEnv(1, render_mode=render_mode, autoreset_mode=AutoresetMode.DISABLED, **kwargs)
+        self.render_mode = render_mode
+        self.observation_space = self._vec.single_observation_space
+        self.action_space = self._vec.single_action_space
+        self._done = True
+
+    @property
+    def track(self):  # noqa: ANN201 - racesim.Track
+        """The track."""
+        return self._vec.track
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        if "poses" in options:
+            options["poses"] = np.asarray(options["poses"], dtype=np.float64)[None]
+        obs, info = self._vec.reset(seed=seed, options=options)
+        self._done = False
+        return {k: v[0] for k, v in obs.items()}, self._unbatch(info)
+
+    @staticmethod
+    def _unbatch(info: dict[str, Any]) -> dict[str, Any]:
+        return {k: v[0].item() for k, v in info.items() if not k.startswith("_")}
+
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float32)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,) as (motor, steering), got {a.shape}")
+        obs, reward, terminated, truncated, info = self._vec.step(a[None])
+        return (
+            {k: v[0] for k, v in obs.items()},
+            float(reward[0]),
+            bool(terminated[0]),
+            bool(truncated[0]),
+            self._unbatch(info),
+        )
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'; returning None")
+            return None
+        return self._vec.render_env(0)

@@ -1,0 +1,304 @@
+"""`RaceVectorEnv`: the native Gymnasium vector environment over the Rust batch."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from racesim._racesim import Batch, Track
+
+SENSORS = ("lidar", "camera", "occupancy", "state")
+SCENARIOS = ("single", "obstacles", "head_to_head")
+_AUTORESET = {
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.DISABLED: "disabled",
+}
+_REWARD_KEYS = ("progress_scale", "collision_penalty", "steer_change_penalty")
+_LIDAR_KEYS = {"num_rays": "lidar_rays", "fov_deg": "lidar_fov_deg",
+               "max_range_m": "lidar_range_m", "noise_std_m": "lidar_noise_std_m"}
+_SEED_MAX = 2**63
+
+
+def load_track(track: str | Track) -> Track:
+    """A shipped track by name, a track file path, or an already loaded Track."""
+    if isinstance(track, Track):
+        return track
+    if not isinstance(track, str):
+        raise TypeError(f"track must be a shipped name, a path or a racesim.Track, got {type(track)}")
+    return Track.load(track)
+
+
+def _autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
+    if isinstance(mode, AutoresetMode):
+        return mode
+    try:
+        return AutoresetMode(mode)
+    except ValueError:
+        allowed = ", ".join(m.value for m in AutoresetMode)
+        raise ValueError(f"unknown autoreset_mode {mode!r}; allowed: {allowed}") from None
+
+
+class RaceVectorEnv(VectorEnv):
+    """`num_envs` racing environments stepped together in Rust (one call per step, GIL released).
+
+    Args:
+        num_envs: number of environments.
+        track: a shipped track name (see `racesim.list_tracks()`), a track file (.toml, an
+            F1TENTH centerline .csv or map .yaml) or a `racesim.Track`.
+        scenario: "single", "obstacles" (5 static car-shaped obstacles) or "head_to_head"
+            (a waypoint-follower opponent 3 m ahead).
+        sensors: observed sensors, any of "lidar", "camera", "occupancy", "state".
+        action_repeat: physics steps (10 ms each) per agent step, the action held.
+        max_episode_steps: time limit in physics steps (2000 = 20 s); reaching it truncates.
+        reward: overrides of the reward terms: progress_scale (100), collision_penalty (-1),
+            steer_change_penalty (0; 0.1 in head_to_head).
+        seed: seed of the environments' random streams (`reset(seed=...)` reseeds).
+        render_mode: None or "rgb_array" (top-down frames).
+        autoreset_mode: Gymnasium's NEXT_STEP (default), SAME_STEP or DISABLED.
+        copy: return copies of the observation arrays (default). With `copy=False` the
+            arrays returned are the simulator's own buffers, overwritten by the next step.
+        num_obstacles, opponents, opponent_gap_m, start ("grid"/"random"), collision
+            ("terminate"/"contact"), lidar (dict of num_rays, fov_deg, max_range_m, noise_std_m):
+            scenario and sensor options.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        track: str | Track = "training",
+        scenario: str = "single",
+        sensors: Sequence[str] = ("lidar",),
+        action_repeat: int = 1,
+        max_episode_steps: int = 2000,
+        reward: dict[str, float] | None = None,
+        seed: int | None = None,
+        render_mode: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        copy: bool = True,
+        num_obstacles: int | None = None,
+        opponents: Sequence[str] | None = None,
+        opponent_gap_m: float | None = None,
+        start: str | None = None,
+        collision: str = "terminate",
+        lidar: dict[str, float] | None = None,
+    ) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if isinstance(sensors, str):
+            sensors = (sensors,)
+        sensors = tuple(sensors)
+        for s in sensors:
+            if s not in SENSORS:
+                raise ValueError(f"unknown sensor {s!r}; allowed: {', '.join(SENSORS)}")
+        if not sensors:
+            raise ValueError(f"sensors must name at least one of {', '.join(SENSORS)}")
+        if scenario not in SCENARIOS:
+            raise ValueError(f"unknown scenario {scenario!r}; allowed: {', '.join(SCENARIOS)}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"unknown render_mode {render_mode!r}; allowed: None, 'rgb_array'")
+        for name, v in (("action_repeat", action_repeat), ("max_episode_steps", max_episode_steps)):
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        reward = dict(reward or {})
+        for k in reward:
+            if k not in _REWARD_KEYS:
+                raise ValueError(f"unknown reward term {k!r}; allowed: {', '.join(_REWARD_KEYS)}")
+        lidar = dict(lidar or {})
+        for k in lidar:
+            if k not in _LIDAR_KEYS:
+                raise ValueError(f"unknown lidar option {k!r}; allowed: {', '.join(_LIDAR_KEYS)}")
+        mode = _autoreset_mode(autoreset_mode)
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.render_mode = render_mode
+        self.sensors = sensors
+        self.copy = copy
+        self._seed = 0 if seed is None else self._check_seed(seed)
+        self.track = load_track(track)
+        self._batch = Batch(
+            self.track,
+            int(num_envs),
+            seed=self._seed,
+            scenario=scenario,
+            sensors=list(sensors),
+            action_repeat=int(action_repeat),
+            max_episode_steps=int(max_episode_steps),
+            autoreset=_AUTORESET[mode],
+            collision=collision,
+            start=start,
+            num_obstacles=num_obstacles,
+            opponents=None if opponents is None else list(opponents),
+            opponent_gap_m=opponent_gap_m,
+            **{k: float(v) for k, v in reward.items()},
+            **{_LIDAR_KEYS[k]: (int(v) if k == "num_rays" else float(v)) for k, v in lidar.items()},
+        )
+        self.num_envs = int(num_envs)
+        self.scenario = scenario
+        self.action_repeat = int(action_repeat)
+        self.max_episode_steps = int(max_episode_steps)
+        self.single_observation_space = self._make_obs_space()
+        self.single_action_space = gym.spaces.Box(
+            low=np.array([self._batch.min_motor, -1.0], dtype=np.float32),
+            high=np.array([1.0, 1.0], dtype=np.float32),
+            dtype=np.float32,
+        )
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._obs = dict(self._batch.obs_arrays())
+        self._final_obs = dict(self._batch.final_obs_arrays())
+        self._info = dict(self._batch.info_arrays())
+        self._final_info = dict(self._batch.final_info_arrays())
+        self._reward, self._terminated, self._truncated = self._batch.step_arrays()
+        self._all = np.ones(self.num_envs, dtype=bool)
+        self._np_random_seed = self._seed
+
+    # ----- spaces -------------------------------------------------------------------------
+    @property
+    def lidar_angles(self) -> np.ndarray:
+        """LiDAR ray angles relative to the car's heading, radians (first -135 deg, last +135 deg)."""
+        return self._batch.lidar_angles
+
+    @property
+    def lidar_offset(self) -> float:
+        """LiDAR mount point ahead of the car's reference point (rear axle center), meters."""
+        return self._batch.lidar_offset
+
+    @property
+    def num_cars(self) -> int:
+        """Cars per environment, the ego first."""
+        return self._batch.num_cars
+
+    def _make_obs_space(self) -> gym.spaces.Dict:
+        spaces: dict[str, gym.spaces.Space] = {}
+        b = self._batch
+        if "lidar" in self.sensors:
+            n = len(b.lidar_angles)
+            spaces["lidar"] = gym.spaces.Box(0.0, b.lidar_range, (n,), np.float32)
+        if "camera" in self.sensors:
+            h, w = b.camera_shape
+            spaces["camera"] = gym.spaces.Box(0, 255, (h, w, 3), np.uint8)
+        if "occupancy" in self.sensors:
+            c = b.occupancy_cells
+            spaces["occupancy"] = gym.spaces.Box(0, 1, (c, c), np.uint8)
+        if "state" in self.sensors:
+            spaces["state"] = gym.spaces.Box(-np.inf, np.inf, (len(b.state_fields),), np.float32)
+        return gym.spaces.Dict(spaces)
+
+    # ----- helpers ------------------------------------------------------------------------
+    @staticmethod
+    def _check_seed(seed: Any) -> int:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < _SEED_MAX:
+            raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
+        return int(seed)
+
+    def _observation(self, arrays: dict[str, np.ndarray], copy: bool) -> dict[str, np.ndarray]:
+        return {k: (arrays[k].copy() if copy else arrays[k]) for k in self.single_observation_space}
+
+    def _infos(self, arrays: dict[str, np.ndarray], mask: np.ndarray, copy: bool = True) -> dict[str, Any]:
+        infos: dict[str, Any] = {}
+        for k, v in arrays.items():
+            infos[k] = v.copy() if copy else v
+            infos["_" + k] = mask
+        return infos
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        a = np.asarray(actions)
+        if a.dtype.kind not in "fiu":
+            raise TypeError(f"actions must be a numeric array of shape ({self.num_envs}, 2), got dtype {a.dtype}")
+        if a.shape != (self.num_envs, 2):
+            raise ValueError(
+                f"actions must have shape (num_envs, 2) = ({self.num_envs}, 2) as (motor, steering), got {a.shape}"
+            )
+        return np.ascontiguousarray(a, dtype=np.float32)
+
+    # ----- Gymnasium API ------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Resets all environments (or those in `options["reset_mask"]`).
+
+        `seed` reseeds every environment's stream (an int, or a list whose first entry is used
+        as the base seed); `options["poses"]` places the cars: (num_envs, num_cars, 3) float64
+        of (x, y, yaw) in world meters and radians, the ego first.
+        """
+        if isinstance(seed, (list, tuple)):
+            seed = seed[0] if seed else None
+        if seed is not None:
+            seed = self._check_seed(seed)
+            self._np_random_seed = seed
+        options = dict(options or {})
+        unknown = set(options) - {"reset_mask", "poses"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: 'reset_mask', 'poses'")
+        mask = options.get("reset_mask")
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f"reset_mask must be a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}"
+                )
+        poses = options.get("poses")
+        if poses is not None:
+            poses = np.ascontiguousarray(poses, dtype=np.float64)
+            if not np.all(np.isfinite(poses)):
+                raise ValueError("reset poses must be finite")
+        self._batch.reset(seed=seed, mask=mask, poses=poses)
+        info_mask = self._all if mask is None else mask
+        return self._observation(self._obs, self.copy), self._infos(self._info, info_mask)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Steps every environment with `actions` of shape (num_envs, 2): (motor, steering).
+
+        Finite out-of-range actions are clipped into the action box; NaN or infinite ones raise.
+        """
+        self._batch.step(self._check_actions(actions))
+        copy = self.copy
+        obs = self._observation(self._obs, copy)
+        reward = self._reward.astype(np.float64)
+        terminated = self._terminated.copy() if copy else self._terminated
+        truncated = self._truncated.copy() if copy else self._truncated
+        infos = self._infos(self._info, self._all, copy)
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
+            done = np.logical_or(self._terminated, self._truncated)
+            if done.any():
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for i in np.flatnonzero(done):
+                    final_obs[i] = {k: self._final_obs[k][i].copy() for k in self.single_observation_space}
+                infos["final_obs"] = final_obs
+                infos["_final_obs"] = done.copy()
+                infos["final_info"] = self._infos(self._final_info, done.copy())
+                infos["_final_info"] = done.copy()
+        return obs, reward, terminated, truncated, infos
+
+    def car_states(self) -> np.ndarray:
+        """(num_envs, num_cars, 5) float64: x, y, yaw, speed, steer of every car, the ego first."""
+        return self._batch.car_states()
+
+    def car_progress(self) -> np.ndarray:
+        """(num_envs, num_cars, 4) float64: progress (laps), completed laps, last and best lap time (s)."""
+        return self._batch.car_progress()
+
+    def render_env(self, index: int = 0) -> np.ndarray:
+        """Top-down RGB frame (H, W, 3) uint8 of environment `index`."""
+        if not 0 <= index < self.num_envs:
+            raise ValueError(f"env index {index} out of range for num_envs = {self.num_envs}")
+        return self._batch.render(index)
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One top-down frame per environment (like SyncVectorEnv), when render_mode is "rgb_array"."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'; returning None")
+            return None
+        return tuple(self.render_env(i) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release: the Rust batch is freed with this object."""
