@@ -37,11 +37,12 @@ def load_track(track: str | Track) -> Track:
 def _autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
     if isinstance(mode, AutoresetMode):
         return mode
-    try:
-        return AutoresetMode(mode)
-    except ValueError:
+    by_name = {m.value.lower(): m for m in AutoresetMode}
+    key = str(mode).replace("_", "").lower()
+    if key not in by_name:
         allowed = ", ".join(m.value for m in AutoresetMode)
-        raise ValueError(f"unknown autoreset_mode {mode!r}; allowed: {allowed}") from None
+        raise ValueError(f"unknown autoreset_mode {mode!r}; allowed: {allowed} (or snake_case)")
+    return by_name[key]
 
 
 class RaceVectorEnv(VectorEnv):
@@ -66,6 +67,9 @@ class RaceVectorEnv(VectorEnv):
         num_obstacles, opponents, opponent_gap_m, start ("grid"/"random"), collision
             ("terminate"/"contact"), lidar (dict of num_rays, fov_deg, max_range_m, noise_std_m):
             scenario and sensor options.
+        normalized_actions: expose the action space as Box([-1, -1], [1, 1]) (the symmetric
+            space RL libraries and Gymnasium's checker recommend), mapped affinely onto the
+            paper's motor range [0.005, 1]; steering is unchanged. Default: the paper's box.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -89,6 +93,7 @@ class RaceVectorEnv(VectorEnv):
         start: str | None = None,
         collision: str = "terminate",
         lidar: dict[str, float] | None = None,
+        normalized_actions: bool = False,
     ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -144,8 +149,10 @@ class RaceVectorEnv(VectorEnv):
         self.action_repeat = int(action_repeat)
         self.max_episode_steps = int(max_episode_steps)
         self.single_observation_space = self._make_obs_space()
+        self.normalized_actions = bool(normalized_actions)
+        motor_low = -1.0 if self.normalized_actions else self._batch.min_motor
         self.single_action_space = gym.spaces.Box(
-            low=np.array([self._batch.min_motor, -1.0], dtype=np.float32),
+            low=np.array([motor_low, -1.0], dtype=np.float32),
             high=np.array([1.0, 1.0], dtype=np.float32),
             dtype=np.float32,
         )
@@ -188,8 +195,27 @@ class RaceVectorEnv(VectorEnv):
             c = b.occupancy_cells
             spaces["occupancy"] = gym.spaces.Box(0, 1, (c, c), np.uint8)
         if "state" in self.sensors:
-            spaces["state"] = gym.spaces.Box(-np.inf, np.inf, (len(b.state_fields),), np.float32)
+            spaces["state"] = self._state_space()
         return gym.spaces.Dict(spaces)
+
+    def _state_space(self) -> gym.spaces.Box:
+        """Finite bounds for each of `racesim.STATE_FIELDS`."""
+        b = self._batch
+        pts = np.concatenate(self.track.walls)
+        margin = 50.0  # meters around the walls' bounding box (a car placed off the track)
+        lo_xy, hi_xy = pts.min(0) - margin, pts.max(0) + margin
+        max_yaw_rate = b.max_speed_mps * np.tan(b.max_steer_rad) / b.wheelbase_m
+        bounds = {
+            "x_m": (lo_xy[0], hi_xy[0]),
+            "y_m": (lo_xy[1], hi_xy[1]),
+            "yaw_rad": (-np.pi, np.pi),
+            "speed_mps": (0.0, b.max_speed_mps),
+            "steer_rad": (-b.max_steer_rad, b.max_steer_rad),
+            "yaw_rate_radps": (-max_yaw_rate, max_yaw_rate),
+            "track_fraction": (0.0, 1.0),
+        }
+        lo, hi = zip(*(bounds[f] for f in b.state_fields), strict=True)
+        return gym.spaces.Box(np.array(lo, np.float32), np.array(hi, np.float32), dtype=np.float32)
 
     # ----- helpers ------------------------------------------------------------------------
     @staticmethod
@@ -216,7 +242,11 @@ class RaceVectorEnv(VectorEnv):
             raise ValueError(
                 f"actions must have shape (num_envs, 2) = ({self.num_envs}, 2) as (motor, steering), got {a.shape}"
             )
-        return np.ascontiguousarray(a, dtype=np.float32)
+        a = np.array(a, dtype=np.float32, order="C")
+        if self.normalized_actions:
+            lo = self._batch.min_motor
+            a[:, 0] = lo + (a[:, 0] + 1.0) * (0.5 * (1.0 - lo))
+        return a
 
     # ----- Gymnasium API ------------------------------------------------------------------
     def reset(

@@ -570,6 +570,24 @@ impl PyBatch {
         self.batch.world().cfg.vehicle.min_motor
     }
 
+    /// Top speed, m/s.
+    #[getter]
+    fn max_speed_mps(&self) -> f32 {
+        self.batch.world().cfg.vehicle.max_speed_mps
+    }
+
+    /// Largest steering angle, radians.
+    #[getter]
+    fn max_steer_rad(&self) -> f32 {
+        self.batch.world().cfg.vehicle.max_steer_rad
+    }
+
+    /// Wheelbase, meters.
+    #[getter]
+    fn wheelbase_m(&self) -> f32 {
+        self.batch.world().cfg.vehicle.wheelbase_m
+    }
+
     /// Physics steps per agent step.
     #[getter]
     fn action_repeat(&self) -> u32 {

@@ -1,0 +1,271 @@
+"""Gymnasium semantics of racesim's vector and single environments."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import racesim
+from racesim.vector import RaceVectorEnv
+
+FAST = dict(lidar={"num_rays": 109})  # a coarse scan keeps these tests quick
+CRASH = np.array([1.0, 1.0], np.float32)  # full throttle, full left: into a wall within seconds
+CREEP = np.array([0.005, 0.0], np.float32)
+
+
+def crash_actions(n: int) -> np.ndarray:
+    return np.tile(CRASH, (n, 1))
+
+
+def run_until_done(env: RaceVectorEnv, actions: np.ndarray, limit: int = 400):
+    for _ in range(limit):
+        out = env.step(actions)
+        if np.any(out[2] | out[3]):
+            return out
+    raise AssertionError("no episode ended")
+
+
+@pytest.mark.parametrize(
+    "sensors",
+    [
+        c
+        for r in range(1, 5)
+        for c in itertools.combinations(("lidar", "camera", "occupancy", "state"), r)
+    ],
+)
+def test_spaces_match_observations(sensors):
+    env = RaceVectorEnv(3, sensors=sensors, seed=1, **FAST)
+    obs, info = env.reset(seed=1)
+    assert set(obs) == set(sensors)
+    assert env.observation_space.contains(obs)
+    for k, space in env.single_observation_space.items():
+        assert obs[k].shape == (3, *space.shape) and obs[k].dtype == space.dtype
+    obs, *_ = env.step(env.action_space.sample())
+    assert env.observation_space.contains(obs)
+    assert env.single_action_space.low.tolist() == [pytest.approx(0.005), -1.0]
+    assert env.single_action_space.high.tolist() == [1.0, 1.0]
+
+
+def test_lidar_geometry_is_exposed():
+    env = RaceVectorEnv(1)
+    a = env.lidar_angles
+    assert a.shape == (1080,)
+    assert a[0] == pytest.approx(-np.deg2rad(135)) and a[-1] == pytest.approx(np.deg2rad(135))
+    assert np.allclose(np.diff(a), np.deg2rad(270) / 1079, atol=1e-6)
+    assert 0.1 < env.lidar_offset < 0.5  # at the front of the car, not at the rear axle
+    assert env.single_observation_space["lidar"].high.max() == pytest.approx(15.0)
+
+
+def test_next_step_autoreset_returns_reset_observation_and_ignores_action():
+    env = RaceVectorEnv(2, sensors=("lidar", "state"), seed=3, **FAST)
+    env.reset(seed=3)
+    _, _, term, trunc, info = run_until_done(env, crash_actions(2))
+    done = term | trunc
+    assert term[done].all() and not trunc.any(), "a crash terminates, it does not truncate"
+    assert info["collision"][done].all()
+    obs, reward, term2, trunc2, info2 = env.step(crash_actions(2))
+    assert np.all(reward[done] == 0.0)
+    assert not term2[done].any() and not trunc2[done].any()
+    assert np.all(info2["agent_steps"][done] == 0)
+    speed = racesim.STATE_FIELDS.index("speed_mps")
+    assert np.all(obs["state"][done, speed] == 0.0), "the action was ignored: the car is at rest"
+
+
+def test_same_step_autoreset_puts_final_observation_in_infos():
+    env = RaceVectorEnv(
+        2, sensors=("lidar", "state"), seed=4, autoreset_mode=AutoresetMode.SAME_STEP, **FAST
+    )
+    assert env.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    env.reset(seed=4)
+    obs, _, term, trunc, info = run_until_done(env, crash_actions(2))
+    done = term | trunc
+    assert np.array_equal(info["_final_obs"], done) and np.array_equal(info["_final_info"], done)
+    for i in np.flatnonzero(done):
+        final = info["final_obs"][i]
+        assert env.single_observation_space.contains(final)
+        assert not np.array_equal(final["state"], obs["state"][i]), "main obs is the reset one"
+        assert info["final_info"]["collision"][i]
+        assert info["final_info"]["agent_steps"][i] > 0
+        assert info["agent_steps"][i] == 0
+    for i in np.flatnonzero(~done):
+        assert info["final_obs"][i] is None
+
+
+def test_disabled_autoreset_with_reset_mask_resets_only_masked_envs():
+    env = RaceVectorEnv(3, sensors=("state",), seed=5, autoreset_mode="disabled")
+    env.reset(seed=5)
+    for _ in range(10):
+        env.step(np.tile(CREEP, (3, 1)))
+    before = env.car_states()
+    mask = np.array([True, False, True])
+    obs, info = env.reset(options={"reset_mask": mask})
+    after = env.car_states()
+    assert np.array_equal(info["_agent_steps"], mask)
+    assert np.array_equal(after[1], before[1]), "unmasked env untouched"
+    assert info["agent_steps"][1] == 10 and info["agent_steps"][0] == 0
+
+
+def test_time_limit_truncates_not_terminates():
+    env = RaceVectorEnv(2, sensors=("state",), max_episode_steps=40, action_repeat=4, seed=0)
+    env.reset(seed=0)
+    for t in range(1, 11):
+        _, _, term, trunc, info = env.step(np.tile(CREEP, (2, 1)))
+        assert trunc.all() == (t == 10) and not term.any()
+    assert info["time"][0] == pytest.approx(0.4)
+
+
+def test_same_seed_same_trajectory_bit_for_bit():
+    def rollout(seed):
+        env = RaceVectorEnv(
+            4, scenario="obstacles", sensors=("lidar", "state"), seed=seed, **FAST
+        )
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(0)
+        traj = [obs["lidar"].copy()]
+        for _ in range(60):
+            a = np.stack([rng.uniform(0.2, 1, 4), rng.uniform(-1, 1, 4)], 1).astype(np.float32)
+            obs, r, *_ = env.step(a)
+            traj += [obs["lidar"].copy(), obs["state"].copy(), r.copy()]
+        return traj
+
+    a, b, c = rollout(7), rollout(7), rollout(8)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
+
+
+def test_returned_observations_are_copies_unless_copy_false():
+    env = RaceVectorEnv(1, sensors=("state",))
+    obs, _ = env.reset(seed=0)
+    kept = obs["state"]
+    snapshot = kept.copy()
+    env.step(np.array([[1.0, 0.0]], np.float32))
+    assert np.array_equal(kept, snapshot)
+    fast = RaceVectorEnv(1, sensors=("state",), copy=False)
+    obs, _ = fast.reset(seed=0)
+    kept = obs["state"]
+    obs2, *_ = fast.step(np.array([[1.0, 0.0]], np.float32))
+    assert obs2["state"] is kept, "copy=False hands out the simulator's own buffer"
+
+
+def test_poses_option_places_cars():
+    env = RaceVectorEnv(2, scenario="head_to_head", sensors=("state",))
+    track = env.track
+    x0, y0, yaw0 = track.pose_at(10.0)
+    x1, y1, yaw1 = track.pose_at(14.0)
+    poses = np.array([[[x0, y0, yaw0], [x1, y1, yaw1]]] * 2)
+    obs, _ = env.reset(seed=0, options={"poses": poses})
+    states = env.car_states()
+    assert np.allclose(states[:, :, :3], poses, atol=1e-9)
+    assert np.allclose(obs["state"][:, :2], [[x0, y0]] * 2, atol=1e-4)
+    with pytest.raises(ValueError, match=r"poses must have shape \(num_envs, num_cars, 3\)"):
+        env.reset(options={"poses": poses[:, :1]})
+
+
+def test_single_env_passes_gymnasium_checker_without_warnings():
+    sensors = ("lidar", "camera", "occupancy", "state")
+    env = racesim.RaceEnv(sensors=sensors, scenario="obstacles", normalized_actions=True, **FAST)
+    assert env.action_space.low.tolist() == [-1.0, -1.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env)
+    # The paper's action box (motor from 0.005) draws only the checker's recommendation to
+    # use a symmetric box, nothing else.
+    paper = racesim.RaceEnv(sensors=sensors, scenario="obstacles", **FAST)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(paper)
+    assert [str(w.message) for w in caught if "symmetric" not in str(w.message)] == []
+
+
+def test_normalized_actions_map_onto_the_motor_range():
+    env = RaceVectorEnv(2, sensors=("state",), normalized_actions=True, seed=0)
+    env.reset(seed=0)
+    for _ in range(100):
+        env.step(np.array([[1.0, 0.0], [-1.0, 0.0]], np.float32))
+    speed = env.car_states()[:, 0, 3]
+    assert speed[0] > 4.0, "action +1 is full motor (5 m/s target)"
+    assert speed[1] == pytest.approx(0.005 * 5.0, rel=1e-3), "action -1 is the minimum motor"
+
+
+def test_registered_ids_make_and_make_vec():
+    env = gym.make("racesim/Race-v0", sensors=("lidar",))
+    assert isinstance(env.unwrapped, racesim.RaceEnv)
+    obs, _ = env.reset(seed=0)
+    assert obs["lidar"].shape == (1080,)
+    venv = gym.make_vec("racesim/Race-v0", num_envs=5, sensors=("state",))
+    assert isinstance(venv, RaceVectorEnv) and venv.num_envs == 5
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        (dict(track="no_such_track"), ValueError, r"unknown track \"no_such_track\".*training"),
+        (dict(sensors=("lidar", "radar")), ValueError, r"unknown sensor 'radar'; allowed: lidar"),
+        (dict(scenario="drag_race"), ValueError, r"unknown scenario 'drag_race'; allowed: single"),
+        (dict(action_repeat=0), ValueError, r"action_repeat must be a positive integer, got 0"),
+        (dict(num_envs=0), ValueError, r"num_envs must be a positive integer, got 0"),
+        (
+            dict(opponents=["banana"], scenario="head_to_head"),
+            ValueError,
+            r"unknown driver \"banana\"",
+        ),
+        (dict(reward={"speed_bonus": 1.0}), ValueError, r"unknown reward term 'speed_bonus'"),
+        (dict(lidar={"num_rays": 0}), ValueError, r"num_rays"),
+        (dict(track="/nonexistent/dir/map.yaml"), OSError, r"/nonexistent/dir/map.yaml"),
+    ],
+)
+def test_bad_construction_raises_clear_errors(kwargs, error, match):
+    kwargs = {"num_envs": 1, **kwargs}
+    with pytest.raises(error, match=match):
+        RaceVectorEnv(**kwargs)
+
+
+def test_bad_actions_raise_clear_errors():
+    env = RaceVectorEnv(2, sensors=("state",))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(num_envs, 2\) = \(2, 2\).*got \(2,\)"):
+        env.step(np.zeros(2, np.float32))
+    with pytest.raises(TypeError, match="numeric array"):
+        env.step(np.array([["a", "b"], ["c", "d"]]))
+    with pytest.raises(ValueError, match=r"env 1 steering is NaN"):
+        env.step(np.array([[0.5, 0.0], [0.5, np.nan]], np.float32))
+    with pytest.raises(ValueError, match="reset_mask must be a bool array"):
+        env.reset(options={"reset_mask": [1, 0]})
+    with pytest.raises(ValueError, match="unknown reset options"):
+        env.reset(options={"teleport": True})
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        env.reset(seed=-1)
+    # Finite out-of-range actions are clipped, not rejected.
+    env.step(np.array([[7.0, -7.0], [-7.0, 7.0]], np.float32))
+    states = env.car_states()
+    assert np.all(np.abs(states[:, 0, 4]) <= np.deg2rad(24) + 1e-9)
+
+
+def test_track_api():
+    names = racesim.list_tracks()
+    assert {"training", "head_to_head"} <= set(names) and len(names) >= 4
+    t = racesim.Track.load("training")
+    assert t.name == "training" and t.length_m >= 80
+    assert all(w.ndim == 2 and w.shape[1] == 2 and w.dtype == np.float64 for w in t.walls)
+    c, w = t.centerline, t.widths
+    assert c.shape[1] == 2 and w.shape == c.shape
+    for s in (0.0, 12.5, 40.0, t.length_m - 1.0):
+        x, y, _ = t.pose_at(s)
+        assert t.progress(x, y) == pytest.approx(s / t.length_m, abs=1e-4)
+
+
+def test_bench_smoke_prints_json(capsys):
+    from racesim import bench
+
+    args = ["--configs", "lidar", "--num-envs", "1,2", "--seconds", "0.05", "--json"]
+    assert bench.main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["num_envs"] for r in out["results"]] == [1, 2]
+    assert all(r["config"] == "lidar" and r["env_steps_per_s"] > 0 for r in out["results"])
