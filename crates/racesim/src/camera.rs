@@ -1,1 +1,782 @@
-//! (placeholder: filled in by the camera/scenarios issue)
+//! First-person RGB camera: an exact pinhole view of a 2.5D world.
+//!
+//! The world: a vertical wall of `wall_height_m` on every wall segment (seen from
+//! the drivable side only), every other car or obstacle as a box of
+//! `car_height_m`, a flat checkered floor and a plain sky. One ray per column
+//! through the column's pixel center finds the nearest wall exactly; each body
+//! is intersected exactly (slab test) in every column it can cover; rows are
+//! then filled front to back, so a wall shows above a nearer, lower car, and a
+//! car roof shows when the eye is above it. Floor rows are floor-cast per pixel.
+//!
+//! Speed: walls are found by an angular sweep over a per-cell list of the wall
+//! segments potentially visible from that cell (built once per track by casting
+//! rays from points on each cell's boundary: a line of sight from inside a cell
+//! leaves it through its boundary), each segment projected to the columns it
+//! spans and tested exactly there. A column the sweep leaves empty (or an eye
+//! outside every listed cell) falls back to an exact grid traversal.
+
+use crate::config::CameraConfig;
+use crate::error::SimError;
+use crate::geometry::{cross, Obb, Segment, SegmentGrid};
+use crate::track::Track;
+use parry2d::math::Vector;
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Widest image [`Camera`] accepts, pixels (per-column scratch lives on the stack).
+pub const MAX_WIDTH_PX: usize = 512;
+/// Most bodies nearer than the wall drawn in one column (the nearest are kept).
+const MAX_COLUMN_BODIES: usize = 16;
+/// Most bodies whose column ranges are culled per frame; further bodies test every column.
+const MAX_CULLED_BODIES: usize = 64;
+/// Wall-chain neighbours added either side of every sampled visible segment.
+const CHAIN_DILATION: usize = 2;
+
+/// Distance along the unit ray `origin + t * dir` to `seg`, symmetric in the
+/// segment's endpoints: swapping `a` and `b` gives a bit-identical result, so a
+/// mirrored world (whose walls are re-reversed) renders as the exact mirror image.
+#[inline(always)]
+fn ray_segment_sym(origin: Vector, dir: Vector, seg: &Segment) -> Option<f32> {
+    let pa = seg.a - origin;
+    let pb = seg.b - origin;
+    let sa = cross(pa, dir);
+    let sb = cross(pb, dir);
+    if (sa > 0.0 && sb > 0.0) || (sa < 0.0 && sb < 0.0) || sa == sb {
+        return None;
+    }
+    let ta = pa.dot(dir);
+    let tb = pb.dot(dir);
+    // Hit point a + w (b - a) with w = sa / (sa - sb): t = (ta sb - tb sa) / (sb - sa).
+    let t = (ta * sb - tb * sa) / (sb - sa);
+    (t >= 0.0).then_some(t)
+}
+
+/// Exact nearest hit of the ray on the walls listed in `grid` (Amanatides-Woo traversal).
+pub(crate) fn cast_grid(
+    grid: &SegmentGrid,
+    segments: &[Segment],
+    origin: Vector,
+    dir: Vector,
+) -> Option<(f32, u32)> {
+    let cell = grid.cell_m;
+    let lo = grid.origin;
+    let hi = lo + Vector::new(grid.nx as f32 * cell, grid.ny as f32 * cell);
+    // Clip the ray to the grid's box.
+    let (mut t0, mut t1) = (0.0f32, f32::INFINITY);
+    for (o, d, l, h) in [(origin.x, dir.x, lo.x, hi.x), (origin.y, dir.y, lo.y, hi.y)] {
+        if d.abs() < 1e-12 {
+            if o < l || o > h {
+                return None;
+            }
+        } else {
+            let (a, b) = ((l - o) / d, (h - o) / d);
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        }
+    }
+    if t0 > t1 {
+        return None;
+    }
+    let p = origin + dir * t0;
+    let (mut cx, mut cy) = grid.cell_clamped(p);
+    let step_x: isize = if dir.x >= 0.0 { 1 } else { -1 };
+    let step_y: isize = if dir.y >= 0.0 { 1 } else { -1 };
+    let next_boundary = |c: usize, step: isize, o: f32| -> f32 {
+        let k = if step > 0 { c + 1 } else { c };
+        o + k as f32 * cell
+    };
+    let inv = |d: f32| if d.abs() < 1e-12 { f32::INFINITY } else { 1.0 / d };
+    let (ix, iy) = (inv(dir.x), inv(dir.y));
+    let mut tmax_x = if ix.is_finite() {
+        (next_boundary(cx, step_x, lo.x) - origin.x) * ix
+    } else {
+        f32::INFINITY
+    };
+    let mut tmax_y = if iy.is_finite() {
+        (next_boundary(cy, step_y, lo.y) - origin.y) * iy
+    } else {
+        f32::INFINITY
+    };
+    let (dtx, dty) = (cell * ix.abs(), cell * iy.abs());
+    let mut best: Option<(f32, u32)> = None;
+    loop {
+        for &i in grid.cell(cy * grid.nx + cx) {
+            if let Some(t) = ray_segment_sym(origin, dir, &segments[i as usize]) {
+                if best.is_none_or(|(bt, _)| t < bt) {
+                    best = Some((t, i));
+                }
+            }
+        }
+        let t_exit = tmax_x.min(tmax_y);
+        if let Some((bt, _)) = best {
+            if bt <= t_exit {
+                return best;
+            }
+        }
+        if t_exit > t1 {
+            return best;
+        }
+        if tmax_x < tmax_y {
+            let n = cx as isize + step_x;
+            if n < 0 || n >= grid.nx as isize {
+                return best;
+            }
+            cx = n as usize;
+            tmax_x += dtx;
+        } else {
+            let n = cy as isize + step_y;
+            if n < 0 || n >= grid.ny as isize {
+                return best;
+            }
+            cy = n as usize;
+            tmax_y += dty;
+        }
+    }
+}
+
+/// Per-cell lists of potentially visible wall segments (CSR), over the drivable corridor.
+#[derive(Clone, Debug)]
+struct VisibilityLists {
+    origin: Vector,
+    cell_m: f32,
+    nx: usize,
+    ny: usize,
+    /// `u32::MAX` for a cell without a list, else the start of its list in `indices`.
+    offsets: Vec<u32>,
+    ends: Vec<u32>,
+    indices: Vec<u32>,
+}
+
+impl VisibilityLists {
+    fn list(&self, p: Vector) -> Option<&[u32]> {
+        let q = (p - self.origin) / self.cell_m;
+        if !(q.x >= 0.0 && q.y >= 0.0 && q.x < self.nx as f32 && q.y < self.ny as f32) {
+            return None;
+        }
+        let c = q.y as usize * self.nx + q.x as usize;
+        let start = self.offsets[c];
+        (start != u32::MAX).then(|| &self.indices[start as usize..self.ends[c] as usize])
+    }
+}
+
+/// One body hit in one column: entry/exit distances along the ray, and its face color.
+#[derive(Clone, Copy)]
+struct BodyHit {
+    t_in: f32,
+    t_out: f32,
+    side: [u8; 3],
+    roof: [u8; 3],
+}
+
+/// The first-person camera of one track; built once, shared via `Arc`.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    cfg: CameraConfig,
+    segments: Vec<Segment>,
+    /// Per segment: stripes measured along x (`false`) or y (`true`), whichever it spans more.
+    stripe_along_y: Vec<bool>,
+    grid: SegmentGrid,
+    vis: VisibilityLists,
+    focal_px: f32,
+    /// Per column: lateral tangent `u_c = (W/2 - c - 0.5) / f` of its ray (positive = left).
+    col_u: Vec<f32>,
+    /// Per column: `1 / sqrt(1 + u_c^2)`, forward depth per unit of ray length.
+    col_cos: Vec<f32>,
+    /// Per row: forward depth of the floor seen at the row's pixel center (infinite above the horizon).
+    row_floor_z: Vec<f32>,
+}
+
+fn check_positive(name: &str, v: f32) -> Result<(), SimError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::Config(format!(
+            "camera {name} must be positive and finite, got {v}"
+        )))
+    }
+}
+
+impl Camera {
+    /// Validates `cfg` and precomputes the per-cell visibility lists of `track`.
+    pub fn new(track: &Track, cfg: CameraConfig) -> Result<Camera, SimError> {
+        if cfg.width_px == 0 || cfg.width_px > MAX_WIDTH_PX {
+            return Err(SimError::Config(format!(
+                "camera width_px must be in 1..={MAX_WIDTH_PX}, got {}",
+                cfg.width_px
+            )));
+        }
+        if cfg.height_px == 0 || cfg.height_px > 4096 {
+            return Err(SimError::Config(format!(
+                "camera height_px must be in 1..=4096, got {}",
+                cfg.height_px
+            )));
+        }
+        if !(cfg.fov_horizontal_rad > 0.0 && cfg.fov_horizontal_rad < 3.0) {
+            return Err(SimError::Config(format!(
+                "camera fov_horizontal_rad must be in (0, 3.0) radians, got {}",
+                cfg.fov_horizontal_rad
+            )));
+        }
+        if !cfg.mount_offset_m.is_finite() {
+            return Err(SimError::Config(format!(
+                "camera mount_offset_m must be finite, got {}",
+                cfg.mount_offset_m
+            )));
+        }
+        check_positive("mount_height_m", cfg.mount_height_m)?;
+        check_positive("wall_height_m", cfg.wall_height_m)?;
+        check_positive("car_height_m", cfg.car_height_m)?;
+        check_positive("near_m", cfg.near_m)?;
+        check_positive("shade_distance_m", cfg.shade_distance_m)?;
+        check_positive("floor_tile_m", cfg.floor_tile_m)?;
+        check_positive("visibility_cell_m", cfg.visibility_cell_m)?;
+        if cfg.mount_height_m >= cfg.wall_height_m {
+            return Err(SimError::Config(format!(
+                "camera mount_height_m ({}) must be below wall_height_m ({}): walls behind the nearest one are not drawn",
+                cfg.mount_height_m, cfg.wall_height_m
+            )));
+        }
+        if !(cfg.wall_stripe_m.is_finite() && cfg.wall_stripe_m >= 0.0) {
+            return Err(SimError::Config(format!(
+                "camera wall_stripe_m must be >= 0 (0 disables stripes), got {}",
+                cfg.wall_stripe_m
+            )));
+        }
+        if cfg.visibility_rays < 8 || cfg.visibility_samples_per_edge == 0 {
+            return Err(SimError::Config(format!(
+                "camera visibility_rays must be >= 8 and visibility_samples_per_edge >= 1, got {} and {}",
+                cfg.visibility_rays, cfg.visibility_samples_per_edge
+            )));
+        }
+        let segments = track.segments().to_vec();
+        let grid = track.grid().clone();
+        let stripe_along_y = segments
+            .iter()
+            .map(|s| (s.b.y - s.a.y).abs() > (s.b.x - s.a.x).abs())
+            .collect();
+        let vis = build_visibility(track, &segments, &grid, &cfg);
+        let (w, h) = (cfg.width_px, cfg.height_px);
+        let focal_px = 0.5 * w as f32 / (0.5 * cfg.fov_horizontal_rad).tan();
+        let col_u: Vec<f32> = (0..w)
+            .map(|c| (0.5 * w as f32 - (c as f32 + 0.5)) / focal_px)
+            .collect();
+        let col_cos = col_u.iter().map(|u| 1.0 / (1.0 + u * u).sqrt()).collect();
+        let row_floor_z = (0..h)
+            .map(|r| {
+                let below = r as f32 + 0.5 - 0.5 * h as f32;
+                if below > 0.0 {
+                    focal_px * cfg.mount_height_m / below
+                } else {
+                    f32::INFINITY
+                }
+            })
+            .collect();
+        Ok(Camera {
+            cfg,
+            segments,
+            stripe_along_y,
+            grid,
+            vis,
+            focal_px,
+            col_u,
+            col_cos,
+            row_floor_z,
+        })
+    }
+
+    /// The configuration this camera was built with.
+    pub fn config(&self) -> &CameraConfig {
+        &self.cfg
+    }
+
+    /// Focal length in pixels, `(W / 2) / tan(fov / 2)`.
+    pub fn focal_px(&self) -> f32 {
+        self.focal_px
+    }
+
+    /// Eye position and unit heading for a car at `car_pos` with heading `yaw`.
+    fn eye(&self, car_pos: Vector, yaw: f32) -> (Vector, Vector, Vector) {
+        let (s, c) = yaw.sin_cos();
+        let fwd = Vector::new(c, s);
+        let left = Vector::new(-s, c);
+        (car_pos + fwd * self.cfg.mount_offset_m, fwd, left)
+    }
+
+    /// Nearest wall per column: distance along the column's unit ray (infinite when none)
+    /// and the segment hit. Writes the first `width_px` entries of `t` and `seg`.
+    fn wall_hits(&self, eye: Vector, fwd: Vector, left: Vector, t: &mut [f32], seg: &mut [u32]) {
+        let w = self.cfg.width_px;
+        let half_w = 0.5 * w as f32;
+        let f = self.focal_px;
+        let mut dirs = [Vector::ZERO; MAX_WIDTH_PX];
+        for c in 0..w {
+            dirs[c] = (fwd + left * self.col_u[c]) * self.col_cos[c];
+            t[c] = f32::INFINITY;
+            seg[c] = u32::MAX;
+        }
+        if let Some(list) = self.vis.list(eye) {
+            let near = self.cfg.near_m;
+            for &i in list {
+                let s = &self.segments[i as usize];
+                // Back faces (eye on the wall's non-drivable side) are never the first hit.
+                if cross(s.b - s.a, eye - s.a) <= 0.0 {
+                    continue;
+                }
+                let (ra, rb) = (s.a - eye, s.b - eye);
+                let (za, xa) = (ra.dot(fwd), ra.dot(left));
+                let (zb, xb) = (rb.dot(fwd), rb.dot(left));
+                let (umin, umax) = match (za > near, zb > near) {
+                    (true, true) => {
+                        let (ua, ub) = (xa / za, xb / zb);
+                        (ua.min(ub), ua.max(ub))
+                    }
+                    (false, false) => continue,
+                    (front_a, _) => {
+                        // One end behind the near plane: the span runs off one image edge.
+                        let k = (near - za) / (zb - za);
+                        let x_clip = xa + k * (xb - xa);
+                        let u_in = if front_a { xa / za } else { xb / zb };
+                        if x_clip > 0.0 {
+                            (u_in, f32::INFINITY)
+                        } else {
+                            (f32::NEG_INFINITY, u_in)
+                        }
+                    }
+                };
+                let c0 = (half_w - f * umax - 0.5).ceil() - 1.0;
+                let c1 = (half_w - f * umin - 0.5).floor() + 1.0;
+                if c1 < 0.0 || c0 >= w as f32 {
+                    continue;
+                }
+                let c0 = c0.max(0.0) as usize;
+                let c1 = (c1 as usize).min(w - 1);
+                for c in c0..=c1 {
+                    if let Some(d) = ray_segment_sym(eye, dirs[c], s) {
+                        if d < t[c] {
+                            t[c] = d;
+                            seg[c] = i;
+                        }
+                    }
+                }
+            }
+        }
+        for c in 0..w {
+            if seg[c] == u32::MAX {
+                if let Some((d, i)) = cast_grid(&self.grid, &self.segments, eye, dirs[c]) {
+                    t[c] = d;
+                    seg[c] = i;
+                }
+            }
+        }
+    }
+
+    /// Distance from the eye to the nearest wall along each column's ray, meters
+    /// (infinite where the ray meets no wall); writes `width_px` values into `out`.
+    pub fn wall_distances(&self, car_pos: Vector, yaw: f32, out: &mut [f32]) {
+        let w = self.cfg.width_px;
+        assert_eq!(out.len(), w, "wall_distances needs width_px = {w} values");
+        let (eye, fwd, left) = self.eye(car_pos, yaw);
+        let mut seg = [0u32; MAX_WIDTH_PX];
+        self.wall_hits(eye, fwd, left, out, &mut seg);
+    }
+
+    #[inline]
+    fn shade(&self, rgb: [u8; 3], dist: f32) -> [u8; 3] {
+        let k = 1.0 / (1.0 + dist / self.cfg.shade_distance_m);
+        [
+            (rgb[0] as f32 * k) as u8,
+            (rgb[1] as f32 * k) as u8,
+            (rgb[2] as f32 * k) as u8,
+        ]
+    }
+
+    /// Renders from the car whose rear axle is at `car_pos` with heading `yaw`; the eye is
+    /// `mount_offset_m` ahead at `mount_height_m`; `bodies` = every other car/obstacle
+    /// footprint with its color; writes `H * W * 3` u8 (row-major, row 0 = top, RGB) into
+    /// `out`. No allocation per call.
+    ///
+    /// # Panics
+    /// If `out.len() != height_px * width_px * 3` (the caller's buffer is validated upstream).
+    pub fn render(&self, car_pos: Vector, yaw: f32, bodies: &[(Obb, [u8; 3])], out: &mut [u8]) {
+        let cfg = &self.cfg;
+        let (w, h) = (cfg.width_px, cfg.height_px);
+        assert_eq!(
+            out.len(),
+            w * h * 3,
+            "camera frame buffer must hold height_px * width_px * 3 = {} bytes",
+            w * h * 3
+        );
+        let (eye, fwd, left) = self.eye(car_pos, yaw);
+        let mut wall_t = [0f32; MAX_WIDTH_PX];
+        let mut wall_seg = [0u32; MAX_WIDTH_PX];
+        self.wall_hits(eye, fwd, left, &mut wall_t, &mut wall_seg);
+
+        // Column range each body can cover (conservative; the slab test is exact).
+        let half_w = 0.5 * w as f32;
+        let f = self.focal_px;
+        let mut ranges = [(0usize, 0usize); MAX_CULLED_BODIES];
+        for (k, (obb, _)) in bodies.iter().take(MAX_CULLED_BODIES).enumerate() {
+            let mut umin = f32::INFINITY;
+            let mut umax = f32::NEG_INFINITY;
+            let mut all_front = true;
+            let mut any_front = false;
+            for p in obb.corners() {
+                let r = p - eye;
+                let z = r.dot(fwd);
+                if z > cfg.near_m {
+                    any_front = true;
+                    let u = r.dot(left) / z;
+                    umin = umin.min(u);
+                    umax = umax.max(u);
+                } else {
+                    all_front = false;
+                }
+            }
+            ranges[k] = if all_front {
+                let c0 = (half_w - f * umax - 0.5).ceil() - 1.0;
+                let c1 = (half_w - f * umin - 0.5).floor() + 1.0;
+                if c1 < 0.0 || c0 >= w as f32 {
+                    (1, 0)
+                } else {
+                    (c0.max(0.0) as usize, (c1 as usize).min(w - 1))
+                }
+            } else if any_front {
+                (0, w - 1)
+            } else {
+                (1, 0)
+            };
+        }
+
+        let eye_h = cfg.mount_height_m;
+        let horizon = 0.5 * h as f32;
+        let top_of = |height: f32, z: f32| horizon - f * (height - eye_h) / z;
+        let bottom_of = |z: f32| horizon + f * eye_h / z;
+        let row_stride = w * 3;
+        for c in 0..w {
+            let dir = (fwd + left * self.col_u[c]) * self.col_cos[c];
+            let cosc = self.col_cos[c];
+            let tw = wall_t[c];
+            // Bodies hit in this column, nearest first.
+            let mut hits = [BodyHit {
+                t_in: 0.0,
+                t_out: 0.0,
+                side: [0; 3],
+                roof: [0; 3],
+            }; MAX_COLUMN_BODIES];
+            let mut n_hits = 0usize;
+            for (k, (obb, rgb)) in bodies.iter().enumerate() {
+                if k < MAX_CULLED_BODIES && (c < ranges[k].0 || c > ranges[k].1) {
+                    continue;
+                }
+                let Some((t_in, t_out, side_face)) = ray_obb(eye, dir, obb) else {
+                    continue;
+                };
+                // A body behind the wall can only show above it when it is taller.
+                if t_in >= tw && cfg.car_height_m <= cfg.wall_height_m {
+                    continue;
+                }
+                let d = t_in.max(cfg.near_m);
+                let face = if side_face { 1.0 } else { 0.8 };
+                let base = [
+                    (rgb[0] as f32 * face) as u8,
+                    (rgb[1] as f32 * face) as u8,
+                    (rgb[2] as f32 * face) as u8,
+                ];
+                let roof = [
+                    rgb[0].saturating_add(40),
+                    rgb[1].saturating_add(40),
+                    rgb[2].saturating_add(40),
+                ];
+                let hit = BodyHit {
+                    t_in: d,
+                    t_out: t_out.max(d),
+                    side: self.shade(base, d),
+                    roof: self.shade(roof, d),
+                };
+                // Insertion into the sorted list, dropping the farthest when full.
+                let mut j = n_hits.min(MAX_COLUMN_BODIES - 1);
+                if n_hits == MAX_COLUMN_BODIES && hits[j].t_in <= d {
+                    continue;
+                }
+                while j > 0 && hits[j - 1].t_in > d {
+                    hits[j] = hits[j - 1];
+                    j -= 1;
+                }
+                hits[j] = hit;
+                n_hits = (n_hits + 1).min(MAX_COLUMN_BODIES);
+            }
+            // Vertical spans (rows, continuous) of each body: side face and roof.
+            let mut spans = [(0f32, 0f32, 0f32, [0u8; 3], [0u8; 3]); MAX_COLUMN_BODIES];
+            for (k, hit) in hits[..n_hits].iter().enumerate() {
+                let z_in = hit.t_in * cosc;
+                let z_out = hit.t_out * cosc;
+                let side_top = top_of(cfg.car_height_m, z_in);
+                let roof_top = side_top.min(top_of(cfg.car_height_m, z_out.max(z_in)));
+                spans[k] = (roof_top, side_top, bottom_of(z_in), hit.roof, hit.side);
+            }
+            let (wall_top, wall_bottom, wall_rgb) = if tw.is_finite() {
+                let z = (tw * cosc).max(cfg.near_m);
+                let hit = eye + dir * tw;
+                let i = wall_seg[c] as usize;
+                let along = if self.stripe_along_y[i] { hit.y } else { hit.x };
+                let striped = cfg.wall_stripe_m > 0.0
+                    && ((along.abs() / cfg.wall_stripe_m) as u64) % 2 == 1;
+                let base = if striped {
+                    cfg.wall_stripe_rgb
+                } else {
+                    cfg.wall_rgb
+                };
+                (
+                    top_of(cfg.wall_height_m, z),
+                    bottom_of(z),
+                    self.shade(base, tw),
+                )
+            } else {
+                (f32::INFINITY, f32::NEG_INFINITY, [0; 3])
+            };
+            let ray = fwd + left * self.col_u[c]; // floor point = eye + z * ray
+            let inv_cos = 1.0 / cosc;
+            for r in 0..h {
+                let y = r as f32 + 0.5;
+                let mut rgb = None;
+                for s in &spans[..n_hits] {
+                    if y >= s.0 && y < s.2 {
+                        rgb = Some(if y < s.1 { s.3 } else { s.4 });
+                        break;
+                    }
+                }
+                let rgb = match rgb {
+                    Some(v) => v,
+                    None if y >= wall_top && y < wall_bottom => wall_rgb,
+                    None if y > horizon => {
+                        let z = self.row_floor_z[r];
+                        let p = eye + ray * z;
+                        let tx = (p.x.abs() / cfg.floor_tile_m) as u64;
+                        let ty = (p.y.abs() / cfg.floor_tile_m) as u64;
+                        let base = if (tx + ty) % 2 == 0 {
+                            cfg.floor_rgb
+                        } else {
+                            cfg.floor_alt_rgb
+                        };
+                        self.shade(base, z * inv_cos)
+                    }
+                    None => cfg.sky_rgb,
+                };
+                let o = r * row_stride + c * 3;
+                out[o..o + 3].copy_from_slice(&rgb);
+            }
+        }
+    }
+}
+
+/// Exact ray/rectangle slab test: `(t_in, t_out, entered_through_a_side_face)`.
+#[inline]
+fn ray_obb(origin: Vector, dir: Vector, obb: &Obb) -> Option<(f32, f32, bool)> {
+    let rel = origin - obb.center;
+    let n = obb.normal();
+    let mut t_in = f32::NEG_INFINITY;
+    let mut t_out = f32::INFINITY;
+    let mut side = false;
+    for (k, (axis, half)) in [(obb.axis, obb.half_length), (n, obb.half_width)]
+        .into_iter()
+        .enumerate()
+    {
+        let o = rel.dot(axis);
+        let d = dir.dot(axis);
+        if d.abs() < 1e-12 {
+            if o.abs() > half {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((-half - o) / d, (half - o) / d);
+        let (lo, hi) = (a.min(b), a.max(b));
+        if lo > t_in {
+            t_in = lo;
+            side = k == 1;
+        }
+        t_out = t_out.min(hi);
+    }
+    (t_in <= t_out && t_out > 0.0).then_some((t_in, t_out, side))
+}
+
+/// Builds the per-cell potentially-visible wall lists over the drivable corridor.
+fn build_visibility(
+    track: &Track,
+    segments: &[Segment],
+    grid: &SegmentGrid,
+    cfg: &CameraConfig,
+) -> VisibilityLists {
+    let cell = cfg.visibility_cell_m;
+    let origin = grid.origin;
+    let nx = ((grid.nx as f32 * grid.cell_m / cell).ceil() as usize).max(1);
+    let ny = ((grid.ny as f32 * grid.cell_m / cell).ceil() as usize).max(1);
+    let cell_index = |p: Vector| -> Option<(usize, usize)> {
+        let q = (p - origin) / cell;
+        (q.x >= 0.0 && q.y >= 0.0 && q.x < nx as f32 && q.y < ny as f32)
+            .then_some((q.x as usize, q.y as usize))
+    };
+    // Cells an eye can be in: the corridor between the walls, grown by one cell.
+    let mut relevant = vec![false; nx * ny];
+    let n = track.centerline.len();
+    let step = 0.25 * cell;
+    for i in 0..n {
+        let (a, b) = (track.centerline[i], track.centerline[(i + 1) % n]);
+        let e = b - a;
+        let len = e.length();
+        let tangent = e / len;
+        let normal = Vector::new(-tangent.y, tangent.x);
+        let along = (len / step).ceil() as usize;
+        let (wr, wl) = (
+            track.width_right[i].max(track.width_right[(i + 1) % n]),
+            track.width_left[i].max(track.width_left[(i + 1) % n]),
+        );
+        let across = ((wr + wl) / step).ceil() as usize;
+        for k in 0..=along {
+            let p = a + e * (k as f32 / along as f32);
+            for m in 0..=across {
+                let q = p + normal * (-wr + (wr + wl) * m as f32 / across as f32);
+                if let Some((cx, cy)) = cell_index(q) {
+                    relevant[cy * nx + cx] = true;
+                }
+            }
+        }
+    }
+    let grown: Vec<bool> = (0..nx * ny)
+        .map(|c| {
+            let (cx, cy) = (c % nx, c / nx);
+            (cy.saturating_sub(1)..=(cy + 1).min(ny - 1))
+                .any(|y| (cx.saturating_sub(1)..=(cx + 1).min(nx - 1)).any(|x| relevant[y * nx + x]))
+        })
+        .collect();
+    // Lattice points owned by cell (x, y): its bottom edge (k points, corner first) and
+    // its left edge (k - 1 more). A cell's boundary is its own points, the bottom points
+    // of the cell above, the left points and corner of the cell to the right, and the
+    // corner of the cell diagonally up-right.
+    let k = cfg.visibility_samples_per_edge;
+    let owners: Vec<usize> = (0..nx * ny)
+        .filter(|&c| {
+            let (cx, cy) = (c % nx, c / nx);
+            grown[c]
+                || (cx > 0 && grown[c - 1])
+                || (cy > 0 && grown[c - nx])
+                || (cx > 0 && cy > 0 && grown[c - nx - 1])
+        })
+        .collect();
+    let point = |c: usize, j: usize| -> Vector {
+        let corner = origin + Vector::new((c % nx) as f32 * cell, (c / nx) as f32 * cell);
+        if j < k {
+            corner + Vector::new(cell * j as f32 / k as f32, 0.0)
+        } else {
+            corner + Vector::new(0.0, cell * (j - k + 1) as f32 / k as f32)
+        }
+    };
+    let rays = cfg.visibility_rays;
+    let point_lists: Vec<Vec<u32>> = owners
+        .par_iter()
+        .flat_map_iter(|&c| (0..2 * k - 1).map(move |j| (c, j)))
+        .map(|(c, j)| {
+            let p = point(c, j);
+            let mut seen: Vec<u32> = (0..rays)
+                .filter_map(|r| {
+                    // Half-step offset keeps rays off the lattice's axis-aligned lines.
+                    let a = std::f32::consts::TAU * (r as f32 + 0.5) / rays as f32;
+                    cast_grid(grid, segments, p, Vector::new(a.cos(), a.sin())).map(|h| h.1)
+                })
+                .collect();
+            seen.sort_unstable();
+            seen.dedup();
+            seen
+        })
+        .collect();
+    let mut owner_slot = vec![usize::MAX; nx * ny];
+    for (o, &c) in owners.iter().enumerate() {
+        owner_slot[c] = o;
+    }
+    let pts_per_owner = 2 * k - 1;
+    let (next, prev) = chain_neighbours(segments);
+    let lists: Vec<Option<Vec<u32>>> = (0..nx * ny)
+        .into_par_iter()
+        .map(|c| {
+            if !grown[c] {
+                return None;
+            }
+            let (cx, cy) = (c % nx, c / nx);
+            let mut set: Vec<u32> = Vec::new();
+            let mut take = |cell: Option<usize>, js: &mut dyn Iterator<Item = usize>| {
+                if let Some(o) = cell.map(|cc| owner_slot[cc]).filter(|&o| o != usize::MAX) {
+                    for j in js {
+                        set.extend_from_slice(&point_lists[o * pts_per_owner + j]);
+                    }
+                }
+            };
+            let right = (cx + 1 < nx).then_some(c + 1);
+            let up = (cy + 1 < ny).then_some(c + nx);
+            let diag = (cx + 1 < nx && cy + 1 < ny).then_some(c + nx + 1);
+            take(Some(c), &mut (0..pts_per_owner));
+            take(up, &mut (0..k));
+            take(right, &mut std::iter::once(0).chain(k..pts_per_owner));
+            take(diag, &mut std::iter::once(0));
+            // Walls inside or touching the cell are seen without leaving it.
+            let lo = origin + Vector::new(cx as f32 * cell, cy as f32 * cell);
+            let hi = lo + Vector::splat(cell);
+            let pad = Vector::splat(grid.cell_m.min(cell) * 0.5);
+            grid.for_each_in_box(lo - pad, hi + pad, |i| set.push(i));
+            // Chain neighbours close sampling gaps along a wall.
+            let sampled = set.len();
+            for idx in 0..sampled {
+                let (mut a, mut b) = (set[idx], set[idx]);
+                for _ in 0..CHAIN_DILATION {
+                    a = next[a as usize];
+                    b = prev[b as usize];
+                    set.push(a);
+                    set.push(b);
+                }
+            }
+            set.sort_unstable();
+            set.dedup();
+            Some(set)
+        })
+        .collect();
+    let mut offsets = vec![u32::MAX; nx * ny];
+    let mut ends = vec![0u32; nx * ny];
+    let mut indices = Vec::new();
+    for (c, l) in lists.into_iter().enumerate() {
+        if let Some(l) = l {
+            offsets[c] = indices.len() as u32;
+            indices.extend_from_slice(&l);
+            ends[c] = indices.len() as u32;
+        }
+    }
+    VisibilityLists {
+        origin,
+        cell_m: cell,
+        nx,
+        ny,
+        offsets,
+        ends,
+        indices,
+    }
+}
+
+/// Next and previous segment along each wall chain (a segment is its own neighbour at an open end).
+fn chain_neighbours(segments: &[Segment]) -> (Vec<u32>, Vec<u32>) {
+    let key = |p: Vector| (p.x.to_bits(), p.y.to_bits());
+    let starts: HashMap<(u32, u32), u32> = segments
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (key(s.a), i as u32))
+        .collect();
+    let ends: HashMap<(u32, u32), u32> = segments
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (key(s.b), i as u32))
+        .collect();
+    let next = (0..segments.len())
+        .map(|i| *starts.get(&key(segments[i].b)).unwrap_or(&(i as u32)))
+        .collect();
+    let prev = (0..segments.len())
+        .map(|i| *ends.get(&key(segments[i].a)).unwrap_or(&(i as u32)))
+        .collect();
+    (next, prev)
+}

@@ -133,3 +133,151 @@ impl Default for RewardConfig {
 
 /// Physics step, seconds (100 Hz).
 pub const DT_S: f32 = 0.01;
+
+/// The first-person RGB camera (a 2.5D world: vertical walls, box cars, flat floor, sky).
+///
+/// Pinhole model with square pixels: focal length `f = (width_px / 2) / tan(fov_horizontal_rad / 2)`
+/// pixels, horizon at row `height_px / 2`; a point at height `h` and forward depth `z` projects to
+/// row `height_px / 2 - f * (h - mount_height_m) / z` (row 0 = top).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraConfig {
+    /// Image width, pixels (64).
+    pub width_px: usize,
+    /// Image height, pixels (64).
+    pub height_px: usize,
+    /// Horizontal field of view, radians (90 degrees).
+    pub fov_horizontal_rad: f32,
+    /// Eye position ahead of the rear axle along the heading, meters (0.2).
+    pub mount_offset_m: f32,
+    /// Eye height above the floor, meters (0.15); must be below the wall tops.
+    pub mount_height_m: f32,
+    /// Height of every wall, meters (0.5).
+    pub wall_height_m: f32,
+    /// Height of every car and obstacle box, meters (`VehicleParams::default().height_m`, 0.2).
+    pub car_height_m: f32,
+    /// Nearest depth drawn, meters (0.01); anything closer is clipped.
+    pub near_m: f32,
+    /// Distance at which brightness has fallen to half, meters (8.0): `shade = 1 / (1 + d / shade_distance_m)`.
+    pub shade_distance_m: f32,
+    /// Sky color, RGB (light blue).
+    pub sky_rgb: [u8; 3],
+    /// Floor checker color of the even tiles, RGB.
+    pub floor_rgb: [u8; 3],
+    /// Floor checker color of the odd tiles, RGB.
+    pub floor_alt_rgb: [u8; 3],
+    /// Edge of a floor checker tile, meters (0.5).
+    pub floor_tile_m: f32,
+    /// Wall base color, RGB (light gray).
+    pub wall_rgb: [u8; 3],
+    /// Color of the wall's alternate stripes, RGB (darker gray).
+    pub wall_stripe_rgb: [u8; 3],
+    /// Width of one wall stripe along the wall, meters (0.5; 0 disables the stripes).
+    pub wall_stripe_m: f32,
+    /// Color the environment gives static obstacles, RGB (red).
+    pub obstacle_rgb: [u8; 3],
+    /// Color the environment gives opponent cars, RGB (blue).
+    pub opponent_rgb: [u8; 3],
+    /// Cell edge of the camera's precomputed per-cell lists of potentially visible walls, meters (1.0).
+    pub visibility_cell_m: f32,
+    /// Rays cast from each sample point when building those lists (2048).
+    pub visibility_rays: usize,
+    /// Sample points per cell edge when building those lists (4).
+    pub visibility_samples_per_edge: usize,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        CameraConfig {
+            width_px: 64,
+            height_px: 64,
+            fov_horizontal_rad: 90.0_f32.to_radians(),
+            mount_offset_m: 0.2,
+            mount_height_m: 0.15,
+            wall_height_m: 0.5,
+            car_height_m: VehicleParams::default().height_m,
+            near_m: 0.01,
+            shade_distance_m: 8.0,
+            sky_rgb: [135, 190, 235],
+            floor_rgb: [96, 96, 100],
+            floor_alt_rgb: [64, 64, 68],
+            floor_tile_m: 0.5,
+            wall_rgb: [235, 235, 225],
+            wall_stripe_rgb: [150, 150, 140],
+            wall_stripe_m: 0.5,
+            obstacle_rgb: [220, 30, 30],
+            opponent_rgb: [30, 70, 230],
+            visibility_cell_m: 1.0,
+            visibility_rays: 2048,
+            visibility_samples_per_edge: 4,
+        }
+    }
+}
+
+/// The egocentric bird's-eye occupancy grid of the drivable area.
+///
+/// The grid is rotated with the car's heading, the rear axle at its center,
+/// row 0 = farthest ahead, column 0 = farthest left; 1 = drivable, 0 = not.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OccupancyConfig {
+    /// Cells per side (64).
+    pub size_cells: usize,
+    /// Side of the square covered, meters (10.0, so 0.156 m per cell).
+    pub extent_m: f32,
+    /// Cell edge of the precomputed global raster of the drivable area, meters (0.05).
+    pub raster_m: f32,
+}
+
+impl Default for OccupancyConfig {
+    fn default() -> Self {
+        OccupancyConfig {
+            size_cells: 64,
+            extent_m: 10.0,
+            raster_m: 0.05,
+        }
+    }
+}
+
+/// The top-down debug rendering of a whole track.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderConfig {
+    /// Pixels along the image's longer side (600).
+    pub long_side_px: usize,
+    /// Empty border around the walls' bounding box, meters (1.0).
+    pub margin_m: f32,
+    /// Background (off-track) color, RGB.
+    pub background_rgb: [u8; 3],
+    /// Drivable floor color, RGB.
+    pub floor_rgb: [u8; 3],
+    /// Wall color, RGB.
+    pub wall_rgb: [u8; 3],
+    /// Wall line thickness, pixels (2).
+    pub wall_px: usize,
+    /// Color of the heading mark drawn on every car, RGB.
+    pub heading_rgb: [u8; 3],
+    /// LiDAR ray color, RGB.
+    pub lidar_rgb: [u8; 3],
+    /// LiDAR hit-point color, RGB.
+    pub lidar_hit_rgb: [u8; 3],
+    /// Text color, RGB.
+    pub text_rgb: [u8; 3],
+    /// Text scale: pixels per font dot (2; the font is 3x5 dots).
+    pub text_scale: usize,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        RenderConfig {
+            long_side_px: 600,
+            margin_m: 1.0,
+            background_rgb: [30, 70, 35],
+            floor_rgb: [110, 110, 115],
+            wall_rgb: [245, 245, 245],
+            wall_px: 2,
+            heading_rgb: [255, 255, 0],
+            lidar_rgb: [255, 170, 60],
+            lidar_hit_rgb: [255, 60, 0],
+            text_rgb: [255, 255, 255],
+            text_scale: 2,
+        }
+    }
+}
