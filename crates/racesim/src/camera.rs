@@ -30,7 +30,7 @@ const MAX_COLUMN_BODIES: usize = 16;
 /// Most bodies whose column ranges are culled per frame; further bodies test every column.
 const MAX_CULLED_BODIES: usize = 64;
 /// Wall-chain neighbours added either side of every sampled visible segment.
-const CHAIN_DILATION: usize = 2;
+const CHAIN_DILATION: usize = 3;
 
 /// Distance along the unit ray `origin + t * dir` to `seg`, symmetric in the
 /// segment's endpoints: swapping `a` and `b` gives a bit-identical result, so a
