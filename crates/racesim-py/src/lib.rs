@@ -268,11 +268,11 @@ impl ObsArrays {
                 .lidar
                 .then(|| PyArray2::zeros(py, [n, cfg.lidar.num_rays], false).unbind()),
             camera: cfg.sensors.camera.then(|| {
-                numpy::PyArray4::zeros(py, [n, cfg.camera.height, cfg.camera.width, 3], false)
+                numpy::PyArray4::zeros(py, [n, cfg.camera.height_px, cfg.camera.width_px, 3], false)
                     .unbind()
             }),
             occupancy: cfg.sensors.occupancy.then(|| {
-                numpy::PyArray3::zeros(py, [n, cfg.occupancy.cells, cfg.occupancy.cells], false)
+                numpy::PyArray3::zeros(py, [n, cfg.occupancy.size_cells, cfg.occupancy.size_cells], false)
                     .unbind()
             }),
             state: PyArray2::zeros(py, [n, STATE_DIM], false).unbind(),
@@ -549,13 +549,13 @@ impl PyBatch {
     #[getter]
     fn camera_shape(&self) -> (usize, usize) {
         let c = &self.batch.world().cfg.camera;
-        (c.height, c.width)
+        (c.height_px, c.width_px)
     }
 
     /// Occupancy grid cells per side.
     #[getter]
     fn occupancy_cells(&self) -> usize {
-        self.batch.world().cfg.occupancy.cells
+        self.batch.world().cfg.occupancy.size_cells
     }
 
     /// Names of the `state` observation's values.

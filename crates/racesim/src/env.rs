@@ -225,7 +225,7 @@ impl World {
     /// Bytes per camera frame (0 when not observed).
     pub fn camera_len(&self) -> usize {
         if self.cfg.sensors.camera {
-            self.cfg.camera.width * self.cfg.camera.height * 3
+            self.cfg.camera.width_px * self.cfg.camera.height_px * 3
         } else {
             0
         }
@@ -234,7 +234,7 @@ impl World {
     /// Cells per occupancy grid (0 when not observed).
     pub fn occupancy_len(&self) -> usize {
         if self.cfg.sensors.occupancy {
-            self.cfg.occupancy.cells * self.cfg.occupancy.cells
+            self.cfg.occupancy.size_cells * self.cfg.occupancy.size_cells
         } else {
             0
         }
@@ -302,10 +302,6 @@ pub struct ObsSlot<'a> {
     /// [`STATE_DIM`] floats.
     pub state: &'a mut [f32],
 }
-
-/// Colors of other bodies in the camera.
-const OPPONENT_RGB: [u8; 3] = [40, 90, 230];
-const OBSTACLE_RGB: [u8; 3] = [220, 30, 30];
 
 /// The mutable state of one environment.
 #[derive(Clone, Debug)]
@@ -561,18 +557,18 @@ impl Env {
     /// Computes the observed sensors of the ego car into `slot`.
     pub fn observe(&mut self, world: &World, slot: ObsSlot) {
         let vehicle = &world.cfg.vehicle;
+        let (opponent_rgb, obstacle_rgb) = (world.cfg.camera.opponent_rgb, world.cfg.camera.obstacle_rgb);
         let ego = self.cars[0];
         self.scratch_bodies.clear();
         self.scratch_colored.clear();
-        for (j, c) in self.cars.iter().enumerate().skip(1) {
-            let _ = j;
+        for c in self.cars.iter().skip(1) {
             let f = c.footprint(vehicle);
             self.scratch_bodies.push(f);
-            self.scratch_colored.push((f, OPPONENT_RGB));
+            self.scratch_colored.push((f, opponent_rgb));
         }
         for o in &self.obstacles {
             self.scratch_bodies.push(*o);
-            self.scratch_colored.push((*o, OBSTACLE_RGB));
+            self.scratch_colored.push((*o, obstacle_rgb));
         }
         let yaw = ego.yaw as f32;
         if !slot.lidar.is_empty() {
