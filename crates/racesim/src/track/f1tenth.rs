@@ -9,7 +9,7 @@ use crate::error::TrackError;
 use std::path::{Path, PathBuf};
 
 /// Douglas-Peucker tolerance for map wall contours, pixels.
-pub const SIMPLIFY_TOLERANCE_PX: f64 = 0.5;
+pub const SIMPLIFY_TOLERANCE_PX: f64 = 0.45;
 /// Contours with a perimeter below this many pixels are specks and dropped.
 pub const MIN_CONTOUR_PERIMETER_PX: f64 = 5.0;
 
