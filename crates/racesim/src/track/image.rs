@@ -121,7 +121,7 @@ pub fn decode_png(bytes: &[u8], what: &str) -> Result<GrayImage, TrackError> {
 
 /// Header tokens of a PGM: skips whitespace and `#` comments; returns the token and the
 /// position after it.
-fn pgm_token<'a>(bytes: &'a [u8], mut pos: usize) -> Option<(&'a [u8], usize)> {
+fn pgm_token(bytes: &[u8], mut pos: usize) -> Option<(&[u8], usize)> {
     loop {
         while pos < bytes.len() && bytes[pos].is_ascii_whitespace() {
             pos += 1;
