@@ -123,9 +123,7 @@ def test_time_limit_truncates_not_terminates():
 
 def test_same_seed_same_trajectory_bit_for_bit():
     def rollout(seed):
-        env = RaceVectorEnv(
-            4, scenario="obstacles", sensors=("lidar", "state"), seed=seed, **FAST
-        )
+        env = RaceVectorEnv(4, scenario="obstacles", sensors=("lidar", "state"), seed=seed, **FAST)
         obs, _ = env.reset(seed=seed)
         rng = np.random.default_rng(0)
         traj = [obs["lidar"].copy()]
@@ -170,14 +168,21 @@ def test_poses_option_places_cars():
 
 def test_single_env_passes_gymnasium_checker_without_warnings():
     sensors = ("lidar", "camera", "occupancy", "state")
-    env = racesim.RaceEnv(sensors=sensors, scenario="obstacles", normalized_actions=True, **FAST)
+    env = gym.make(
+        "racesim/Race-v0",
+        sensors=sensors,
+        scenario="obstacles",
+        normalized_actions=True,
+        render_mode="rgb_array",
+        **FAST,
+    ).unwrapped
     assert env.action_space.low.tolist() == [-1.0, -1.0]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env)
     # The paper's action box (motor from 0.005) draws only the checker's recommendation to
     # use a symmetric box, nothing else.
-    paper = racesim.RaceEnv(sensors=sensors, scenario="obstacles", **FAST)
+    paper = gym.make("racesim/Race-v0", sensors=sensors, scenario="obstacles", **FAST).unwrapped
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(paper)
@@ -185,13 +190,16 @@ def test_single_env_passes_gymnasium_checker_without_warnings():
 
 
 def test_normalized_actions_map_onto_the_motor_range():
-    env = RaceVectorEnv(2, sensors=("state",), normalized_actions=True, seed=0)
+    env = RaceVectorEnv(2, sensors=("state",), normalized_actions=True, start="grid", seed=0)
     env.reset(seed=0)
-    for _ in range(100):
+    for _ in range(40):
         env.step(np.array([[1.0, 0.0], [-1.0, 0.0]], np.float32))
     speed = env.car_states()[:, 0, 3]
-    assert speed[0] > 4.0, "action +1 is full motor (5 m/s target)"
-    assert speed[1] == pytest.approx(0.005 * 5.0, rel=1e-3), "action -1 is the minimum motor"
+    # Full motor accelerates at the 7.5 m/s^2 limit for 0.4 s.
+    assert speed[0] == pytest.approx(3.0, abs=1e-6), "action +1 is full motor"
+    # Action -1 is the minimum motor: the servo approaches 0.005 * 5 m/s with time constant
+    # 0.25 s (explicit Euler at 10 ms): v_n = v_target * (1 - (1 - 0.01 / 0.25) ** n).
+    assert speed[1] == pytest.approx(0.025 * (1 - 0.96**40), rel=1e-6)
 
 
 def test_registered_ids_make_and_make_vec():

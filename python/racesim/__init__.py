@@ -1,9 +1,9 @@
 """racesim: a fast vectorized F1TENTH-scale racing simulator with a Gymnasium API.
 
-    import racesim, gymnasium as gym
-    envs = racesim.RaceVectorEnv(64, track="training", sensors=("lidar", "camera"))
-    obs, info = envs.reset(seed=0)
-    obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
+import racesim, gymnasium as gym
+envs = racesim.RaceVectorEnv(64, track="training", sensors=("lidar", "camera"))
+obs, info = envs.reset(seed=0)
+obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
 """
 
 from __future__ import annotations

@@ -50,8 +50,12 @@ def measure(config: str, num_envs: int, seconds: float, track: str, copy: bool) 
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--configs", default=",".join(CONFIGS), help="comma-separated configs (default: all)")
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--configs", default=",".join(CONFIGS), help="comma-separated configs (default: all)"
+    )
     p.add_argument("--num-envs", default="1,16,64,256", help="comma-separated batch sizes")
     p.add_argument("--seconds", type=float, default=2.0, help="timed seconds per measurement")
     p.add_argument("--track", default="training", help="track name or file")

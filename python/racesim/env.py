@@ -20,7 +20,9 @@ class RaceEnv(gym.Env):
         for k in ("num_envs", "autoreset_mode"):
             if k in kwargs:
                 raise ValueError(f"RaceEnv does not take {k!r}; use RaceVectorEnv for batches")
-        self._vec = RaceVectorEnv(1, render_mode=render_mode, autoreset_mode=AutoresetMode.DISABLED, **kwargs)
+        self._vec = RaceVectorEnv(
+            1, render_mode=render_mode, autoreset_mode=AutoresetMode.DISABLED, **kwargs
+        )
         self.render_mode = render_mode
         self.observation_space = self._vec.single_observation_space
         self.action_space = self._vec.single_action_space

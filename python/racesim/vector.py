@@ -20,8 +20,12 @@ _AUTORESET = {
     AutoresetMode.DISABLED: "disabled",
 }
 _REWARD_KEYS = ("progress_scale", "collision_penalty", "steer_change_penalty")
-_LIDAR_KEYS = {"num_rays": "lidar_rays", "fov_deg": "lidar_fov_deg",
-               "max_range_m": "lidar_range_m", "noise_std_m": "lidar_noise_std_m"}
+_LIDAR_KEYS = {
+    "num_rays": "lidar_rays",
+    "fov_deg": "lidar_fov_deg",
+    "max_range_m": "lidar_range_m",
+    "noise_std_m": "lidar_noise_std_m",
+}
 _SEED_MAX = 2**63
 
 
@@ -30,7 +34,9 @@ def load_track(track: str | Track) -> Track:
     if isinstance(track, Track):
         return track
     if not isinstance(track, str):
-        raise TypeError(f"track must be a shipped name, a path or a racesim.Track, got {type(track)}")
+        raise TypeError(
+            f"track must be a shipped name, a path or a racesim.Track, got {type(track)}"
+        )
     return Track.load(track)
 
 
@@ -72,7 +78,11 @@ class RaceVectorEnv(VectorEnv):
             paper's motor range [0.005, 1]; steering is unchanged. Default: the paper's box.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 25, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 25,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
 
     def __init__(
         self,
@@ -95,7 +105,11 @@ class RaceVectorEnv(VectorEnv):
         lidar: dict[str, float] | None = None,
         normalized_actions: bool = False,
     ) -> None:
-        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+        if (
+            not isinstance(num_envs, (int, np.integer))
+            or isinstance(num_envs, bool)
+            or num_envs < 1
+        ):
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if isinstance(sensors, str):
             sensors = (sensors,)
@@ -169,7 +183,7 @@ class RaceVectorEnv(VectorEnv):
     # ----- spaces -------------------------------------------------------------------------
     @property
     def lidar_angles(self) -> np.ndarray:
-        """LiDAR ray angles relative to the car's heading, radians (first -135 deg, last +135 deg)."""
+        """LiDAR ray angles relative to the car's heading, radians (-135 deg to +135 deg)."""
         return self._batch.lidar_angles
 
     @property
@@ -220,14 +234,20 @@ class RaceVectorEnv(VectorEnv):
     # ----- helpers ------------------------------------------------------------------------
     @staticmethod
     def _check_seed(seed: Any) -> int:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < _SEED_MAX:
+        if (
+            isinstance(seed, bool)
+            or not isinstance(seed, (int, np.integer))
+            or not 0 <= seed < _SEED_MAX
+        ):
             raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
         return int(seed)
 
     def _observation(self, arrays: dict[str, np.ndarray], copy: bool) -> dict[str, np.ndarray]:
         return {k: (arrays[k].copy() if copy else arrays[k]) for k in self.single_observation_space}
 
-    def _infos(self, arrays: dict[str, np.ndarray], mask: np.ndarray, copy: bool = True) -> dict[str, Any]:
+    def _infos(
+        self, arrays: dict[str, np.ndarray], mask: np.ndarray, copy: bool = True
+    ) -> dict[str, Any]:
         infos: dict[str, Any] = {}
         for k, v in arrays.items():
             infos[k] = v.copy() if copy else v
@@ -237,10 +257,14 @@ class RaceVectorEnv(VectorEnv):
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
         if a.dtype.kind not in "fiu":
-            raise TypeError(f"actions must be a numeric array of shape ({self.num_envs}, 2), got dtype {a.dtype}")
+            raise TypeError(
+                f"actions must be a numeric array of shape ({self.num_envs}, 2), "
+                f"got dtype {a.dtype}"
+            )
         if a.shape != (self.num_envs, 2):
             raise ValueError(
-                f"actions must have shape (num_envs, 2) = ({self.num_envs}, 2) as (motor, steering), got {a.shape}"
+                f"actions must have shape (num_envs, 2) = ({self.num_envs}, 2) "
+                f"as (motor, steering), got {a.shape}"
             )
         a = np.array(a, dtype=np.float32, order="C")
         if self.normalized_actions:
@@ -266,13 +290,16 @@ class RaceVectorEnv(VectorEnv):
         options = dict(options or {})
         unknown = set(options) - {"reset_mask", "poses"}
         if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: 'reset_mask', 'poses'")
+            raise ValueError(
+                f"unknown reset options {sorted(unknown)}; allowed: 'reset_mask', 'poses'"
+            )
         mask = options.get("reset_mask")
         if mask is not None:
             mask = np.asarray(mask)
             if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
                 raise ValueError(
-                    f"reset_mask must be a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}"
+                    f"reset_mask must be a bool array of shape ({self.num_envs},), "
+                    f"got {mask.dtype} {mask.shape}"
                 )
         poses = options.get("poses")
         if poses is not None:
@@ -302,7 +329,9 @@ class RaceVectorEnv(VectorEnv):
             if done.any():
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for i in np.flatnonzero(done):
-                    final_obs[i] = {k: self._final_obs[k][i].copy() for k in self.single_observation_space}
+                    final_obs[i] = {
+                        k: self._final_obs[k][i].copy() for k in self.single_observation_space
+                    }
                 infos["final_obs"] = final_obs
                 infos["_final_obs"] = done.copy()
                 infos["final_info"] = self._infos(self._final_info, done.copy())
@@ -314,7 +343,7 @@ class RaceVectorEnv(VectorEnv):
         return self._batch.car_states()
 
     def car_progress(self) -> np.ndarray:
-        """(num_envs, num_cars, 4) float64: progress (laps), completed laps, last and best lap time (s)."""
+        """(num_envs, num_cars, 4) float64: progress (laps), laps, last and best lap time (s)."""
         return self._batch.car_progress()
 
     def render_env(self, index: int = 0) -> np.ndarray:
@@ -324,7 +353,7 @@ class RaceVectorEnv(VectorEnv):
         return self._batch.render(index)
 
     def render(self) -> tuple[np.ndarray, ...] | None:
-        """One top-down frame per environment (like SyncVectorEnv), when render_mode is "rgb_array"."""
+        """One top-down frame per environment (like SyncVectorEnv) in render_mode "rgb_array"."""
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode='rgb_array'; returning None")
             return None

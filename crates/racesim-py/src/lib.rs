@@ -15,6 +15,7 @@ use pyo3::types::PyDict;
 use racesim::batch::{AutoReset, Batch, ObsBuffers, StepBuffers};
 use racesim::drivers::DriverKind;
 use racesim::env::{CollisionMode, EnvConfig, EnvInfo, RaceResult, Sensors, STATE_DIM, STATE_FIELDS};
+use racesim::config::RenderConfig;
 use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
 use racesim::track::Track;
 use racesim::vehicle::CarState;
@@ -217,8 +218,10 @@ impl InfoArrays {
         put(py, &self.progress, infos, |i| i.progress)?;
         put(py, &self.track_fraction, infos, |i| i.track_fraction)?;
         put(py, &self.laps, infos, |i| i.laps as i64)?;
-        put(py, &self.last_lap_time, infos, |i| i.last_lap_time_s)?;
-        put(py, &self.best_lap_time, infos, |i| i.best_lap_time_s)?;
+        // 0 before the first completed lap (NaN would break equality checks on infos).
+        let or_zero = |t: f64| if t.is_nan() { 0.0 } else { t };
+        put(py, &self.last_lap_time, infos, |i| or_zero(i.last_lap_time_s))?;
+        put(py, &self.best_lap_time, infos, |i| or_zero(i.best_lap_time_s))?;
         put(py, &self.collision, infos, |i| i.collision)?;
         put(py, &self.wrong_way, infos, |i| i.wrong_way)?;
         put(py, &self.time, infos, |i| i.time_s)?;
@@ -718,6 +721,19 @@ impl PyBatch {
             self.final_info.fill(py, &self.final_infos)?;
         }
         Ok(())
+    }
+
+    /// Top-down RGB frame (H, W, 3) uint8 of environment `index`.
+    fn render<'py>(&mut self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+        let n = self.batch.num_envs();
+        if index >= n {
+            return Err(PyValueError::new_err(format!(
+                "env index {index} out of range for num_envs = {n}"
+            )));
+        }
+        let (px, w, h) = guarded("render", || Ok(self.batch.render_topdown(index, &RenderConfig::default())))?;
+        let flat = PyArray1::from_vec(py, px);
+        Ok(flat.reshape([h, w, 3])?)
     }
 
     /// Per-car state of every environment: (num_envs, num_cars, 5) float64 of (x, y, yaw, speed, steer).

@@ -10,6 +10,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use crate::config::RenderConfig;
 use crate::env::{Env, EnvConfig, EnvInfo, ObsSlot, StepOutcome, World, STATE_DIM};
 use crate::error::SimError;
 use crate::track::Track;
@@ -129,6 +130,11 @@ impl Batch {
     /// The environments.
     pub fn envs(&self) -> &[Env] {
         &self.envs
+    }
+
+    /// A top-down frame of environment `index` (see [`Env::render_topdown`]).
+    pub fn render_topdown(&mut self, index: usize, cfg: &RenderConfig) -> (Vec<u8>, usize, usize) {
+        self.envs[index].render_topdown(&self.world, cfg)
     }
 
     /// The autoreset mode.

@@ -262,6 +262,8 @@ pub struct RenderConfig {
     pub text_rgb: [u8; 3],
     /// Text scale: pixels per font dot (2; the font is 3x5 dots).
     pub text_scale: usize,
+    /// Fill color of the ego car, RGB.
+    pub ego_rgb: [u8; 3],
 }
 
 impl Default for RenderConfig {
@@ -278,6 +280,7 @@ impl Default for RenderConfig {
             lidar_hit_rgb: [255, 60, 0],
             text_rgb: [255, 255, 255],
             text_scale: 2,
+            ego_rgb: [40, 200, 60],
         }
     }
 }

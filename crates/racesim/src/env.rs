@@ -9,7 +9,7 @@ use std::sync::Arc;
 use crate::camera::Camera;
 use crate::collision::car_contacts;
 use crate::config::{
-    CameraConfig, LidarConfig, OccupancyConfig, RewardConfig, VehicleParams, DT_S,
+    CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, VehicleParams, DT_S,
 };
 use crate::drivers::{Driver, DriverInput};
 use crate::error::SimError;
@@ -17,6 +17,7 @@ use crate::geometry::Obb;
 use crate::lidar::Lidar;
 use crate::occupancy::OccupancyMap;
 use crate::progress::ProgressTracker;
+use crate::render::{render_topdown, CarView, LidarView};
 use crate::reward::step_reward;
 use crate::rng::Rng;
 use crate::scenario::{place, ScenarioConfig, ScenarioKind};
@@ -621,5 +622,69 @@ impl Env {
             episode_return: self.episode_return,
             race: self.race,
         }
+    }
+}
+
+impl Env {
+    /// A top-down RGB frame of this environment (row-major, row 0 at the top) and its
+    /// (width, height): the track, every car (the ego in `cfg.ego_rgb`), the obstacles,
+    /// the ego's LiDAR rays when a LiDAR exists, and progress and lap times as text.
+    pub fn render_topdown(&mut self, world: &World, cfg: &RenderConfig) -> (Vec<u8>, usize, usize) {
+        let vehicle = &world.cfg.vehicle;
+        let cam = &world.cfg.camera;
+        let mut cars: Vec<CarView> = self
+            .obstacles
+            .iter()
+            .map(|o| CarView {
+                footprint: *o,
+                color: cam.obstacle_rgb,
+            })
+            .collect();
+        for (i, c) in self.cars.iter().enumerate().rev() {
+            cars.push(CarView {
+                footprint: c.footprint(vehicle),
+                color: if i == 0 { cfg.ego_rgb } else { cam.opponent_rgb },
+            });
+        }
+        let mut ranges = Vec::new();
+        let mut angles = Vec::new();
+        let mut lidar_view = None;
+        if let Some(lidar) = &world.lidar {
+            self.scan_from(world, 0);
+            ranges = self.scratch_scan.clone();
+            angles = lidar.ray_angles();
+            let ego = &self.cars[0];
+            lidar_view = Some((ego.point_ahead(lidar.config().mount_offset_m), ego.yaw as f32));
+        }
+        let info = self.info(world);
+        let fmt_lap = |t: f64| if t.is_nan() { "-".to_string() } else { format!("{t:.2}") };
+        let mut text = vec![
+            format!(
+                "{} t {:.2} s lap {} progress {:.1}%",
+                world.track.name,
+                info.time_s,
+                info.laps,
+                100.0 * info.progress
+            ),
+            format!(
+                "last {} best {}",
+                fmt_lap(info.last_lap_time_s),
+                fmt_lap(info.best_lap_time_s)
+            ),
+        ];
+        match info.race {
+            RaceResult::Won => text.push("race won".into()),
+            RaceResult::Lost => text.push("race lost".into()),
+            RaceResult::Undecided => {}
+        }
+        let view = lidar_view.map(|(origin, yaw)| LidarView {
+            origin,
+            yaw,
+            ranges: &ranges,
+            angles: &angles,
+        });
+        let mut out = Vec::new();
+        let (w, h) = render_topdown(&world.track, &cars, view, &text, cfg, &mut out);
+        (out, w, h)
     }
 }

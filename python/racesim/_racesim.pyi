@@ -1,0 +1,113 @@
+"""Type stubs for the native module `racesim._racesim` (PyO3)."""
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+STATE_FIELDS: list[str]
+
+def list_tracks() -> list[str]:
+    """Names of the tracks shipped with racesim."""
+
+class Track:
+    """A closed racing circuit: centerline with widths, and the walls that bound it."""
+
+    @staticmethod
+    def load(name_or_path: str) -> Track:
+        """A shipped name, or a .toml track, an F1TENTH centerline .csv or a ROS map .yaml."""
+    @property
+    def name(self) -> str: ...
+    @property
+    def description(self) -> str: ...
+    @property
+    def length_m(self) -> float: ...
+    @property
+    def walls(self) -> list[npt.NDArray[np.float64]]:
+        """One (K, 2) array per wall polyline, world meters."""
+    @property
+    def walls_closed(self) -> list[bool]: ...
+    @property
+    def centerline(self) -> npt.NDArray[np.float64]:
+        """(N, 2) centerline vertices in driving order."""
+    @property
+    def widths(self) -> npt.NDArray[np.float64]:
+        """(N, 2) widths (right, left) at each centerline vertex, meters."""
+    def progress(self, x: float, y: float) -> float:
+        """Track position of (x, y) as a fraction of a lap, in [0, 1)."""
+    def pose_at(self, s_m: float) -> tuple[float, float, float]:
+        """(x, y, yaw) on the centerline at arc length s_m."""
+
+class Batch:
+    """num_envs environments stepped together in Rust; writes into its own numpy buffers."""
+
+    def __init__(
+        self,
+        track: Track,
+        num_envs: int,
+        *,
+        seed: int = 0,
+        scenario: str = "single",
+        sensors: Sequence[str] = ("lidar",),
+        action_repeat: int = 1,
+        max_episode_steps: int = 2000,
+        autoreset: str = "next_step",
+        collision: str = "terminate",
+        start: str | None = None,
+        num_obstacles: int | None = None,
+        opponents: Sequence[str] | None = None,
+        opponent_gap_m: float | None = None,
+        progress_scale: float | None = None,
+        collision_penalty: float | None = None,
+        steer_change_penalty: float | None = None,
+        lidar_rays: int | None = None,
+        lidar_fov_deg: float | None = None,
+        lidar_range_m: float | None = None,
+        lidar_noise_std_m: float | None = None,
+    ) -> None: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def num_cars(self) -> int: ...
+    @property
+    def lidar_angles(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def lidar_offset(self) -> float: ...
+    @property
+    def lidar_range(self) -> float: ...
+    @property
+    def camera_shape(self) -> tuple[int, int]: ...
+    @property
+    def occupancy_cells(self) -> int: ...
+    @property
+    def state_fields(self) -> list[str]: ...
+    @property
+    def min_motor(self) -> float: ...
+    @property
+    def max_speed_mps(self) -> float: ...
+    @property
+    def max_steer_rad(self) -> float: ...
+    @property
+    def wheelbase_m(self) -> float: ...
+    @property
+    def action_repeat(self) -> int: ...
+    @property
+    def track(self) -> Track: ...
+    def obs_arrays(self) -> dict[str, np.ndarray]: ...
+    def final_obs_arrays(self) -> dict[str, np.ndarray]: ...
+    def info_arrays(self) -> dict[str, np.ndarray]: ...
+    def final_info_arrays(self) -> dict[str, np.ndarray]: ...
+    def step_arrays(
+        self,
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]: ...
+    def reset(
+        self,
+        seed: int | None = None,
+        mask: npt.NDArray[np.bool_] | None = None,
+        poses: npt.NDArray[np.float64] | None = None,
+    ) -> None: ...
+    def step(self, actions: npt.NDArray[np.float32]) -> None: ...
+    def render(self, index: int) -> npt.NDArray[np.uint8]: ...
+    def car_states(self) -> npt.NDArray[np.float64]: ...
+    def car_progress(self) -> npt.NDArray[np.float64]: ...
+    def obstacles(self, index: int) -> npt.NDArray[np.float64]: ...
