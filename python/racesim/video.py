@@ -1,0 +1,59 @@
+"""Recording videos of any environment of a vector env (top-down frames).
+
+`gymnasium.wrappers.RecordVideo` works on the single `RaceEnv` (render_mode="rgb_array");
+`VideoRecorder` records environment `index` of a `RaceVectorEnv` step by step:
+
+    rec = VideoRecorder(envs, index=3, path="episode.mp4")   # or .gif
+    for _ in range(500):
+        envs.step(actions); rec.capture()
+    rec.close()
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from racesim.vector import RaceVectorEnv
+
+
+class VideoRecorder:
+    """Collects top-down frames of one environment and writes them as MP4 or GIF on `close`."""
+
+    def __init__(
+        self,
+        env: RaceVectorEnv,
+        index: int = 0,
+        path: str | os.PathLike = "video.mp4",
+        fps: int | None = None,
+    ) -> None:
+        if not 0 <= index < env.num_envs:
+            raise ValueError(f"env index {index} out of range for num_envs = {env.num_envs}")
+        self.path = Path(path)
+        if self.path.suffix.lower() not in (".mp4", ".gif"):
+            raise ValueError(f"video path must end in .mp4 or .gif, got {self.path.name!r}")
+        self.env, self.index = env, index
+        self.fps = fps or int(env.metadata.get("render_fps", 25))
+        self.frames: list[np.ndarray] = []
+
+    def capture(self) -> None:
+        """Appends the current top-down frame of the recorded environment."""
+        self.frames.append(self.env.render_env(self.index))
+
+    def close(self) -> Path:
+        """Writes the video (atomically: a temporary file, then rename) and returns its path."""
+        import imageio.v2 as imageio
+
+        if not self.frames:
+            raise ValueError("no frames captured; call capture() after reset/step first")
+        tmp = self.path.with_name(self.path.stem + ".partial" + self.path.suffix)
+        if self.path.suffix.lower() == ".gif":
+            imageio.mimsave(tmp, self.frames, duration=1.0 / self.fps, loop=0)
+        else:
+            # Even frame sizes for H.264.
+            frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in self.frames]
+            imageio.mimsave(tmp, frames, fps=self.fps, macro_block_size=1)
+        os.replace(tmp, self.path)
+        return self.path
