@@ -1,1 +1,921 @@
-//! (placeholder)
+//! 2D scanning LiDAR: exact ray casts against the track walls and the
+//! footprints of the other cars and obstacles.
+//!
+//! **Mount point.** The sensor origin passed to [`Lidar::scan`] is the point
+//! [`LidarConfig::mount_offset_m`] ahead of the rear axle along the heading (the
+//! front of the car, not the rear axle as in f1tenth_gym); the env computes it.
+//! Ray `i` leaves at angle [`LidarConfig::ray_angle`]`(i)` relative to the heading.
+//!
+//! **Algorithm (angular sweep over precomputed cell lists).** Built once per
+//! track: a uniform grid of `cell_m` cells, each listing, as runs of
+//! consecutive wall vertices, the wall segments within `max_range_m` of the
+//! cell; a second list drops the segments that face away from the whole cell
+//! (back faces can never be the first hit from a point on the drivable side).
+//! Per scan: every listed vertex is moved into the sensor frame once and given
+//! a ray coordinate `u` (a fast `atan2`, error far below a ray spacing); each
+//! segment then visits only the rays its endpoints subtend (widened by a ray,
+//! wrapped at +-180 deg, clipped to the field of view), running the exact
+//! perp-dot test of [`crate::geometry::ray_hit_from_sides`] with a min-update.
+//! Per-vertex side values are computed once per vertex and shared by both
+//! segments that meet there, so a ray through a vertex cannot slip through.
+//!
+//! **When culling is used.** Only where it is exact: the walls form closed
+//! chains that never cross, and the sensor lies in a fine cell (`FLAG_CELL_M`)
+//! that no wall touches and whose region was classified drivable (every probe
+//! ray from it first hits a wall's front face). Elsewhere (near a wall, outside
+//! the track) the unculled list is used, and outside the grid every segment.
+
+use crate::config::LidarConfig;
+use crate::error::SimError;
+use crate::geometry::{ray_segment, Obb, Segment};
+use crate::rng::Rng;
+use crate::track::Track;
+use parry2d::math::Vector;
+use std::f32::consts::{FRAC_PI_2, PI, TAU};
+
+/// Edge of the fine cells that decide where back-face culling is exact, meters.
+pub const FLAG_CELL_M: f32 = 0.1;
+
+/// Vertices processed per block of the sweep (stack scratch, no allocation).
+const BLOCK: usize = 64;
+
+/// Upper bound on the error of [`atan2_approx`], radians (measured ~1e-6 rad).
+const ATAN_ERR_RAD: f32 = 1e-4;
+
+/// Build options of [`Lidar`]; every choice gives the same exact scan, only speed differs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LidarOptions {
+    /// Use the precomputed per-cell candidate lists (else sweep every segment).
+    pub use_grid: bool,
+    /// Drop back-facing segments where that is exact (needs `use_grid`).
+    pub cull_back_faces: bool,
+    /// Edge of the candidate-list cells, meters.
+    pub cell_m: f32,
+}
+
+impl Default for LidarOptions {
+    fn default() -> Self {
+        LidarOptions {
+            use_grid: true,
+            cull_back_faces: true,
+            cell_m: 1.0,
+        }
+    }
+}
+
+/// A run of consecutive wall vertices `start..=end` (segments `start..end`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Run {
+    start: u32,
+    end: u32,
+}
+
+/// Uniform grid geometry (lower-left corner, cell edge, cell counts).
+#[derive(Clone, Debug)]
+struct GridGeom {
+    origin: Vector,
+    cell_m: f32,
+    nx: usize,
+    ny: usize,
+}
+
+impl GridGeom {
+    fn new(lo: Vector, hi: Vector, cell_m: f32) -> Self {
+        let span = hi - lo;
+        GridGeom {
+            origin: lo,
+            cell_m,
+            nx: ((span.x / cell_m).ceil() as usize).max(1),
+            ny: ((span.y / cell_m).ceil() as usize).max(1),
+        }
+    }
+
+    #[inline]
+    fn cell_of(&self, p: Vector) -> Option<usize> {
+        let q = (p - self.origin) / self.cell_m;
+        // Written so that NaN fails every comparison and lands outside.
+        if q.x >= 0.0 && q.y >= 0.0 && q.x < self.nx as f32 && q.y < self.ny as f32 {
+            Some(q.y as usize * self.nx + q.x as usize)
+        } else {
+            None
+        }
+    }
+
+    /// Center and lower-left corner of cell `(cx, cy)`, f64.
+    fn cell_box(&self, cx: usize, cy: usize) -> ([f64; 2], [f64; 2]) {
+        let c = self.cell_m as f64;
+        let lo = [
+            self.origin.x as f64 + cx as f64 * c,
+            self.origin.y as f64 + cy as f64 * c,
+        ];
+        ([lo[0] + 0.5 * c, lo[1] + 0.5 * c], lo)
+    }
+}
+
+/// Per-scan sensor frame: origin, rotation into the frame.
+#[derive(Clone, Copy)]
+struct Frame {
+    ox: f32,
+    oy: f32,
+    c: f32,
+    s: f32,
+}
+
+/// The LiDAR of one track: configuration plus the track's precomputed
+/// acceleration structure. Built once, shared (`Arc`) by every environment.
+#[derive(Clone, Debug)]
+pub struct Lidar {
+    cfg: LidarConfig,
+    opts: LidarOptions,
+    /// Per-ray direction in the sensor frame (cos, sin of the ray angle).
+    dir_x: Vec<f32>,
+    dir_y: Vec<f32>,
+    /// Ray coordinate `u = theta * inv_step + u0` puts ray `i` at `u = i`.
+    inv_step: f32,
+    u0: f32,
+    /// One full turn in ray units.
+    period_u: f32,
+    /// Widening of each segment's ray interval, rays.
+    margin_u: f32,
+    /// Wall vertices, chain after chain (a closed chain repeats its first vertex).
+    vx: Vec<f32>,
+    vy: Vec<f32>,
+    /// Every chain as one run (the fallback outside the grid).
+    all_runs: Vec<Run>,
+    grid: GridGeom,
+    /// CSR over cells: unculled runs `runs[off[c]..off[c + 1]]`.
+    full_off: Vec<u32>,
+    full_runs: Vec<Run>,
+    /// CSR over cells: runs without the segments back-facing from the whole cell.
+    cull_off: Vec<u32>,
+    cull_runs: Vec<Run>,
+    /// Fine grid: `true` where culling is exact for any sensor position in the cell.
+    flags: GridGeom,
+    cull_ok: Vec<bool>,
+    /// Whether the walls allow culling at all (closed chains, no crossings).
+    walls_cullable: bool,
+}
+
+fn validate(cfg: &LidarConfig) -> Result<(), SimError> {
+    if cfg.num_rays < 1 {
+        return Err(SimError::Config(format!(
+            "lidar num_rays is {}; it must be at least 1",
+            cfg.num_rays
+        )));
+    }
+    if !(cfg.fov_rad.is_finite() && cfg.fov_rad > 0.0 && cfg.fov_rad <= TAU * (1.0 + 1e-6)) {
+        return Err(SimError::Config(format!(
+            "lidar fov_rad is {}; it must be in (0, 2*pi]",
+            cfg.fov_rad
+        )));
+    }
+    if !(cfg.max_range_m.is_finite() && cfg.max_range_m > 0.0) {
+        return Err(SimError::Config(format!(
+            "lidar max_range_m is {}; it must be positive and finite",
+            cfg.max_range_m
+        )));
+    }
+    if !(cfg.noise_std_m.is_finite() && cfg.noise_std_m >= 0.0) {
+        return Err(SimError::Config(format!(
+            "lidar noise_std_m is {}; it must be >= 0 and finite",
+            cfg.noise_std_m
+        )));
+    }
+    if !cfg.mount_offset_m.is_finite() {
+        return Err(SimError::Config(format!(
+            "lidar mount_offset_m is {}; it must be finite",
+            cfg.mount_offset_m
+        )));
+    }
+    Ok(())
+}
+
+fn opts_error(opts: &LidarOptions) -> Option<String> {
+    if !(opts.cell_m.is_finite() && opts.cell_m > 0.0) {
+        return Some(format!(
+            "lidar cell_m is {}; it must be positive and finite",
+            opts.cell_m
+        ));
+    }
+    None
+}
+
+impl Lidar {
+    /// Validates `cfg` (num_rays >= 1, 0 < fov_rad <= 2*pi, max_range_m > 0 and
+    /// finite, noise_std_m >= 0 and finite) and precomputes the track's lists.
+    pub fn new(track: &Track, cfg: LidarConfig) -> Result<Lidar, SimError> {
+        Self::with_options(track, cfg, LidarOptions::default())
+    }
+
+    /// As [`Lidar::new`] with explicit build options (benchmarks compare them).
+    pub fn with_options(
+        track: &Track,
+        cfg: LidarConfig,
+        opts: LidarOptions,
+    ) -> Result<Lidar, SimError> {
+        validate(&cfg)?;
+        if let Some(msg) = opts_error(&opts) {
+            return Err(SimError::Config(msg));
+        }
+        let n = cfg.num_rays;
+        let mut dir_x = Vec::with_capacity(n);
+        let mut dir_y = Vec::with_capacity(n);
+        for i in 0..n {
+            let a = cfg.ray_angle(i) as f64;
+            dir_x.push(a.cos() as f32);
+            dir_y.push(a.sin() as f32);
+        }
+        let step = if n > 1 {
+            cfg.fov_rad / (n - 1) as f32
+        } else {
+            1.0
+        };
+        let inv_step = 1.0 / step;
+        let u0 = if n > 1 {
+            0.5 * cfg.fov_rad * inv_step
+        } else {
+            0.0
+        };
+
+        let (vx, vy, chains, closed) = chains_of(track.segments());
+        let all_runs: Vec<Run> = chains
+            .iter()
+            .map(|&(s, e)| Run {
+                start: s,
+                end: e - 1,
+            })
+            .collect();
+        let (mut lo, mut hi) = (Vector::splat(f32::MAX), Vector::splat(f32::MIN));
+        for s in track.segments() {
+            lo = lo.min(s.a).min(s.b);
+            hi = hi.max(s.a).max(s.b);
+        }
+        let pad = Vector::splat(1.0);
+        let (lo, hi) = (lo - pad, hi + pad);
+        let walls_cullable =
+            opts.cull_back_faces && closed.iter().all(|&c| c) && !walls_cross(track);
+
+        let mut lidar = Lidar {
+            dir_x,
+            dir_y,
+            inv_step,
+            u0,
+            period_u: TAU * inv_step,
+            margin_u: 1.0 + ATAN_ERR_RAD * inv_step,
+            vx,
+            vy,
+            all_runs,
+            grid: GridGeom::new(lo, hi, opts.cell_m),
+            full_off: vec![0],
+            full_runs: Vec::new(),
+            cull_off: vec![0],
+            cull_runs: Vec::new(),
+            flags: GridGeom::new(lo, hi, FLAG_CELL_M),
+            cull_ok: Vec::new(),
+            walls_cullable,
+            cfg,
+            opts,
+        };
+        if lidar.opts.use_grid {
+            let lists = CellLists::build(&lidar, &chains);
+            lidar.full_off = lists.full_off;
+            lidar.full_runs = lists.full_runs;
+            lidar.cull_off = lists.cull_off;
+            lidar.cull_runs = lists.cull_runs;
+            if walls_cullable {
+                lidar.cull_ok = classify_fine_cells(track.segments(), &lidar.flags);
+            }
+        }
+        Ok(lidar)
+    }
+
+    /// The configuration this LiDAR was built with.
+    pub fn config(&self) -> &LidarConfig {
+        &self.cfg
+    }
+
+    /// Angle of every ray relative to the heading, radians (for the Python layer).
+    pub fn ray_angles(&self) -> Vec<f32> {
+        (0..self.cfg.num_rays)
+            .map(|i| self.cfg.ray_angle(i))
+            .collect()
+    }
+
+    /// Exact scan from sensor position `origin` with heading `yaw` (radians);
+    /// `others` = footprints of every OTHER car and obstacle; writes
+    /// `cfg.num_rays` ranges (meters, at most `max_range_m`) into `out`.
+    /// A non-finite pose reports `max_range_m` on every ray.
+    pub fn scan(&self, origin: Vector, yaw: f32, others: &[Obb], out: &mut [f32]) {
+        debug_assert_eq!(out.len(), self.cfg.num_rays);
+        let max_r = self.cfg.max_range_m;
+        out.fill(max_r);
+        if !(origin.is_finite() && yaw.is_finite()) {
+            return;
+        }
+        let frame = Frame {
+            ox: origin.x,
+            oy: origin.y,
+            c: yaw.cos(),
+            s: yaw.sin(),
+        };
+        for r in self.runs_for(origin) {
+            let (a, b) = (r.start as usize, r.end as usize + 1);
+            self.sweep_chain(&self.vx[a..b], &self.vy[a..b], frame, out);
+        }
+        for obb in others {
+            let d = obb.center - origin;
+            let reach = max_r + obb.bounding_radius();
+            if d.length_squared() > reach * reach {
+                continue;
+            }
+            let c = obb.corners();
+            let xs = [c[0].x, c[1].x, c[2].x, c[3].x, c[0].x];
+            let ys = [c[0].y, c[1].y, c[2].y, c[3].y, c[0].y];
+            self.sweep_chain(&xs, &ys, frame, out);
+        }
+    }
+
+    /// Reference scan: every ray against every segment with
+    /// [`crate::geometry::ray_segment`] (slow; for tests and benchmarks).
+    pub fn scan_per_ray(
+        &self,
+        track: &Track,
+        origin: Vector,
+        yaw: f32,
+        others: &[Obb],
+        out: &mut [f32],
+    ) {
+        debug_assert_eq!(out.len(), self.cfg.num_rays);
+        let edges: Vec<Segment> = others.iter().flat_map(|o| o.edges()).collect();
+        for (i, o) in out.iter_mut().enumerate() {
+            let a = yaw + self.cfg.ray_angle(i);
+            let dir = Vector::new(a.cos(), a.sin());
+            let mut best = self.cfg.max_range_m;
+            for s in track.segments().iter().chain(&edges) {
+                if let Some(t) = ray_segment(origin, dir, s) {
+                    best = best.min(t);
+                }
+            }
+            *o = best;
+        }
+    }
+
+    /// Adds the configured Gaussian noise in place, clipped to `[0, max_range_m]`
+    /// (no-op when `noise_std_m == 0`).
+    pub fn add_noise(&self, out: &mut [f32], rng: &mut Rng) {
+        let std = self.cfg.noise_std_m as f64;
+        if std == 0.0 {
+            return;
+        }
+        let max_r = self.cfg.max_range_m;
+        for r in out {
+            *r = ((*r as f64 + std * rng.normal()) as f32).clamp(0.0, max_r);
+        }
+    }
+
+    /// Whether a sensor at `origin` uses the back-face-culled list (diagnostics).
+    pub fn culls_at(&self, origin: Vector) -> bool {
+        self.opts.use_grid
+            && self.walls_cullable
+            && self.grid.cell_of(origin).is_some()
+            && self.flags.cell_of(origin).is_some_and(|f| self.cull_ok[f])
+    }
+
+    fn runs_for(&self, origin: Vector) -> &[Run] {
+        if !self.opts.use_grid {
+            return &self.all_runs;
+        }
+        let Some(c) = self.grid.cell_of(origin) else {
+            return &self.all_runs;
+        };
+        if self.culls_at(origin) {
+            &self.cull_runs[self.cull_off[c] as usize..self.cull_off[c + 1] as usize]
+        } else {
+            &self.full_runs[self.full_off[c] as usize..self.full_off[c + 1] as usize]
+        }
+    }
+
+    /// Sweeps the polyline `xs, ys` (segments between consecutive vertices)
+    /// into the fan of rays, block by block of [`BLOCK`] vertices.
+    #[inline]
+    fn sweep_chain(&self, xs: &[f32], ys: &[f32], f: Frame, out: &mut [f32]) {
+        let n = xs.len();
+        let mut j = 0;
+        while j + 1 < n {
+            let k = (n - j).min(BLOCK);
+            self.sweep_block(&xs[j..j + k], &ys[j..j + k], f, out);
+            j += k - 1; // blocks overlap by one vertex (recomputed bit-identically)
+        }
+    }
+
+    fn sweep_block(&self, xs: &[f32], ys: &[f32], f: Frame, out: &mut [f32]) {
+        let m = xs.len().min(BLOCK);
+        let mut lx = [0.0f32; BLOCK];
+        let mut ly = [0.0f32; BLOCK];
+        let mut lu = [0.0f32; BLOCK];
+        for i in 0..m {
+            let dx = xs[i] - f.ox;
+            let dy = ys[i] - f.oy;
+            let x = f.c * dx + f.s * dy;
+            let y = f.c * dy - f.s * dx;
+            lx[i] = x;
+            ly[i] = y;
+            lu[i] = atan2_approx(y, x) * self.inv_step + self.u0;
+        }
+        let n_rays = self.cfg.num_rays;
+        let last = (n_rays - 1) as f32;
+        let max_r = self.cfg.max_range_m * 1.001;
+        let max_r2 = max_r * max_r;
+        for i in 0..m - 1 {
+            let (px, py, qx, qy) = (lx[i], ly[i], lx[i + 1], ly[i + 1]);
+            let cr = px * qy - py * qx;
+            let (ex, ey) = (qx - px, qy - py);
+            // Distance from the sensor to the segment's line exceeds the range.
+            if cr * cr > max_r2 * (ex * ex + ey * ey) {
+                continue;
+            }
+            let (lo, span) = if cr > 0.0 {
+                (lu[i], lu[i + 1] - lu[i])
+            } else if cr < 0.0 {
+                (lu[i + 1], lu[i] - lu[i + 1])
+            } else {
+                // On the segment's line: test every ray (rare, exact).
+                (0.0, self.period_u)
+            };
+            let span = if span < 0.0 {
+                span + self.period_u
+            } else {
+                span
+            };
+            let a = lo - self.margin_u;
+            let b = lo + span + self.margin_u;
+            for shift in [0.0, -self.period_u, self.period_u] {
+                let k0 = (a + shift).ceil().max(0.0);
+                let k1 = (b + shift).floor().min(last);
+                if k0 <= k1 {
+                    hit_rays(
+                        px,
+                        py,
+                        qx,
+                        qy,
+                        &self.dir_x[k0 as usize..=k1 as usize],
+                        &self.dir_y[k0 as usize..=k1 as usize],
+                        &mut out[k0 as usize..=k1 as usize],
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The per-cell candidate runs, unculled and culled, as CSR arrays.
+struct CellLists {
+    full_off: Vec<u32>,
+    full_runs: Vec<Run>,
+    cull_off: Vec<u32>,
+    cull_runs: Vec<Run>,
+}
+
+impl CellLists {
+    fn build(lidar: &Lidar, chains: &[(u32, u32)]) -> CellLists {
+        const BLK: usize = 16;
+        let g = &lidar.grid;
+        let (vx, vy) = (&lidar.vx, &lidar.vy);
+        let mut lists = CellLists {
+            full_off: vec![0],
+            full_runs: Vec::new(),
+            cull_off: vec![0],
+            cull_runs: Vec::new(),
+        };
+        // Bounding boxes of blocks of BLK segments per chain, to skip far blocks quickly.
+        struct Blk {
+            s0: usize,
+            s1: usize,
+            lo: [f64; 2],
+            hi: [f64; 2],
+        }
+        let mut blocks = Vec::new();
+        for &(cs, ce) in chains {
+            let (cs, ce) = (cs as usize, ce as usize - 1); // segments cs..ce
+            let mut s = cs;
+            while s < ce {
+                let e = (s + BLK).min(ce);
+                let mut lo = [f64::MAX; 2];
+                let mut hi = [f64::MIN; 2];
+                for v in s..=e {
+                    lo[0] = lo[0].min(vx[v] as f64);
+                    lo[1] = lo[1].min(vy[v] as f64);
+                    hi[0] = hi[0].max(vx[v] as f64);
+                    hi[1] = hi[1].max(vy[v] as f64);
+                }
+                blocks.push(Blk {
+                    s0: s,
+                    s1: e,
+                    lo,
+                    hi,
+                });
+                s = e;
+            }
+        }
+        let half_diag = 0.5 * std::f64::consts::SQRT_2 * g.cell_m as f64;
+        let reach = lidar.cfg.max_range_m as f64 + half_diag + 1e-3;
+        let c = g.cell_m as f64;
+        const CULL_MARGIN_M: f64 = 1e-4;
+        let mut full_mask = Vec::new();
+        let mut cull_mask = Vec::new();
+        for cy in 0..g.ny {
+            for cx in 0..g.nx {
+                let (ctr, lo) = g.cell_box(cx, cy);
+                let corners = [
+                    lo,
+                    [lo[0] + c, lo[1]],
+                    [lo[0] + c, lo[1] + c],
+                    [lo[0], lo[1] + c],
+                ];
+                full_mask.clear();
+                full_mask.resize(vx.len(), false);
+                cull_mask.clear();
+                cull_mask.resize(vx.len(), false);
+                for bk in &blocks {
+                    let dx = (bk.lo[0] - ctr[0]).max(ctr[0] - bk.hi[0]).max(0.0);
+                    let dy = (bk.lo[1] - ctr[1]).max(ctr[1] - bk.hi[1]).max(0.0);
+                    if dx * dx + dy * dy > reach * reach {
+                        continue;
+                    }
+                    for s in bk.s0..bk.s1 {
+                        let a = [vx[s] as f64, vy[s] as f64];
+                        let b = [vx[s + 1] as f64, vy[s + 1] as f64];
+                        if dist_point_segment(ctr, a, b) > reach {
+                            continue;
+                        }
+                        full_mask[s] = true;
+                        let e = [b[0] - a[0], b[1] - a[1]];
+                        let len = (e[0] * e[0] + e[1] * e[1]).sqrt();
+                        let back = corners.iter().all(|p| {
+                            (e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / len < -CULL_MARGIN_M
+                        });
+                        cull_mask[s] = !back;
+                    }
+                }
+                push_runs(&full_mask, &mut lists.full_runs);
+                lists.full_off.push(lists.full_runs.len() as u32);
+                push_runs(&cull_mask, &mut lists.cull_runs);
+                lists.cull_off.push(lists.cull_runs.len() as u32);
+            }
+        }
+        lists
+    }
+}
+
+/// Appends the runs of consecutive `true` segments of `mask` to `runs`.
+fn push_runs(mask: &[bool], runs: &mut Vec<Run>) {
+    let mut s = 0;
+    while s < mask.len() {
+        if mask[s] {
+            let start = s;
+            while s < mask.len() && mask[s] {
+                s += 1;
+            }
+            runs.push(Run {
+                start: start as u32,
+                end: s as u32,
+            });
+        } else {
+            s += 1;
+        }
+    }
+}
+
+/// The exact perp-dot test of one segment (sensor-frame endpoints `p`, `q`)
+/// against a contiguous slice of rays, with min-update. Same semantics as
+/// [`crate::geometry::ray_hit_from_sides`], written branch-free to vectorize.
+#[inline(always)]
+fn hit_rays(px: f32, py: f32, qx: f32, qy: f32, dx: &[f32], dy: &[f32], out: &mut [f32]) {
+    for ((&x, &y), o) in dx.iter().zip(dy).zip(out.iter_mut()) {
+        let sa = px * y - py * x;
+        let sb = qx * y - qy * x;
+        let ta = px * x + py * y;
+        let tb = qx * x + qy * y;
+        let miss = (sa > 0.0 && sb > 0.0) | (sa < 0.0 && sb < 0.0);
+        let denom = sa - sb;
+        let t_gen = ta + (sa / denom) * (tb - ta);
+        // Collinear with the ray: nearest point ahead, 0 if the sensor is on it.
+        let t_col = if ta >= 0.0 && tb >= 0.0 {
+            ta.min(tb)
+        } else if ta >= 0.0 || tb >= 0.0 {
+            0.0
+        } else {
+            -1.0
+        };
+        let t = if denom == 0.0 { t_col } else { t_gen };
+        let cur = *o;
+        *o = if !miss && t >= 0.0 && t < cur { t } else { cur };
+    }
+}
+
+/// `atan2(y, x)` by an odd minimax polynomial on [0, 1] plus octant folding;
+/// absolute error below [`ATAN_ERR_RAD`] (tested against f64), 0 at the origin.
+#[inline(always)]
+pub fn atan2_approx(y: f32, x: f32) -> f32 {
+    let ax = x.abs();
+    let ay = y.abs();
+    let mx = ax.max(ay);
+    let mn = ax.min(ay);
+    let a = if mx > 0.0 { mn / mx } else { 0.0 };
+    let s = a * a;
+    let p = -0.011_721_2_f32;
+    let p = p * s + 0.052_653_32;
+    let p = p * s - 0.116_432_87;
+    let p = p * s + 0.193_543_46;
+    let p = p * s - 0.332_623_47;
+    let p = p * s + 0.999_977_26;
+    let r = p * a;
+    let r = if ay > ax { FRAC_PI_2 - r } else { r };
+    let r = if x < 0.0 { PI - r } else { r };
+    if y < 0.0 {
+        -r
+    } else {
+        r
+    }
+}
+
+/// Splits the segment list into chains of consecutive segments (`b` of one is
+/// `a` of the next). Returns vertex coordinates, each chain's vertex range
+/// `start..end`, and whether it is closed (last vertex equals the first).
+#[allow(clippy::type_complexity)]
+fn chains_of(segs: &[Segment]) -> (Vec<f32>, Vec<f32>, Vec<(u32, u32)>, Vec<bool>) {
+    let mut vx = Vec::with_capacity(segs.len() + 8);
+    let mut vy = Vec::with_capacity(segs.len() + 8);
+    let mut chains = Vec::new();
+    let mut start = 0usize;
+    for (i, s) in segs.iter().enumerate() {
+        if i == 0 || segs[i - 1].b != s.a {
+            if i > 0 {
+                chains.push((start as u32, vx.len() as u32));
+            }
+            start = vx.len();
+            vx.push(s.a.x);
+            vy.push(s.a.y);
+        }
+        vx.push(s.b.x);
+        vy.push(s.b.y);
+    }
+    if !segs.is_empty() {
+        chains.push((start as u32, vx.len() as u32));
+    }
+    let closed = chains
+        .iter()
+        .map(|&(s, e)| {
+            let (s, e) = (s as usize, e as usize - 1);
+            e > s + 1 && vx[s] == vx[e] && vy[s] == vy[e]
+        })
+        .collect();
+    (vx, vy, chains, closed)
+}
+
+fn dist_point_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let e = [b[0] - a[0], b[1] - a[1]];
+    let w = [p[0] - a[0], p[1] - a[1]];
+    let l2 = e[0] * e[0] + e[1] * e[1];
+    let t = if l2 > 0.0 {
+        ((w[0] * e[0] + w[1] * e[1]) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let d = [w[0] - t * e[0], w[1] - t * e[1]];
+    (d[0] * d[0] + d[1] * d[1]).sqrt()
+}
+
+fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+}
+
+/// Whether two segments touch or cross (f64; collinear overlaps count).
+fn segments_touch(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    let (o1, o2) = (orient(a, b, c), orient(a, b, d));
+    let (o3, o4) = (orient(c, d, a), orient(c, d, b));
+    if o1 == 0.0 && o2 == 0.0 {
+        // Collinear: overlap of the projections on the longer axis.
+        let ax = if (b[0] - a[0]).abs() >= (b[1] - a[1]).abs() {
+            0
+        } else {
+            1
+        };
+        let (l1, h1) = (a[ax].min(b[ax]), a[ax].max(b[ax]));
+        let (l2, h2) = (c[ax].min(d[ax]), c[ax].max(d[ax]));
+        return l1 <= h2 && l2 <= h1;
+    }
+    o1 * o2 <= 0.0 && o3 * o4 <= 0.0
+}
+
+/// Whether any two non-adjacent wall segments touch or cross (then the
+/// drivable side is ambiguous and culling is switched off).
+fn walls_cross(track: &Track) -> bool {
+    let segs = track.segments();
+    let p = |v: Vector| [v.x as f64, v.y as f64];
+    let grid = track.grid();
+    for c in 0..grid.nx * grid.ny {
+        let list = grid.cell(c);
+        for (k, &i) in list.iter().enumerate() {
+            for &j in &list[k + 1..] {
+                let (s, t) = (&segs[i as usize], &segs[j as usize]);
+                // Chain neighbours share exactly one vertex by construction.
+                if s.b == t.a || t.b == s.a {
+                    continue;
+                }
+                if segments_touch(p(s.a), p(s.b), p(t.a), p(t.b)) {
+                    return true;
+                }
+            }
+        }
+    }
+    false
+}
+
+/// Marks the fine cells where culling is exact: no wall touches the cell, and
+/// its connected wall-free region is drivable (probe rays first hit front faces).
+fn classify_fine_cells(segs: &[Segment], g: &GridGeom) -> Vec<bool> {
+    let (nx, ny) = (g.nx, g.ny);
+    let c = g.cell_m as f64;
+    let margin = 1e-3;
+    let half_diag = 0.5 * std::f64::consts::SQRT_2 * c + margin;
+    let mut touched = vec![false; nx * ny];
+    let clampi = |v: f64, n: usize| (v.floor().max(0.0) as usize).min(n - 1);
+    for s in segs {
+        let a = [s.a.x as f64, s.a.y as f64];
+        let b = [s.b.x as f64, s.b.y as f64];
+        let (ox, oy) = (g.origin.x as f64, g.origin.y as f64);
+        let x0 = clampi((a[0].min(b[0]) - margin - ox) / c, nx);
+        let x1 = clampi((a[0].max(b[0]) + margin - ox) / c, nx);
+        let y0 = clampi((a[1].min(b[1]) - margin - oy) / c, ny);
+        let y1 = clampi((a[1].max(b[1]) + margin - oy) / c, ny);
+        for cy in y0..=y1 {
+            for cx in x0..=x1 {
+                let (ctr, _) = g.cell_box(cx, cy);
+                if dist_point_segment(ctr, a, b) <= half_diag {
+                    touched[cy * nx + cx] = true;
+                }
+            }
+        }
+    }
+    let mut ok = vec![false; nx * ny];
+    let mut seen = vec![false; nx * ny];
+    let mut stack = Vec::new();
+    let mut members = Vec::new();
+    for start in 0..nx * ny {
+        if touched[start] || seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        members.clear();
+        while let Some(i) = stack.pop() {
+            members.push(i);
+            let (x, y) = (i % nx, i / nx);
+            let mut visit = |j: usize| {
+                if !touched[j] && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            };
+            if x > 0 {
+                visit(i - 1);
+            }
+            if x + 1 < nx {
+                visit(i + 1);
+            }
+            if y > 0 {
+                visit(i - nx);
+            }
+            if y + 1 < ny {
+                visit(i + nx);
+            }
+        }
+        let (ctr, _) = g.cell_box(start % nx, start / nx);
+        if region_is_drivable(segs, ctr) {
+            for &i in &members {
+                ok[i] = true;
+            }
+        }
+    }
+    ok
+}
+
+/// Probe rays from `p` (f64 brute force): drivable when every unambiguous
+/// probe first hits a wall from its front (left) side and at least 3 do.
+fn region_is_drivable(segs: &[Segment], p: [f64; 2]) -> bool {
+    let mut votes = 0;
+    for k in 0..16 {
+        let ang = 0.1234 + k as f64 * (std::f64::consts::TAU / 16.0 + 0.0137);
+        let d = [ang.cos(), ang.sin()];
+        let mut best: Option<(f64, f64, bool, f64)> = None; // (t, w, front, |sin|)
+        for s in segs {
+            let a = [s.a.x as f64 - p[0], s.a.y as f64 - p[1]];
+            let b = [s.b.x as f64 - p[0], s.b.y as f64 - p[1]];
+            let sa = a[0] * d[1] - a[1] * d[0];
+            let sb = b[0] * d[1] - b[1] * d[0];
+            if (sa > 0.0 && sb > 0.0) || (sa < 0.0 && sb < 0.0) || sa == sb {
+                continue;
+            }
+            let w = sa / (sa - sb);
+            let t = (a[0] + w * (b[0] - a[0])) * d[0] + (a[1] + w * (b[1] - a[1])) * d[1];
+            if t <= 0.0 || best.is_some_and(|b| b.0 <= t) {
+                continue;
+            }
+            let e = [b[0] - a[0], b[1] - a[1]];
+            let len = (e[0] * e[0] + e[1] * e[1]).sqrt();
+            // Sensor (the frame origin) on the left of a -> b.
+            let front = e[0] * (-a[1]) - e[1] * (-a[0]) > 0.0;
+            let sin = (e[0] * d[1] - e[1] * d[0]).abs() / len;
+            best = Some((t, w, front, sin));
+        }
+        match best {
+            None => return false, // escapes to infinity: outside every wall
+            Some((_, w, front, sin)) => {
+                if !(1e-6..=1.0 - 1e-6).contains(&w) || sin < 1e-6 {
+                    continue; // through a vertex or grazing: no vote
+                }
+                if !front {
+                    return false;
+                }
+                votes += 1;
+            }
+        }
+    }
+    votes >= 3
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atan2_approx_matches_f64_within_bound() {
+        let mut worst = 0.0f64;
+        let n = 20_000;
+        for i in 0..n {
+            let th = -std::f64::consts::PI + std::f64::consts::TAU * i as f64 / n as f64;
+            for r in [1e-3, 1.0, 37.0] {
+                let (y, x) = ((r * th.sin()) as f32, (r * th.cos()) as f32);
+                let exact = (y as f64).atan2(x as f64);
+                let mut err = (atan2_approx(y, x) as f64 - exact).abs();
+                if err > std::f64::consts::PI {
+                    err = std::f64::consts::TAU - err; // +-pi are the same angle
+                }
+                worst = worst.max(err);
+            }
+        }
+        assert!(
+            worst < ATAN_ERR_RAD as f64 / 10.0,
+            "worst atan2 error {worst}"
+        );
+    }
+
+    #[test]
+    fn push_runs_groups_consecutive_segments() {
+        let mut runs = Vec::new();
+        push_runs(&[true, true, false, true, false, false, true], &mut runs);
+        assert_eq!(
+            runs,
+            vec![
+                Run { start: 0, end: 2 },
+                Run { start: 3, end: 4 },
+                Run { start: 6, end: 7 }
+            ]
+        );
+    }
+
+    #[test]
+    fn crossing_segments_are_detected() {
+        assert!(segments_touch(
+            [0.0, 0.0],
+            [2.0, 2.0],
+            [0.0, 2.0],
+            [2.0, 0.0]
+        ));
+        assert!(segments_touch(
+            [0.0, 0.0],
+            [2.0, 0.0],
+            [1.0, 0.0],
+            [3.0, 0.0]
+        ));
+        assert!(segments_touch(
+            [0.0, 0.0],
+            [2.0, 0.0],
+            [1.0, 0.0],
+            [1.0, 5.0]
+        ));
+        assert!(!segments_touch(
+            [0.0, 0.0],
+            [2.0, 0.0],
+            [0.0, 1.0],
+            [2.0, 1.0]
+        ));
+        assert!(!segments_touch(
+            [0.0, 0.0],
+            [2.0, 0.0],
+            [3.0, 0.0],
+            [4.0, 0.0]
+        ));
+    }
+}
