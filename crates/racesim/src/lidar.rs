@@ -63,11 +63,53 @@ impl Default for LidarOptions {
     }
 }
 
-/// A run of consecutive wall vertices `start..=end` (segments `start..end`).
+/// A run of consecutive wall vertices `start..=end` (segments `start..end`)
+/// with a bounding circle (center `cx, cy`, radius `r`, meters).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Run {
     start: u32,
     end: u32,
+    cx: f32,
+    cy: f32,
+    r: f32,
+}
+
+/// Longest piece a run is cut into: segments, and extent from its first vertex, meters.
+const PIECE_SEGMENTS: usize = 32;
+const PIECE_EXTENT_M: f32 = 1.0;
+
+/// Appends vertex range `start..=end` to `out`, cut into pieces of at most
+/// [`PIECE_SEGMENTS`] segments and [`PIECE_EXTENT_M`], each with its bounding circle.
+fn push_pieces(start: usize, end: usize, vx: &[f32], vy: &[f32], out: &mut Vec<Run>) {
+    let mut s = start;
+    while s < end {
+        let mut e = s + 1;
+        let p0 = Vector::new(vx[s], vy[s]);
+        while e < end
+            && e - s < PIECE_SEGMENTS
+            && (Vector::new(vx[e + 1], vy[e + 1]) - p0).length() <= PIECE_EXTENT_M
+        {
+            e += 1;
+        }
+        let (mut lo, mut hi) = (Vector::splat(f32::MAX), Vector::splat(f32::MIN));
+        for v in s..=e {
+            let p = Vector::new(vx[v], vy[v]);
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        let c = (lo + hi) * 0.5;
+        let r = (s..=e)
+            .map(|v| (Vector::new(vx[v], vy[v]) - c).length())
+            .fold(0.0f32, f32::max);
+        out.push(Run {
+            start: s as u32,
+            end: e as u32,
+            cx: c.x,
+            cy: c.y,
+            r: r * (1.0 + 1e-5) + 1e-5,
+        });
+        s = e;
+    }
 }
 
 /// Uniform grid geometry (lower-left corner, cell edge, cell counts).
@@ -238,13 +280,10 @@ impl Lidar {
         };
 
         let (vx, vy, chains, closed) = chains_of(track.segments());
-        let all_runs: Vec<Run> = chains
-            .iter()
-            .map(|&(s, e)| Run {
-                start: s,
-                end: e - 1,
-            })
-            .collect();
+        let mut all_runs = Vec::new();
+        for &(s, e) in &chains {
+            push_pieces(s as usize, e as usize - 1, &vx, &vy, &mut all_runs);
+        }
         let (mut lo, mut hi) = (Vector::splat(f32::MAX), Vector::splat(f32::MIN));
         for s in track.segments() {
             lo = lo.min(s.a).min(s.b);
@@ -306,6 +345,25 @@ impl Lidar {
     /// `cfg.num_rays` ranges (meters, at most `max_range_m`) into `out`.
     /// A non-finite pose reports `max_range_m` on every ray.
     pub fn scan(&self, origin: Vector, yaw: f32, others: &[Obb], out: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { self.scan_avx2(origin, yaw, others, out) };
+            return;
+        }
+        self.scan_portable(origin, yaw, others, out);
+    }
+
+    /// [`Lidar::scan`] compiled for AVX2 (same IEEE operations, no FMA: same results).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn scan_avx2(&self, origin: Vector, yaw: f32, others: &[Obb], out: &mut [f32]) {
+        self.scan_portable(origin, yaw, others, out);
+    }
+
+    /// [`Lidar::scan`] for the baseline target.
+    #[inline(always)]
+    fn scan_portable(&self, origin: Vector, yaw: f32, others: &[Obb], out: &mut [f32]) {
         debug_assert_eq!(out.len(), self.cfg.num_rays);
         let max_r = self.cfg.max_range_m;
         out.fill(max_r);
@@ -319,6 +377,9 @@ impl Lidar {
             s: yaw.sin(),
         };
         for r in self.runs_for(origin) {
+            if self.hidden(r, frame, out) {
+                continue;
+            }
             let (a, b) = (r.start as usize, r.end as usize + 1);
             self.sweep_chain(&self.vx[a..b], &self.vy[a..b], frame, out);
         }
@@ -395,9 +456,52 @@ impl Lidar {
         }
     }
 
+    /// Whether run `r` cannot change the scan: its bounding circle is beyond
+    /// range, outside the field of view, or behind hits already found on every
+    /// ray it subtends (lists are sorted near to far, so this is common).
+    #[inline(always)]
+    fn hidden(&self, r: &Run, f: Frame, out: &[f32]) -> bool {
+        let dx = r.cx - f.ox;
+        let dy = r.cy - f.oy;
+        let d2 = dx * dx + dy * dy;
+        let rr = r.r * r.r;
+        if d2 <= rr * 1.0001 {
+            return false; // the sensor may be inside the circle
+        }
+        let d = d2.sqrt();
+        let dmin = d - r.r;
+        if dmin > self.cfg.max_range_m {
+            return true;
+        }
+        let x = f.c * dx + f.s * dy;
+        let y = f.c * dy - f.s * dx;
+        let uc = atan2_approx(y, x) * self.inv_step + self.u0;
+        let half = atan2_approx(r.r, (d2 - rr).sqrt()) * self.inv_step + self.margin_u;
+        let last = (self.cfg.num_rays - 1) as f32;
+        let (a, b) = (uc - half, uc + half);
+        for shift in self.shifts(a, b, last) {
+            if let Some((k0, k1)) = ray_range(a + shift, b + shift, last) {
+                if any_above(&out[k0..=k1], dmin) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// Turns (in ray units) under which `[a, b]` can meet `[0, last]`:
+    /// itself, and one period back or ahead across the +-180 deg seam.
+    #[inline(always)]
+    fn shifts(&self, a: f32, b: f32, last: f32) -> impl Iterator<Item = f32> {
+        let p = self.period_u;
+        [(0.0, true), (-p, b >= p), (p, a + p <= last)]
+            .into_iter()
+            .filter_map(|(s, ok)| ok.then_some(s))
+    }
+
     /// Sweeps the polyline `xs, ys` (segments between consecutive vertices)
     /// into the fan of rays, block by block of [`BLOCK`] vertices.
-    #[inline]
+    #[inline(always)]
     fn sweep_chain(&self, xs: &[f32], ys: &[f32], f: Frame, out: &mut [f32]) {
         let n = xs.len();
         let mut j = 0;
@@ -408,6 +512,7 @@ impl Lidar {
         }
     }
 
+    #[inline(always)]
     fn sweep_block(&self, xs: &[f32], ys: &[f32], f: Frame, out: &mut [f32]) {
         let m = xs.len().min(BLOCK);
         let mut lx = [0.0f32; BLOCK];
@@ -449,19 +554,9 @@ impl Lidar {
             };
             let a = lo - self.margin_u;
             let b = lo + span + self.margin_u;
-            for shift in [0.0, -self.period_u, self.period_u] {
-                let k0 = (a + shift).ceil().max(0.0);
-                let k1 = (b + shift).floor().min(last);
-                if k0 <= k1 {
-                    hit_rays(
-                        px,
-                        py,
-                        qx,
-                        qy,
-                        &self.dir_x[k0 as usize..=k1 as usize],
-                        &self.dir_y[k0 as usize..=k1 as usize],
-                        &mut out[k0 as usize..=k1 as usize],
-                    );
+            for shift in self.shifts(a, b, last) {
+                if let Some((k0, k1)) = ray_range(a + shift, b + shift, last) {
+                    hit_rays([px, py, qx, qy], k0, k1, &self.dir_x, &self.dir_y, out);
                 }
             }
         }
@@ -557,9 +652,18 @@ impl CellLists {
                         cull_mask[s] = !back;
                     }
                 }
-                push_runs(&full_mask, &mut lists.full_runs);
+                // Near to far from the cell center, for the occlusion skip.
+                let key = |r: &Run| {
+                    let (dx, dy) = (r.cx as f64 - ctr[0], r.cy as f64 - ctr[1]);
+                    (dx * dx + dy * dy).sqrt() - r.r as f64
+                };
+                let n0 = lists.full_runs.len();
+                push_runs(&full_mask, vx, vy, &mut lists.full_runs);
+                lists.full_runs[n0..].sort_by(|a, b| key(a).total_cmp(&key(b)));
                 lists.full_off.push(lists.full_runs.len() as u32);
-                push_runs(&cull_mask, &mut lists.cull_runs);
+                let n0 = lists.cull_runs.len();
+                push_runs(&cull_mask, vx, vy, &mut lists.cull_runs);
+                lists.cull_runs[n0..].sort_by(|a, b| key(a).total_cmp(&key(b)));
                 lists.cull_off.push(lists.cull_runs.len() as u32);
             }
         }
@@ -567,8 +671,8 @@ impl CellLists {
     }
 }
 
-/// Appends the runs of consecutive `true` segments of `mask` to `runs`.
-fn push_runs(mask: &[bool], runs: &mut Vec<Run>) {
+/// Appends the runs of consecutive `true` segments of `mask` to `runs`, in pieces.
+fn push_runs(mask: &[bool], vx: &[f32], vy: &[f32], runs: &mut Vec<Run>) {
     let mut s = 0;
     while s < mask.len() {
         if mask[s] {
@@ -576,40 +680,105 @@ fn push_runs(mask: &[bool], runs: &mut Vec<Run>) {
             while s < mask.len() && mask[s] {
                 s += 1;
             }
-            runs.push(Run {
-                start: start as u32,
-                end: s as u32,
-            });
+            push_pieces(start, s, vx, vy, runs);
         } else {
             s += 1;
         }
     }
 }
 
-/// The exact perp-dot test of one segment (sensor-frame endpoints `p`, `q`)
-/// against a contiguous slice of rays, with min-update. Same semantics as
-/// [`crate::geometry::ray_hit_from_sides`], written branch-free to vectorize.
+/// Whether any value of `v` exceeds `d`, a lane of 8 at a time (vectorizes,
+/// exits at the first lane that does).
 #[inline(always)]
-fn hit_rays(px: f32, py: f32, qx: f32, qy: f32, dx: &[f32], dy: &[f32], out: &mut [f32]) {
-    for ((&x, &y), o) in dx.iter().zip(dy).zip(out.iter_mut()) {
-        let sa = px * y - py * x;
-        let sb = qx * y - qy * x;
-        let ta = px * x + py * y;
-        let tb = qx * x + qy * y;
-        let miss = (sa > 0.0 && sb > 0.0) | (sa < 0.0 && sb < 0.0);
-        let denom = sa - sb;
-        let t_gen = ta + (sa / denom) * (tb - ta);
-        // Collinear with the ray: nearest point ahead, 0 if the sensor is on it.
-        let t_col = if ta >= 0.0 && tb >= 0.0 {
-            ta.min(tb)
-        } else if ta >= 0.0 || tb >= 0.0 {
-            0.0
-        } else {
-            -1.0
-        };
-        let t = if denom == 0.0 { t_col } else { t_gen };
-        let cur = *o;
-        *o = if !miss && t >= 0.0 && t < cur { t } else { cur };
+fn any_above(v: &[f32], d: f32) -> bool {
+    let mut chunks = v.chunks_exact(8);
+    for c in &mut chunks {
+        let mut m = false;
+        for &x in c {
+            m |= x > d;
+        }
+        if m {
+            return true;
+        }
+    }
+    chunks.remainder().iter().any(|&x| x > d)
+}
+
+/// Ray indices `k` with `a <= k <= b`, clipped to `[0, last]` (None if empty).
+/// Integer rounding by hand: without SSE4.1, `ceil`/`floor` are library calls.
+#[inline(always)]
+fn ray_range(a: f32, b: f32, last: f32) -> Option<(usize, usize)> {
+    let a = a.max(0.0);
+    let b = b.min(last);
+    if a > b {
+        return None;
+    }
+    let mut k0 = a as usize; // a >= 0: truncation is floor
+    if (k0 as f32) < a {
+        k0 += 1;
+    }
+    let k1 = b as usize;
+    (k0 <= k1).then_some((k0, k1))
+}
+
+/// The exact perp-dot test of one segment (sensor-frame endpoints `seg = [px, py, qx, qy]`)
+/// against rays `k0..=k1`, with min-update. Same semantics as
+/// [`crate::geometry::ray_hit_from_sides`]. Runs in whole lanes of [`LANES`]
+/// rays, the last lane slid back to end at `k1` (or rays past `k1` tested):
+/// re-testing a ray or testing an extra one is exact, so results are unchanged.
+#[inline(always)]
+fn hit_rays(seg: [f32; 4], k0: usize, k1: usize, dx: &[f32], dy: &[f32], out: &mut [f32]) {
+    let [px, py, qx, qy] = seg;
+    let n = out.len();
+    if n < LANES {
+        for k in k0..=k1 {
+            out[k] = hit_one(px, py, qx, qy, dx[k], dy[k], out[k]);
+        }
+        return;
+    }
+    let mut k = k0.min(n - LANES);
+    loop {
+        let x: &[f32; LANES] = dx[k..k + LANES].try_into().expect("lane");
+        let y: &[f32; LANES] = dy[k..k + LANES].try_into().expect("lane");
+        let o: &mut [f32; LANES] = (&mut out[k..k + LANES]).try_into().expect("lane");
+        for i in 0..LANES {
+            o[i] = hit_one(px, py, qx, qy, x[i], y[i], o[i]);
+        }
+        if k + LANES > k1 {
+            break;
+        }
+        k = (k + LANES).min(k1 + 1 - LANES).min(n - LANES);
+    }
+}
+
+/// Rays per lane of [`hit_rays`].
+const LANES: usize = 8;
+
+/// One ray (`x, y`) against one segment: the smaller of `cur` and the hit distance.
+#[inline(always)]
+fn hit_one(px: f32, py: f32, qx: f32, qy: f32, x: f32, y: f32, cur: f32) -> f32 {
+    let sa = px * y - py * x;
+    let sb = qx * y - qy * x;
+    let ta = px * x + py * y;
+    let tb = qx * x + qy * y;
+    let miss = ((sa > 0.0) & (sb > 0.0)) | ((sa < 0.0) & (sb < 0.0));
+    let denom = sa - sb;
+    let t_gen = ta + (sa / denom) * (tb - ta);
+    // Collinear with the ray: nearest point ahead, 0 if the sensor is on it.
+    let (a_ok, b_ok) = (ta >= 0.0, tb >= 0.0);
+    let t_min = if ta < tb { ta } else { tb };
+    let t_col = if a_ok & b_ok {
+        t_min
+    } else if a_ok | b_ok {
+        0.0
+    } else {
+        -1.0
+    };
+    let t = if denom == 0.0 { t_col } else { t_gen };
+    if !miss & (t >= 0.0) & (t < cur) {
+        t
+    } else {
+        cur
     }
 }
 
@@ -872,17 +1041,77 @@ mod tests {
     }
 
     #[test]
+    fn dispatched_scan_equals_portable_scan_bitwise() {
+        use crate::track::Wall;
+        let n = 400;
+        let ring = |r: f32, rev: bool| {
+            let mut v: Vec<Vector> = (0..n)
+                .map(|i| {
+                    let t = TAU * i as f32 / n as f32;
+                    let rr = r + 1.5 * (3.0 * t).sin();
+                    Vector::new(rr * t.cos(), rr * t.sin())
+                })
+                .collect();
+            if rev {
+                v.reverse();
+            }
+            v
+        };
+        let track = Track::from_parts(
+            "t",
+            "t",
+            ring(10.0, false),
+            vec![1.0; n],
+            vec![1.0; n],
+            vec![
+                Wall {
+                    points: ring(11.0, false),
+                    closed: true,
+                },
+                Wall {
+                    points: ring(9.0, true),
+                    closed: true,
+                },
+            ],
+        )
+        .unwrap();
+        let lidar = Lidar::new(&track, LidarConfig::default()).unwrap();
+        let mut rng = Rng::new(5, 0);
+        let (mut a, mut b) = (vec![0.0; 1080], vec![0.0; 1080]);
+        for _ in 0..50 {
+            let o = Vector::new(rng.range(-12.0, 12.0) as f32, rng.range(-12.0, 12.0) as f32);
+            let yaw = rng.range(-3.2, 3.2) as f32;
+            let car = [Obb::new(o + Vector::new(1.0, 0.5), 0.3, 0.58, 0.31)];
+            lidar.scan(o, yaw, &car, &mut a);
+            lidar.scan_portable(o, yaw, &car, &mut b);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+    }
+
+    #[test]
+    fn ray_range_rounds_inward_and_clips() {
+        assert_eq!(ray_range(0.5, 3.0, 10.0), Some((1, 3)));
+        assert_eq!(ray_range(-2.0, 0.0, 10.0), Some((0, 0)));
+        assert_eq!(ray_range(9.2, 14.0, 10.0), Some((10, 10)));
+        assert_eq!(ray_range(2.2, 2.8, 10.0), None);
+        assert_eq!(ray_range(-5.0, -1.0, 10.0), None);
+    }
+
+    #[test]
     fn push_runs_groups_consecutive_segments() {
         let mut runs = Vec::new();
-        push_runs(&[true, true, false, true, false, false, true], &mut runs);
-        assert_eq!(
-            runs,
-            vec![
-                Run { start: 0, end: 2 },
-                Run { start: 3, end: 4 },
-                Run { start: 6, end: 7 }
-            ]
+        let vx: Vec<f32> = (0..8).map(|i| i as f32 * 0.1).collect();
+        let vy = vec![0.0; 8];
+        push_runs(
+            &[true, true, false, true, false, false, true],
+            &vx,
+            &vy,
+            &mut runs,
         );
+        let ranges: Vec<(u32, u32)> = runs.iter().map(|r| (r.start, r.end)).collect();
+        assert_eq!(ranges, vec![(0, 2), (3, 4), (6, 7)]);
+        // Bounding circle of vertices 0.0..=0.2 on the x axis.
+        assert!((runs[0].cx - 0.1).abs() < 1e-6 && (runs[0].r - 0.1).abs() < 1e-4);
     }
 
     #[test]
