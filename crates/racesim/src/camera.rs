@@ -85,7 +85,13 @@ pub(crate) fn cast_grid(
         let k = if step > 0 { c + 1 } else { c };
         o + k as f32 * cell
     };
-    let inv = |d: f32| if d.abs() < 1e-12 { f32::INFINITY } else { 1.0 / d };
+    let inv = |d: f32| {
+        if d.abs() < 1e-12 {
+            f32::INFINITY
+        } else {
+            1.0 / d
+        }
+    };
     let (ix, iy) = (inv(dir.x), inv(dir.y));
     let mut tmax_x = if ix.is_finite() {
         (next_boundary(cx, step_x, lo.x) - origin.x) * ix
@@ -184,6 +190,10 @@ pub struct Camera {
     col_cos: Vec<f32>,
     /// Per row: forward depth of the floor seen at the row's pixel center (infinite above the horizon).
     row_floor_z: Vec<f32>,
+    /// Per row: the two floor tile colors shaded by that row's forward depth.
+    row_floor_rgb: Vec<[[u8; 3]; 2]>,
+    /// First row below the horizon (the first whose pixel center sees the floor).
+    floor_start_row: usize,
 }
 
 fn check_positive(name: &str, v: f32) -> Result<(), SimError> {
@@ -261,7 +271,7 @@ impl Camera {
             .map(|c| (0.5 * w as f32 - (c as f32 + 0.5)) / focal_px)
             .collect();
         let col_cos = col_u.iter().map(|u| 1.0 / (1.0 + u * u).sqrt()).collect();
-        let row_floor_z = (0..h)
+        let row_floor_z: Vec<f32> = (0..h)
             .map(|r| {
                 let below = r as f32 + 0.5 - 0.5 * h as f32;
                 if below > 0.0 {
@@ -269,6 +279,17 @@ impl Camera {
                 } else {
                     f32::INFINITY
                 }
+            })
+            .collect();
+        let shade = |rgb: [u8; 3], d: f32| {
+            let k = 1.0 / (1.0 + d / cfg.shade_distance_m);
+            rgb.map(|v| (v as f32 * k) as u8)
+        };
+        let row_floor_rgb = row_floor_z
+            .iter()
+            .map(|&z: &f32| {
+                let z = if z.is_finite() { z } else { f32::MAX };
+                [shade(cfg.floor_rgb, z), shade(cfg.floor_alt_rgb, z)]
             })
             .collect();
         Ok(Camera {
@@ -280,6 +301,8 @@ impl Camera {
             focal_px,
             col_u,
             col_cos,
+            floor_start_row: row_floor_z.iter().position(|z| z.is_finite()).unwrap_or(h),
+            row_floor_rgb,
             row_floor_z,
         })
     }
@@ -505,16 +528,9 @@ impl Camera {
                 hits[j] = hit;
                 n_hits = (n_hits + 1).min(MAX_COLUMN_BODIES);
             }
-            // Vertical spans (rows, continuous) of each body: side face and roof.
-            let mut spans = [(0f32, 0f32, 0f32, [0u8; 3], [0u8; 3]); MAX_COLUMN_BODIES];
-            for (k, hit) in hits[..n_hits].iter().enumerate() {
-                let z_in = hit.t_in * cosc;
-                let z_out = hit.t_out * cosc;
-                let side_top = top_of(cfg.car_height_m, z_in);
-                let roof_top = side_top.min(top_of(cfg.car_height_m, z_out.max(z_in)));
-                spans[k] = (roof_top, side_top, bottom_of(z_in), hit.roof, hit.side);
-            }
-            let (wall_top, wall_bottom, wall_rgb) = if tw.is_finite() {
+            // Pixel row r (center r + 0.5) shows a span [top, bottom) when top <= r + 0.5 < bottom.
+            let row_of = |y: f32| (y - 0.5).ceil().clamp(0.0, h as f32) as usize;
+            let wall = if tw.is_finite() {
                 let z = (tw * cosc).max(cfg.near_m);
                 let hit = eye + dir * tw;
                 let i = wall_seg[c] as usize;
@@ -526,46 +542,58 @@ impl Camera {
                 } else {
                     cfg.wall_rgb
                 };
-                (
-                    top_of(cfg.wall_height_m, z),
-                    bottom_of(z),
+                Some((
+                    row_of(top_of(cfg.wall_height_m, z)),
+                    row_of(bottom_of(z)),
                     self.shade(base, tw),
-                )
+                ))
             } else {
-                (f32::INFINITY, f32::NEG_INFINITY, [0; 3])
+                None
             };
+            // Painter's order, far to near: sky and floor, then bodies behind the wall
+            // (only ever visible above it when taller), the wall, the nearer bodies.
+            let floor_from = wall.map_or(self.floor_start_row, |w| w.1.max(self.floor_start_row));
+            paint(out, row_stride, c, 0, floor_from, cfg.sky_rgb);
             let ray = fwd + left * self.col_u[c]; // floor point = eye + z * ray
-            let inv_cos = 1.0 / cosc;
-            for r in 0..h {
-                let y = r as f32 + 0.5;
-                let mut rgb = None;
-                for s in &spans[..n_hits] {
-                    if y >= s.0 && y < s.2 {
-                        rgb = Some(if y < s.1 { s.3 } else { s.4 });
-                        break;
-                    }
-                }
-                let rgb = match rgb {
-                    Some(v) => v,
-                    None if y >= wall_top && y < wall_bottom => wall_rgb,
-                    None if y > horizon => {
-                        let z = self.row_floor_z[r];
-                        let p = eye + ray * z;
-                        let tx = (p.x.abs() / cfg.floor_tile_m) as u64;
-                        let ty = (p.y.abs() / cfg.floor_tile_m) as u64;
-                        let base = if (tx + ty) % 2 == 0 {
-                            cfg.floor_rgb
-                        } else {
-                            cfg.floor_alt_rgb
-                        };
-                        self.shade(base, z * inv_cos)
-                    }
-                    None => cfg.sky_rgb,
-                };
+            let inv_tile = 1.0 / cfg.floor_tile_m;
+            for r in floor_from..h {
+                let p = eye + ray * self.row_floor_z[r];
+                let tx = (p.x.abs() * inv_tile) as i32;
+                let ty = (p.y.abs() * inv_tile) as i32;
+                // Shaded by forward depth (per row), not ray length, to stay cheap.
+                let rgb = self.row_floor_rgb[r][((tx + ty) & 1) as usize];
                 let o = r * row_stride + c * 3;
                 out[o..o + 3].copy_from_slice(&rgb);
             }
+            let mut wall_pending = wall;
+            for hit in hits[..n_hits].iter().rev() {
+                if hit.t_in < tw {
+                    if let Some((r0, r1, rgb)) = wall_pending.take() {
+                        paint(out, row_stride, c, r0, r1, rgb);
+                    }
+                }
+                let z_in = hit.t_in * cosc;
+                let z_out = hit.t_out.max(hit.t_in) * cosc;
+                let side_top = top_of(cfg.car_height_m, z_in);
+                let roof_top = side_top.min(top_of(cfg.car_height_m, z_out));
+                let (r_roof, r_side, r_bottom) =
+                    (row_of(roof_top), row_of(side_top), row_of(bottom_of(z_in)));
+                paint(out, row_stride, c, r_roof, r_side, hit.roof);
+                paint(out, row_stride, c, r_side, r_bottom, hit.side);
+            }
+            if let Some((r0, r1, rgb)) = wall_pending {
+                paint(out, row_stride, c, r0, r1, rgb);
+            }
         }
+    }
+}
+
+/// Writes `rgb` into rows `r0..r1` of column `c`.
+#[inline]
+fn paint(out: &mut [u8], row_stride: usize, c: usize, r0: usize, r1: usize, rgb: [u8; 3]) {
+    for r in r0..r1 {
+        let o = r * row_stride + c * 3;
+        out[o..o + 3].copy_from_slice(&rgb);
     }
 }
 
@@ -645,8 +673,9 @@ fn build_visibility(
     let grown: Vec<bool> = (0..nx * ny)
         .map(|c| {
             let (cx, cy) = (c % nx, c / nx);
-            (cy.saturating_sub(1)..=(cy + 1).min(ny - 1))
-                .any(|y| (cx.saturating_sub(1)..=(cx + 1).min(nx - 1)).any(|x| relevant[y * nx + x]))
+            (cy.saturating_sub(1)..=(cy + 1).min(ny - 1)).any(|y| {
+                (cx.saturating_sub(1)..=(cx + 1).min(nx - 1)).any(|x| relevant[y * nx + x])
+            })
         })
         .collect();
     // Lattice points owned by cell (x, y): its bottom edge (k points, corner first) and
