@@ -535,8 +535,8 @@ impl Camera {
                 let hit = eye + dir * tw;
                 let i = wall_seg[c] as usize;
                 let along = if self.stripe_along_y[i] { hit.y } else { hit.x };
-                let striped = cfg.wall_stripe_m > 0.0
-                    && ((along.abs() / cfg.wall_stripe_m) as u64) % 2 == 1;
+                let striped =
+                    cfg.wall_stripe_m > 0.0 && ((along.abs() / cfg.wall_stripe_m) as u64) % 2 == 1;
                 let base = if striped {
                     cfg.wall_stripe_rgb
                 } else {

@@ -22,8 +22,11 @@ pub struct OccupancyMap {
     origin: Vector,
     nx: usize,
     ny: usize,
-    /// 1 = drivable, 0 = wall or outside; row-major from `origin`, y up.
-    raster: Vec<u8>,
+    /// Blocks per raster row (`ceil(nx / 8)`).
+    nbx: usize,
+    /// The raster as 8 x 8-cell blocks, one bit per cell (1 = drivable), bit `8 * (y % 8) + x % 8`:
+    /// a 10 m crop then touches a few kB instead of a few hundred (cache-friendly lookups).
+    blocks: Vec<u64>,
 }
 
 impl OccupancyMap {
@@ -117,15 +120,21 @@ impl OccupancyMap {
                 visit(c + nx);
             }
         }
-        for v in &mut raster {
-            *v = (*v == 1) as u8;
+        let nbx = nx.div_ceil(8);
+        let mut blocks = vec![0u64; nbx * ny.div_ceil(8)];
+        for (c, &v) in raster.iter().enumerate() {
+            if v == 1 {
+                let (x, y) = (c % nx, c / nx);
+                blocks[(y / 8) * nbx + x / 8] |= 1u64 << (8 * (y % 8) + x % 8);
+            }
         }
         Ok(OccupancyMap {
             cfg,
             origin,
             nx,
             ny,
-            raster,
+            nbx,
+            blocks,
         })
     }
 
@@ -140,7 +149,13 @@ impl OccupancyMap {
         if !(q.x >= 0.0 && q.y >= 0.0 && q.x < self.nx as f32 && q.y < self.ny as f32) {
             return false;
         }
-        self.raster[q.y as usize * self.nx + q.x as usize] == 1
+        self.bit(q.x as usize, q.y as usize) == 1
+    }
+
+    #[inline(always)]
+    fn bit(&self, x: usize, y: usize) -> u8 {
+        let word = self.blocks[(y >> 3) * self.nbx + (x >> 3)];
+        ((word >> (((y & 7) << 3) | (x & 7))) & 1) as u8
     }
 
     /// Writes the `size_cells^2` grid (u8 0/1, row-major, row 0 = farthest ahead, column 0 =
@@ -173,8 +188,9 @@ impl OccupancyMap {
             let out_row = &mut out[row * n..(row + 1) * n];
             for (col, o) in out_row.iter_mut().enumerate() {
                 let q = start + d_col * col as f32;
+                // In range, so the i32 casts (cheaper than f32 -> usize) are exact floors.
                 *o = if q.x >= 0.0 && q.y >= 0.0 && q.x < nxf && q.y < nyf {
-                    self.raster[q.y as usize * self.nx + q.x as usize]
+                    self.bit(q.x as i32 as usize, q.y as i32 as usize)
                 } else {
                     0
                 };
