@@ -1,0 +1,289 @@
+"""The world model (encoders, RSSM, decoders, ELBO), and the Agent tying it to behavior learning."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from dreamer.behavior import Behavior
+from dreamer.config import DECODED_TARGETS, ENCODED_SENSORS, POE_AGENTS, Config
+from dreamer.fusion import product_of_experts
+from dreamer.networks import (
+    CameraEncoder,
+    DenseHead,
+    LidarDecoder,
+    LidarEncoder,
+    camera_decoder,
+    occupancy_decoder,
+    scale_image,
+    scale_lidar,
+)
+from dreamer.rssm import RSSM, State, kl_loss
+
+LIDAR_RAYS = 1080
+"""Rays of the racesim LiDAR (the observation contract)."""
+ACT_DIM = 2
+"""Action size: motor, steering."""
+
+
+class WorldModel(nn.Module):
+    """Encoders (+ PoE fusion for the multimodal agents), the RSSM, decoders, reward/continue."""
+
+    def __init__(self, cfg: Config) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.sensors = ENCODED_SENSORS[cfg.agent]
+        self.targets = DECODED_TARGETS[cfg.agent]
+        self.poe = cfg.agent in POE_AGENTS
+        z = cfg.z_pi
+        self.encoders = nn.ModuleDict()
+        self.experts = nn.ModuleDict()  # PoE: encoder output -> (mean, std) of z_pi
+        embed = 0
+        if "lidar" in self.sensors:
+            out = 2 * z if self.poe else cfg.lidar_embed
+            self.encoders["lidar"] = LidarEncoder(LIDAR_RAYS, cfg.units, cfg.lidar_layers, out,
+                                                  cfg.act)
+            embed += out
+        if "camera" in self.sensors:
+            self.encoders["camera"] = CameraEncoder(cfg.cnn_depth, cfg.act)
+            if self.poe:
+                self.experts["camera"] = nn.Linear(self.encoders["camera"].out_dim, 2 * z)
+            embed += self.encoders["camera"].out_dim
+        embed = z if self.poe else embed
+        self.rssm = RSSM(cfg.stoch, cfg.deter, cfg.hidden, ACT_DIM, embed, cfg.act, cfg.min_std,
+                         post_hidden=cfg.fusion_units if self.poe else None)
+        feat = self.rssm.feat_dim
+        self.decoders = nn.ModuleDict()
+        if "lidar" in self.targets:
+            self.decoders["lidar"] = LidarDecoder(feat, list(cfg.lidar_dec_units), LIDAR_RAYS,
+                                                  cfg.act)
+        if "camera" in self.targets:
+            self.decoders["camera"] = camera_decoder(feat, cfg.cnn_depth, cfg.act)
+        if "occupancy" in self.targets:
+            self.decoders["occupancy"] = occupancy_decoder(feat, cfg.occ_depth, cfg.act)
+        self.reward_head = DenseHead(feat, cfg.units, cfg.reward_layers, cfg.act)
+        self.cont_head = DenseHead(feat, cfg.units, cfg.reward_layers, cfg.act) if cfg.pcont \
+            else None
+
+    # -- encoding -------------------------------------------------------------------------------
+    def experts_of(self, obs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """PoE agents: per-modality Gaussian experts, means and stds each (K, ..., z_pi)."""
+        means, stds = [], []
+        for name in self.sensors:
+            x = self.encoders[name](obs[name])  # (..., E)
+            if name in self.experts:
+                x = self.experts[name](x)  # (..., 2 z)
+            mean, std = x.chunk(2, -1)  # (..., z) each
+            means.append(mean)
+            stds.append(F.softplus(std) + self.cfg.min_std)
+        return torch.stack(means), torch.stack(stds)  # (K, ..., z)
+
+    def embed(self, obs: dict[str, Tensor], only: tuple[str, ...] | None = None) -> Tensor:
+        """Observation embedding (..., E); `only` keeps just those modalities (others absent).
+
+        PoE agents: z_pi sampled from the product of the present experts and the prior expert.
+        Other agents: absent modalities are zeroed in the concatenated embedding.
+        """
+        if self.poe:
+            means, stds = self.experts_of(obs)  # (K, ..., z)
+            present = None
+            if only is not None:
+                keep = torch.tensor([s in only for s in self.sensors], device=means.device)
+                present = keep.view(-1, *([1] * (means.dim() - 2))).expand(means.shape[:-1])
+            mean, std = product_of_experts(means, stds, present)  # (..., z)
+            return mean + std * torch.randn_like(std)  # (..., z) z_pi
+        parts = []
+        for name in self.sensors:
+            e = self.encoders[name](obs[name])  # (..., E_m)
+            parts.append(e if only is None or name in only else torch.zeros_like(e))
+        return torch.cat(parts, -1)  # (..., E)
+
+    def reward(self, feat: Tensor) -> Tensor:
+        """Predicted reward mean, (...)."""
+        return self.reward_head(feat)
+
+    def cont(self, feat: Tensor) -> Tensor:
+        """Predicted probability that the episode continues, (...)."""
+        if self.cont_head is None:
+            return torch.ones(feat.shape[:-1], device=feat.device)
+        return torch.sigmoid(self.cont_head(feat))
+
+    def img_step(self, state: State, action: Tensor) -> State:
+        """One imagined step of the prior."""
+        return self.rssm.img_step(state, action)
+
+    def feat(self, state: State) -> Tensor:
+        """Model state fed to heads and the actor, (..., S + D)."""
+        return RSSM.feat(state)
+
+    # -- the ELBO ------------------------------------------------------------------------------
+    def elbo_terms(self, batch: dict[str, Tensor], only: tuple[str, ...] | None = None):
+        """Negative ELBO terms for one modality subset; returns (loss, post, metrics)."""
+        cfg = self.cfg
+        embed = self.embed(batch, only)  # (B, T, E)
+        post, prior = self.rssm.observe(embed, batch["action"], batch["is_first"])
+        feat = RSSM.feat(post)  # (B, T, S + D)
+        kl, raw_kl = kl_loss(post, prior, cfg.free_nats)
+        metrics = {"kl": raw_kl}
+        loss = cfg.kl_scale * kl
+        # Unit-variance Normal log-likelihoods, written as 0.5 * squared error (constants dropped).
+        if "lidar" in self.decoders:
+            pred = self.decoders["lidar"](feat)  # (B, T, 1080)
+            nll = 0.5 * (pred - scale_lidar(batch["lidar"])).pow(2).sum(-1).mean()
+            metrics["lidar_loss"] = nll
+            loss = loss + cfg.beta_lidar * nll
+        if "camera" in self.decoders:
+            pred = self.decoders["camera"](feat)  # (B, T, 3, 64, 64)
+            target = scale_image(batch["camera"])  # (B, T, 3, 64, 64)
+            nll = 0.5 * (pred - target).pow(2).sum((-3, -2, -1)).mean()
+            metrics["camera_loss"] = nll
+            loss = loss + cfg.beta_camera * nll
+        if "occupancy" in self.decoders:
+            logits = self.decoders["occupancy"](feat).squeeze(-3)  # (B, T, 64, 64)
+            target = batch["occupancy"].float()  # (B, T, 64, 64)
+            nll = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
+            nll = nll.sum((-2, -1)).mean()
+            metrics["occupancy_loss"] = nll
+            loss = loss + cfg.beta_occupancy * nll
+        reward_nll = 0.5 * (self.reward_head(feat) - batch["reward"]).pow(2).mean()
+        metrics["reward_loss"] = reward_nll
+        loss = loss + reward_nll
+        if self.cont_head is not None:
+            target = 1.0 - batch["is_terminal"].float()  # (B, T)
+            cont_nll = F.binary_cross_entropy_with_logits(self.cont_head(feat), target)
+            metrics["cont_loss"] = cont_nll
+            loss = loss + cfg.pcont_scale * cont_nll
+        return loss, post, metrics
+
+    def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, State, dict[str, Tensor]]:
+        """World-model loss: -ELBO(all), plus -ELBO(each modality alone) with MVAE subsampling."""
+        loss, post, metrics = self.elbo_terms(batch)
+        if self.cfg.mvae:
+            for name in self.sensors:
+                sub, _, sub_metrics = self.elbo_terms(batch, only=(name,))
+                loss = loss + sub
+                metrics[f"mvae_{name}_loss"] = sub
+        metrics["model_loss"] = loss
+        return loss, post, metrics
+
+
+class Agent(nn.Module):
+    """World model + actor-critic, their optimizers, and the acting policy."""
+
+    def __init__(self, cfg: Config, device: torch.device | str = "cpu") -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.wm = WorldModel(cfg)
+        self.behavior = Behavior(cfg, self.wm.rssm.feat_dim, ACT_DIM)
+        self.to(self.device)
+        eps = cfg.adam_eps
+        self.model_opt = torch.optim.Adam(self.wm.parameters(), cfg.model_lr, eps=eps)
+        self.actor_opt = torch.optim.Adam(self.behavior.actor.parameters(), cfg.actor_lr, eps=eps)
+        self.value_opt = torch.optim.Adam(self.behavior.value.parameters(), cfg.value_lr, eps=eps)
+        self._wm_loss = self.wm.loss
+        if cfg.compile and self.device.type == "cuda":
+            self._wm_loss = torch.compile(self.wm.loss)
+        self.updates = 0
+
+    def to_tensors(self, batch: dict[str, np.ndarray]) -> dict[str, Tensor]:
+        """Numpy replay batch -> tensors on the agent's device (images stay uint8)."""
+        return {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
+
+    def train_step(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
+        """One world-model update and one actor-critic update; returns scalar metrics."""
+        data = self.to_tensors(batch)
+        try:
+            loss, post, metrics = self._wm_loss(data)
+        except Exception:  # torch.compile failure: fall back to eager for good
+            if self._wm_loss is self.wm.loss:
+                raise
+            self._wm_loss = self.wm.loss
+            loss, post, metrics = self._wm_loss(data)
+        self.model_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        metrics["model_grad_norm"] = nn.utils.clip_grad_norm_(self.wm.parameters(),
+                                                              self.cfg.grad_clip)
+        self.model_opt.step()
+        start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}  # (B*T, .)
+        metrics.update(self.behavior.update(start, self.wm, self.actor_opt, self.value_opt))
+        self.updates += 1
+        return {k: float(v.detach()) for k, v in metrics.items()}
+
+    def initial_policy_state(self, n: int) -> tuple[State, Tensor]:
+        """Zero latent and previous action for `n` environments."""
+        return self.wm.rssm.initial(n, self.device), torch.zeros(n, ACT_DIM, device=self.device)
+
+    @torch.no_grad()
+    def policy(
+        self, obs: dict[str, np.ndarray], state: tuple[State, Tensor] | None,
+        is_first: np.ndarray, explore: bool, drop: tuple[str, ...] = (),
+    ) -> tuple[np.ndarray, tuple[State, Tensor]]:
+        """Act for a batch of N envs: returns actions in [-1, 1]^2 (N, 2) and the new state.
+
+        is_first (N,) resets the latent where an episode starts; `drop` removes sensors.
+        """
+        n = len(is_first)
+        if state is None:
+            state = self.initial_policy_state(n)
+        latent, prev_action = state
+        keep = torch.as_tensor(1.0 - is_first.astype(np.float32), device=self.device)[:, None]
+        latent = {k: v * keep for k, v in latent.items()}
+        prev_action = prev_action * keep  # (N, 2)
+        data = {k: torch.as_tensor(obs[k], device=self.device) for k in self.wm.sensors}
+        only = tuple(s for s in self.wm.sensors if s not in drop) if drop else None
+        embed = self.wm.embed(data, only)  # (N, E)
+        latent, _ = self.wm.rssm.obs_step(latent, prev_action, embed)
+        feat = RSSM.feat(latent)  # (N, F)
+        if explore:
+            action = self.behavior.actor(feat).sample()  # (N, 2)
+            action = action + self.cfg.expl_noise * torch.randn_like(action)
+            action = action.clamp(-1.0, 1.0)
+        else:
+            action = self.behavior.actor.mode(feat)  # (N, 2)
+        return action.cpu().numpy(), (latent, action)
+
+
+def to_env_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Map actions in [-1, 1] onto the env's box [low, high] (motor [0.005, 1], steer [-1, 1])."""
+    return (low + (np.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)).astype(np.float32)
+
+
+def from_env_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Inverse of to_env_action: the env's box onto [-1, 1]."""
+    return (2.0 * (action - low) / (high - low) - 1.0).astype(np.float32)
+
+
+def save_checkpoint(path: str | Path, agent: Agent, extra: dict[str, Any]) -> None:
+    """Atomically write parameters, optimizer states and `extra` (temp file + os.replace)."""
+    path = Path(path)
+    state = {
+        "agent": agent.state_dict(),
+        "model_opt": agent.model_opt.state_dict(),
+        "actor_opt": agent.actor_opt.state_dict(),
+        "value_opt": agent.value_opt.state_dict(),
+        "updates": agent.updates,
+        "torch_rng": torch.get_rng_state(),
+        **extra,
+    }
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | Path, agent: Agent) -> dict[str, Any]:
+    """Load a checkpoint with torch.load(weights_only=True); returns the remaining entries."""
+    state = torch.load(path, map_location=agent.device, weights_only=True)
+    agent.load_state_dict(state.pop("agent"))
+    agent.model_opt.load_state_dict(state.pop("model_opt"))
+    agent.actor_opt.load_state_dict(state.pop("actor_opt"))
+    agent.value_opt.load_state_dict(state.pop("value_opt"))
+    agent.updates = int(state.pop("updates"))
+    torch.set_rng_state(state.pop("torch_rng").cpu())
+    return state

@@ -1,0 +1,166 @@
+"""Encoders, decoders and heads: LiDAR MLPs, camera CNNs, occupancy decoder, dense heads, actor."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torch.distributions import Independent, Normal, TanhTransform, TransformedDistribution
+
+LIDAR_MAX_M = 15.0
+"""LiDAR range used for scaling, meters: the input is r / 15 - 0.5 (racing_dreamer)."""
+
+ACTIVATIONS = {"elu": nn.ELU, "silu": nn.SiLU, "relu": nn.ReLU}
+"""Activation names accepted by the config."""
+
+
+def mlp(inp: int, units: int, layers: int, out: int | None, act: str = "elu") -> nn.Sequential:
+    """`layers` hidden Linear+activation layers of `units`, then an optional linear output."""
+    mods: list[nn.Module] = []
+    for _ in range(layers):
+        mods += [nn.Linear(inp, units), ACTIVATIONS[act]()]
+        inp = units
+    if out is not None:
+        mods.append(nn.Linear(inp, out))
+    return nn.Sequential(*mods)
+
+
+def scale_lidar(ranges: Tensor) -> Tensor:
+    """Scale LiDAR ranges in meters to about [-0.5, 0.5] (racing_dreamer's r / 15 - 0.5)."""
+    return ranges / LIDAR_MAX_M - 0.5
+
+
+def scale_image(image: Tensor) -> Tensor:
+    """uint8 RGB (..., 64, 64, 3) -> float (..., 3, 64, 64) in [-0.5, 0.5]."""
+    return image.float().div(255.0).sub(0.5).movedim(-1, -3)
+
+
+def _fold(x: Tensor, event_dims: int) -> tuple[Tensor, tuple[int, ...]]:
+    """Flatten all leading batch dims into one: (..., *event) -> (N, *event)."""
+    lead = x.shape[: x.dim() - event_dims]
+    return x.reshape(-1, *x.shape[x.dim() - event_dims :]), tuple(lead)
+
+
+class LidarEncoder(nn.Module):
+    """MLP over the scaled 1080-ray scan."""
+
+    def __init__(self, rays: int, units: int, layers: int, out: int, act: str) -> None:
+        super().__init__()
+        self.net = mlp(rays, units, layers, out, act)
+        self.out_dim = out
+
+    def forward(self, lidar: Tensor) -> Tensor:
+        """(..., 1080) meters -> (..., out)."""
+        return self.net(scale_lidar(lidar))
+
+
+class LidarDecoder(nn.Module):
+    """MLP from the model state to the mean of a unit-variance Normal over the scaled scan."""
+
+    def __init__(self, feat: int, hidden: list[int], rays: int, act: str) -> None:
+        super().__init__()
+        mods: list[nn.Module] = []
+        for h in hidden:
+            mods += [nn.Linear(feat, h), ACTIVATIONS[act]()]
+            feat = h
+        mods.append(nn.Linear(feat, rays))
+        self.net = nn.Sequential(*mods)
+
+    def forward(self, feat: Tensor) -> Tensor:
+        """(..., F) -> (..., 1080) scaled-range mean."""
+        return self.net(feat)
+
+
+class CameraEncoder(nn.Module):
+    """Dreamer's CNN: four 4x4 stride-2 convs, depth 1x/2x/4x/8x, on 64x64 RGB."""
+
+    def __init__(self, depth: int, act: str) -> None:
+        super().__init__()
+        a = ACTIVATIONS[act]
+        self.net = nn.Sequential(
+            nn.Conv2d(3, depth, 4, 2), a(),  # 64 -> 31
+            nn.Conv2d(depth, 2 * depth, 4, 2), a(),  # 31 -> 14
+            nn.Conv2d(2 * depth, 4 * depth, 4, 2), a(),  # 14 -> 6
+            nn.Conv2d(4 * depth, 8 * depth, 4, 2), a(),  # 6 -> 2
+        )
+        self.out_dim = 8 * depth * 2 * 2
+
+    def forward(self, image: Tensor) -> Tensor:
+        """(..., 64, 64, 3) uint8 -> (..., 32 * depth)."""
+        x, lead = _fold(scale_image(image), 3)  # (N, 3, 64, 64)
+        x = self.net(x)  # (N, 8d, 2, 2)
+        return x.reshape(*lead, self.out_dim)  # (..., 32d)
+
+
+class ConvDecoder(nn.Module):
+    """Dreamer's transposed CNN: Dense -> (C, 1, 1) -> kernels 5, 5, 6, 6 stride 2 -> 64 x 64."""
+
+    def __init__(self, feat: int, channels: tuple[int, int, int, int], out: int, act: str) -> None:
+        super().__init__()
+        a = ACTIVATIONS[act]
+        c0, c1, c2, c3 = channels
+        self.c0 = c0
+        self.linear = nn.Linear(feat, c0)
+        self.net = nn.Sequential(
+            nn.ConvTranspose2d(c0, c1, 5, 2), a(),  # 1 -> 5
+            nn.ConvTranspose2d(c1, c2, 5, 2), a(),  # 5 -> 13
+            nn.ConvTranspose2d(c2, c3, 6, 2), a(),  # 13 -> 30
+            nn.ConvTranspose2d(c3, out, 6, 2),  # 30 -> 64
+        )
+
+    def forward(self, feat: Tensor) -> Tensor:
+        """(..., F) -> (..., out, 64, 64)."""
+        x, lead = _fold(feat, 1)  # (N, F)
+        x = self.linear(x).reshape(-1, self.c0, 1, 1)  # (N, C0, 1, 1)
+        x = self.net(x)  # (N, out, 64, 64)
+        return x.reshape(*lead, *x.shape[1:])  # (..., out, 64, 64)
+
+
+def camera_decoder(feat: int, depth: int, act: str) -> ConvDecoder:
+    """Camera decoder: channels 32d, 4d, 2d, d -> 3 (mean of a unit-variance Normal)."""
+    return ConvDecoder(feat, (32 * depth, 4 * depth, 2 * depth, depth), 3, act)
+
+
+def occupancy_decoder(feat: int, depth: int, act: str) -> ConvDecoder:
+    """Occupancy decoder (racing_dreamer): transposed convs depth, d/2, d/4, 1 -> Bernoulli logits."""
+    return ConvDecoder(feat, (4 * depth, depth, max(depth // 2, 1), max(depth // 4, 1)), 1, act)
+
+
+class DenseHead(nn.Module):
+    """MLP to one scalar: reward mean, value, or continue logit."""
+
+    def __init__(self, feat: int, units: int, layers: int, act: str) -> None:
+        super().__init__()
+        self.net = mlp(feat, units, layers, 1, act)
+
+    def forward(self, feat: Tensor) -> Tensor:
+        """(..., F) -> (...)."""
+        return self.net(feat).squeeze(-1)
+
+
+class Actor(nn.Module):
+    """Tanh-transformed Gaussian policy on [-1, 1]^A (Dreamer v1's tanh_normal)."""
+
+    def __init__(
+        self, feat: int, act_dim: int, units: int, layers: int, act: str,
+        init_std: float = 5.0, min_std: float = 1e-4, mean_scale: float = 5.0,
+    ) -> None:
+        super().__init__()
+        self.net = mlp(feat, units, layers, 2 * act_dim, act)
+        self.raw_init_std = math.log(math.exp(init_std) - 1.0)
+        self.min_std, self.mean_scale = min_std, mean_scale
+
+    def forward(self, feat: Tensor) -> TransformedDistribution:
+        """(..., F) -> distribution over (..., A) actions in (-1, 1)."""
+        mean, std = self.net(feat).chunk(2, -1)  # (..., A) each
+        mean = self.mean_scale * torch.tanh(mean / self.mean_scale)
+        std = F.softplus(std + self.raw_init_std) + self.min_std
+        base = Independent(Normal(mean, std), 1)
+        return TransformedDistribution(base, [TanhTransform(cache_size=1)])
+
+    def mode(self, feat: Tensor) -> Tensor:
+        """Deterministic action: tanh of the Gaussian mean, (..., A)."""
+        mean, _ = self.net(feat).chunk(2, -1)
+        return torch.tanh(self.mean_scale * torch.tanh(mean / self.mean_scale))
