@@ -2,7 +2,6 @@
 
 import pytest
 import torch
-
 from dreamer.behavior import Behavior, lambda_returns
 from dreamer.config import PRESETS, Config
 
@@ -45,8 +44,16 @@ class _ActionIsState:
 
 def test_actor_improves_on_trivial_world_model():
     torch.manual_seed(0)
-    cfg = Config(**{**PRESETS["tiny"], "units": 32, "actor_layers": 2, "horizon": 3,
-                    "actor_init_std": 1.0, "gamma": 0.5})
+    cfg = Config(
+        **{
+            **PRESETS["tiny"],
+            "units": 32,
+            "actor_layers": 2,
+            "horizon": 3,
+            "actor_init_std": 1.0,
+            "gamma": 0.5,
+        }
+    )
     beh = Behavior(cfg, feat_dim=2, act_dim=2)
     actor_opt = torch.optim.Adam(beh.actor.parameters(), 3e-3)
     value_opt = torch.optim.Adam(beh.value.parameters(), 3e-3)

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import torch
-
 from dreamer.fusion import product_of_experts
 
 torch.set_num_threads(1)
@@ -55,8 +54,9 @@ def test_without_prior_expert_and_random_batches_match_grid():
     stds = 0.3 + torch.rand(3, 5, 1, generator=gen, dtype=torch.float64)
     mean, std = product_of_experts(means, stds, prior_expert=False)
     for b in range(5):
-        grid_mean, grid_var = _grid_product(means[:, b, 0].tolist(), stds[:, b, 0].tolist(),
-                                            prior=False)
+        grid_mean, grid_var = _grid_product(
+            means[:, b, 0].tolist(), stds[:, b, 0].tolist(), prior=False
+        )
         assert mean[b, 0].item() == pytest.approx(grid_mean, abs=1e-5)
         assert std[b, 0].item() ** 2 == pytest.approx(grid_var, abs=1e-5)
 

@@ -2,7 +2,6 @@
 
 import pytest
 import torch
-
 from dreamer.rssm import RSSM, kl_loss
 
 torch.set_num_threads(1)

@@ -47,8 +47,9 @@ class WorldModel(nn.Module):
         embed = 0
         if "lidar" in self.sensors:
             out = 2 * z if self.poe else cfg.lidar_embed
-            self.encoders["lidar"] = LidarEncoder(LIDAR_RAYS, cfg.units, cfg.lidar_layers, out,
-                                                  cfg.act)
+            self.encoders["lidar"] = LidarEncoder(
+                LIDAR_RAYS, cfg.units, cfg.lidar_layers, out, cfg.act
+            )
             embed += out
         if "camera" in self.sensors:
             self.encoders["camera"] = CameraEncoder(cfg.cnn_depth, cfg.act)
@@ -56,20 +57,30 @@ class WorldModel(nn.Module):
                 self.experts["camera"] = nn.Linear(self.encoders["camera"].out_dim, 2 * z)
             embed += self.encoders["camera"].out_dim
         embed = z if self.poe else embed
-        self.rssm = RSSM(cfg.stoch, cfg.deter, cfg.hidden, ACT_DIM, embed, cfg.act, cfg.min_std,
-                         post_hidden=cfg.fusion_units if self.poe else None)
+        self.rssm = RSSM(
+            cfg.stoch,
+            cfg.deter,
+            cfg.hidden,
+            ACT_DIM,
+            embed,
+            cfg.act,
+            cfg.min_std,
+            post_hidden=cfg.fusion_units if self.poe else None,
+        )
         feat = self.rssm.feat_dim
         self.decoders = nn.ModuleDict()
         if "lidar" in self.targets:
-            self.decoders["lidar"] = LidarDecoder(feat, list(cfg.lidar_dec_units), LIDAR_RAYS,
-                                                  cfg.act)
+            self.decoders["lidar"] = LidarDecoder(
+                feat, list(cfg.lidar_dec_units), LIDAR_RAYS, cfg.act
+            )
         if "camera" in self.targets:
             self.decoders["camera"] = camera_decoder(feat, cfg.cnn_depth, cfg.act)
         if "occupancy" in self.targets:
             self.decoders["occupancy"] = occupancy_decoder(feat, cfg.occ_depth, cfg.act)
         self.reward_head = DenseHead(feat, cfg.units, cfg.reward_layers, cfg.act)
-        self.cont_head = DenseHead(feat, cfg.units, cfg.reward_layers, cfg.act) if cfg.pcont \
-            else None
+        self.cont_head = (
+            DenseHead(feat, cfg.units, cfg.reward_layers, cfg.act) if cfg.pcont else None
+        )
 
     # -- encoding -------------------------------------------------------------------------------
     def experts_of(self, obs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
@@ -208,8 +219,9 @@ class Agent(nn.Module):
             loss, post, metrics = self._wm_loss(data)
         self.model_opt.zero_grad(set_to_none=True)
         loss.backward()
-        metrics["model_grad_norm"] = nn.utils.clip_grad_norm_(self.wm.parameters(),
-                                                              self.cfg.grad_clip)
+        metrics["model_grad_norm"] = nn.utils.clip_grad_norm_(
+            self.wm.parameters(), self.cfg.grad_clip
+        )
         self.model_opt.step()
         start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}  # (B*T, .)
         metrics.update(self.behavior.update(start, self.wm, self.actor_opt, self.value_opt))
@@ -222,8 +234,12 @@ class Agent(nn.Module):
 
     @torch.no_grad()
     def policy(
-        self, obs: dict[str, np.ndarray], state: tuple[State, Tensor] | None,
-        is_first: np.ndarray, explore: bool, drop: tuple[str, ...] = (),
+        self,
+        obs: dict[str, np.ndarray],
+        state: tuple[State, Tensor] | None,
+        is_first: np.ndarray,
+        explore: bool,
+        drop: tuple[str, ...] = (),
     ) -> tuple[np.ndarray, tuple[State, Tensor]]:
         """Act for a batch of N envs: returns actions in [-1, 1]^2 (N, 2) and the new state.
 

@@ -70,8 +70,9 @@ class Behavior(nn.Module):
     def __init__(self, cfg: Config, feat_dim: int, act_dim: int) -> None:
         super().__init__()
         self.cfg = cfg
-        self.actor = Actor(feat_dim, act_dim, cfg.units, cfg.actor_layers, cfg.act,
-                           init_std=cfg.actor_init_std)
+        self.actor = Actor(
+            feat_dim, act_dim, cfg.units, cfg.actor_layers, cfg.act, init_std=cfg.actor_init_std
+        )
         self.value = DenseHead(feat_dim, cfg.units, cfg.value_layers, cfg.act)
 
     def imagine(self, start: State, dyn: Dynamics, horizon: int) -> tuple[Tensor, Tensor]:
@@ -90,7 +91,10 @@ class Behavior(nn.Module):
         return torch.stack(feats), logp  # (H + 1, N, F), (H, N)
 
     def update(
-        self, start: State, dyn: Dynamics, actor_opt: torch.optim.Optimizer,
+        self,
+        start: State,
+        dyn: Dynamics,
+        actor_opt: torch.optim.Optimizer,
         value_opt: torch.optim.Optimizer,
     ) -> dict[str, Tensor]:
         """One actor and one value step from (N, ...) start states; returns metrics."""
@@ -118,7 +122,10 @@ class Behavior(nn.Module):
         value_norm = nn.utils.clip_grad_norm_(self.value.parameters(), cfg.grad_clip)
         value_opt.step()
         return {
-            "actor_loss": actor_loss.detach(), "value_loss": value_loss.detach(),
-            "actor_grad_norm": actor_norm, "value_grad_norm": value_norm,
-            "imag_return": returns.mean().detach(), "imag_reward": reward.mean().detach(),
+            "actor_loss": actor_loss.detach(),
+            "value_loss": value_loss.detach(),
+            "actor_grad_norm": actor_norm,
+            "value_grad_norm": value_norm,
+            "imag_return": returns.mean().detach(),
+            "imag_reward": reward.mean().detach(),
         }

@@ -49,7 +49,7 @@ def _f(default: Any, help: str) -> Any:
 
 @dataclass
 class Config:
-    """Every option of `python -m dreamer.train`; defaults are racing_dreamer's (the paper preset)."""
+    """Every option of `python -m dreamer.train`; defaults are racing_dreamer's (paper preset)."""
 
     # run
     agent: str = _f("multimodal", f"agent variant, one of {', '.join(AGENTS)}")
@@ -141,12 +141,24 @@ class Config:
         if self.act not in ("elu", "silu", "relu"):
             raise ValueError(f"act {self.act!r} is not one of ('elu', 'silu', 'relu')")
         if self.mvae and self.agent not in POE_AGENTS:
-            raise ValueError(f"mvae needs a product-of-experts agent {POE_AGENTS}, got {self.agent!r}")
-        for name in ("steps", "num_envs", "batch_size", "batch_length", "horizon", "deter", "stoch"):
+            raise ValueError(
+                f"mvae needs a product-of-experts agent {POE_AGENTS}, got {self.agent!r}"
+            )
+        for name in (
+            "steps",
+            "num_envs",
+            "batch_size",
+            "batch_length",
+            "horizon",
+            "deter",
+            "stoch",
+        ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if not 0.0 < self.gamma <= 1.0 or not 0.0 <= self.lambda_ <= 1.0:
-            raise ValueError(f"gamma {self.gamma} must be in (0, 1], lambda {self.lambda_} in [0, 1]")
+            raise ValueError(
+                f"gamma {self.gamma} must be in (0, 1], lambda {self.lambda_} in [0, 1]"
+            )
 
     def to_json(self) -> str:
         """The effective configuration as JSON (saved in the logdir)."""
@@ -251,17 +263,27 @@ def build_parser() -> argparse.ArgumentParser:
             helptext += " [" + "; ".join(presets) + "]"
         if isinstance(default, bool):
             parser.add_argument(
-                flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None,
+                flag,
+                dest=f.name,
+                action=argparse.BooleanOptionalAction,
+                default=None,
                 help=helptext + f" (default: {default})",
             )
         elif isinstance(default, list):
             parser.add_argument(
-                flag, dest=f.name, type=int, nargs="+", default=None,
+                flag,
+                dest=f.name,
+                type=int,
+                nargs="+",
+                default=None,
                 help=helptext + f" (default: {default})",
             )
         else:
             parser.add_argument(
-                flag, dest=f.name, type=type(default), default=None,
+                flag,
+                dest=f.name,
+                type=type(default),
+                default=None,
                 help=helptext + f" (default: {default})",
             )
     return parser

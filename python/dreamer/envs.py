@@ -250,8 +250,12 @@ class FakeRaceVectorEnv(VectorEnv):
         ones = np.ones(self.num_envs, bool)
         lap_time = np.where(self._laps > 0, self._lap_start * self.DT, np.nan)
         return {
-            "progress": self._progress.copy(), "_progress": ones,
-            "lap_count": self._laps.copy(), "_lap_count": ones,
-            "collision": collided.copy(), "_collision": ones,
-            "lap_time": lap_time, "_lap_time": ones,
+            "progress": self._progress.copy(),
+            "_progress": ones,
+            "lap_count": self._laps.copy(),
+            "_lap_count": ones,
+            "collision": collided.copy(),
+            "_collision": ones,
+            "lap_time": lap_time,
+            "_lap_time": ones,
         }

@@ -80,10 +80,14 @@ class CameraEncoder(nn.Module):
         super().__init__()
         a = ACTIVATIONS[act]
         self.net = nn.Sequential(
-            nn.Conv2d(3, depth, 4, 2), a(),  # 64 -> 31
-            nn.Conv2d(depth, 2 * depth, 4, 2), a(),  # 31 -> 14
-            nn.Conv2d(2 * depth, 4 * depth, 4, 2), a(),  # 14 -> 6
-            nn.Conv2d(4 * depth, 8 * depth, 4, 2), a(),  # 6 -> 2
+            nn.Conv2d(3, depth, 4, 2),
+            a(),  # 64 -> 31
+            nn.Conv2d(depth, 2 * depth, 4, 2),
+            a(),  # 31 -> 14
+            nn.Conv2d(2 * depth, 4 * depth, 4, 2),
+            a(),  # 14 -> 6
+            nn.Conv2d(4 * depth, 8 * depth, 4, 2),
+            a(),  # 6 -> 2
         )
         self.out_dim = 8 * depth * 2 * 2
 
@@ -104,9 +108,12 @@ class ConvDecoder(nn.Module):
         self.c0 = c0
         self.linear = nn.Linear(feat, c0)
         self.net = nn.Sequential(
-            nn.ConvTranspose2d(c0, c1, 5, 2), a(),  # 1 -> 5
-            nn.ConvTranspose2d(c1, c2, 5, 2), a(),  # 5 -> 13
-            nn.ConvTranspose2d(c2, c3, 6, 2), a(),  # 13 -> 30
+            nn.ConvTranspose2d(c0, c1, 5, 2),
+            a(),  # 1 -> 5
+            nn.ConvTranspose2d(c1, c2, 5, 2),
+            a(),  # 5 -> 13
+            nn.ConvTranspose2d(c2, c3, 6, 2),
+            a(),  # 13 -> 30
             nn.ConvTranspose2d(c3, out, 6, 2),  # 30 -> 64
         )
 
@@ -124,7 +131,7 @@ def camera_decoder(feat: int, depth: int, act: str) -> ConvDecoder:
 
 
 def occupancy_decoder(feat: int, depth: int, act: str) -> ConvDecoder:
-    """Occupancy decoder (racing_dreamer): transposed convs depth, d/2, d/4, 1 -> Bernoulli logits."""
+    """Occupancy decoder (racing_dreamer): transposed convs d, d/2, d/4, 1 -> Bernoulli logits."""
     return ConvDecoder(feat, (4 * depth, depth, max(depth // 2, 1), max(depth // 4, 1)), 1, act)
 
 
@@ -144,8 +151,15 @@ class Actor(nn.Module):
     """Tanh-transformed Gaussian policy on [-1, 1]^A (Dreamer v1's tanh_normal)."""
 
     def __init__(
-        self, feat: int, act_dim: int, units: int, layers: int, act: str,
-        init_std: float = 5.0, min_std: float = 1e-4, mean_scale: float = 5.0,
+        self,
+        feat: int,
+        act_dim: int,
+        units: int,
+        layers: int,
+        act: str,
+        init_std: float = 5.0,
+        min_std: float = 1e-4,
+        mean_scale: float = 5.0,
     ) -> None:
         super().__init__()
         self.net = mlp(feat, units, layers, 2 * act_dim, act)

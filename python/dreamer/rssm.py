@@ -17,8 +17,15 @@ class RSSM(nn.Module):
     """h_t = GRU(h_{t-1}, [s_{t-1}, a_{t-1}]); prior q(s_t | h_t); posterior p(s_t | h_t, e_t)."""
 
     def __init__(
-        self, stoch: int, deter: int, hidden: int, act_dim: int, embed: int, act: str,
-        min_std: float = 0.1, post_hidden: int | None = None,
+        self,
+        stoch: int,
+        deter: int,
+        hidden: int,
+        act_dim: int,
+        embed: int,
+        act: str,
+        min_std: float = 0.1,
+        post_hidden: int | None = None,
     ) -> None:
         super().__init__()
         a = ACTIVATIONS[act]
@@ -39,8 +46,12 @@ class RSSM(nn.Module):
     def initial(self, batch: int, device: torch.device | str) -> State:
         """All-zero state for `batch` sequences."""
         z = torch.zeros(batch, self.stoch, device=device)
-        return {"mean": z, "std": z + 1.0, "stoch": z, "deter": torch.zeros(batch, self.deter,
-                                                                            device=device)}
+        return {
+            "mean": z,
+            "std": z + 1.0,
+            "stoch": z,
+            "deter": torch.zeros(batch, self.deter, device=device),
+        }
 
     def _stats(self, x: Tensor) -> tuple[Tensor, Tensor]:
         mean, std = x.chunk(2, -1)  # (B, S) each

@@ -60,8 +60,9 @@ class EpisodeBuilder:
 
     def __init__(self, obs: dict[str, np.ndarray], keys: tuple[str, ...]) -> None:
         self.keys = keys
-        self.data: dict[str, list] = {k: [] for k in (*keys, "action", "reward", "is_first",
-                                                      "is_terminal")}
+        self.data: dict[str, list] = {
+            k: [] for k in (*keys, "action", "reward", "is_first", "is_terminal")
+        }
         self.ret = 0.0
         self.add(obs, np.zeros(2, np.float32), 0.0, True, False)
 
@@ -109,10 +110,20 @@ def evaluate(agent, env, episodes: int, video_frames: int) -> tuple[dict[str, fl
             first = np.zeros(1, bool)
             done = bool(term[0] or trunc[0])
         lap = info.get("lap_time", [np.nan])[0] if "lap_time" in info else np.nan
-        results.append({"return": ret, "progress": float(info.get("progress", [np.nan])[0]),
-                        "collision": float(term[0]), "lap_time": float(lap)})
-    mean = {k: float(np.nanmean([r[k] for r in results])) if not all(
-        np.isnan(r[k]) for r in results) else float("nan") for k in results[0]}
+        results.append(
+            {
+                "return": ret,
+                "progress": float(info.get("progress", [np.nan])[0]),
+                "collision": float(term[0]),
+                "lap_time": float(lap),
+            }
+        )
+    mean = {
+        k: float(np.nanmean([r[k] for r in results]))
+        if not all(np.isnan(r[k]) for r in results)
+        else float("nan")
+        for k in results[0]
+    }
     return mean, frames
 
 
@@ -137,8 +148,16 @@ def train(cfg: Config) -> dict[str, Any]:
     rng = np.random.default_rng(cfg.seed)
     repeat = cfg.resolved_action_repeat()
     sensors = needed_sensors(cfg)
-    env = make_env(cfg.env, cfg.num_envs, cfg.track, cfg.scenario, sensors, repeat,
-                   cfg.max_episode_steps, cfg.seed)
+    env = make_env(
+        cfg.env,
+        cfg.num_envs,
+        cfg.track,
+        cfg.scenario,
+        sensors,
+        repeat,
+        cfg.max_episode_steps,
+        cfg.seed,
+    )
     low, high = env.single_action_space.low, env.single_action_space.high
     agent = Agent(cfg, device)
     replay = Replay(logdir / "replay")
@@ -157,16 +176,27 @@ def train(cfg: Config) -> dict[str, Any]:
     def log(kind: str, scalars: dict[str, float]) -> None:
         for k, v in scalars.items():
             writer.add_scalar(f"{kind}/{k}", v, step)
-        row = {"kind": kind, "step": step, "updates": agent.updates,
-               "time_s": round(time.time() - start_time, 3), **scalars}
+        row = {
+            "kind": kind,
+            "step": step,
+            "updates": agent.updates,
+            "time_s": round(time.time() - start_time, 3),
+            **scalars,
+        }
         metrics_file.write(json.dumps(row) + "\n")
         metrics_file.flush()
 
     def checkpoint() -> None:
-        save_checkpoint(ckpt_path, agent, {
-            "step": step, "last_train": last_train, "episodes": episodes,
-            "np_rng": json.dumps(rng.bit_generator.state),
-        })
+        save_checkpoint(
+            ckpt_path,
+            agent,
+            {
+                "step": step,
+                "last_train": last_train,
+                "episodes": episodes,
+                "np_rng": json.dumps(rng.bit_generator.state),
+            },
+        )
 
     keys = sensors
     obs, _ = env.reset(seed=cfg.seed + step)
@@ -178,15 +208,22 @@ def train(cfg: Config) -> dict[str, Any]:
     best_progress, train_metrics = float("-inf"), []
     next_log, next_eval = step + cfg.log_every, step + cfg.eval_every
     next_ckpt = step + cfg.checkpoint_every
-    bar = tqdm(total=cfg.steps, initial=step, unit="step", dynamic_ncols=True, mininterval=1.0,
-               desc=f"{cfg.agent}/{cfg.preset}")
+    bar = tqdm(
+        total=cfg.steps,
+        initial=step,
+        unit="step",
+        dynamic_ncols=True,
+        mininterval=1.0,
+        desc=f"{cfg.agent}/{cfg.preset}",
+    )
     try:
         while step < cfg.steps:
             if step < cfg.prefill:
                 action = rng.uniform(-1.0, 1.0, (cfg.num_envs, 2)).astype(np.float32)
             else:
-                action, policy_state = agent.policy({k: obs[k] for k in agent.wm.sensors},
-                                                    policy_state, is_first, explore=True)
+                action, policy_state = agent.policy(
+                    {k: obs[k] for k in agent.wm.sensors}, policy_state, is_first, explore=True
+                )
             obs, reward, term, trunc, info = env.step(to_env_action(action, low, high))
             step += cfg.num_envs * repeat
             bar.update(cfg.num_envs * repeat)
@@ -202,17 +239,19 @@ def train(cfg: Config) -> dict[str, Any]:
                     replay.add(builders[i].finish())
                     episodes += 1
                     progress = float(info["progress"][i]) if "progress" in info else float("nan")
-                    stats = {"return": builders[i].ret, "progress": progress,
-                             "collision": float(term[i]),
-                             "length": float(len(builders[i].data["reward"]) * repeat)}
+                    stats = {
+                        "return": builders[i].ret,
+                        "progress": progress,
+                        "collision": float(term[i]),
+                        "length": float(len(builders[i].data["reward"]) * repeat),
+                    }
                     if "lap_time" in info and np.isfinite(info["lap_time"][i]):
                         stats["lap_time"] = float(info["lap_time"][i])
                     log("episode", stats)
                     recent.append(stats)
                     best_progress = max(best_progress, progress)
             pending_reset = term | trunc
-            while (step >= cfg.prefill and replay.episodes
-                   and step - last_train >= cfg.train_every):
+            while step >= cfg.prefill and replay.episodes and step - last_train >= cfg.train_every:
                 for _ in range(cfg.train_steps):
                     batch = replay.sample(cfg.batch_size, cfg.batch_length, rng)
                     train_metrics.append(agent.train_step(batch))
@@ -220,25 +259,42 @@ def train(cfg: Config) -> dict[str, Any]:
             if step >= next_log:
                 next_log += cfg.log_every
                 if train_metrics:
-                    log("train", {k: float(np.mean([m[k] for m in train_metrics]))
-                                  for k in train_metrics[0]})
+                    log(
+                        "train",
+                        {
+                            k: float(np.mean([m[k] for m in train_metrics]))
+                            for k in train_metrics[0]
+                        },
+                    )
                     train_metrics = []
                 elapsed = max(time.time() - start_time, 1e-9)
-                perf = {"steps_per_s": (step - start_step) / elapsed,
-                        "updates_per_s": (agent.updates - start_updates) / elapsed}
+                perf = {
+                    "steps_per_s": (step - start_step) / elapsed,
+                    "updates_per_s": (agent.updates - start_updates) / elapsed,
+                }
                 log("perf", perf)
                 if recent:
-                    bar.set_postfix(ret=f"{np.mean([r['return'] for r in recent]):.1f}",
-                                    prog=f"{np.mean([r['progress'] for r in recent]):.2f}",
-                                    best=f"{best_progress:.2f}",
-                                    crash=f"{np.mean([r['collision'] for r in recent]):.0%}",
-                                    ups=f"{perf['updates_per_s']:.2f}", refresh=False)
+                    bar.set_postfix(
+                        ret=f"{np.mean([r['return'] for r in recent]):.1f}",
+                        prog=f"{np.mean([r['progress'] for r in recent]):.2f}",
+                        best=f"{best_progress:.2f}",
+                        crash=f"{np.mean([r['collision'] for r in recent]):.0%}",
+                        ups=f"{perf['updates_per_s']:.2f}",
+                        refresh=False,
+                    )
             if cfg.eval_every > 0 and step >= next_eval:
                 next_eval += cfg.eval_every
                 if eval_env is None:
-                    eval_env = make_env(cfg.env, 1, cfg.eval_track or cfg.track, cfg.scenario,
-                                        sensors, repeat, cfg.eval_max_episode_steps,
-                                        cfg.seed + 10_000)
+                    eval_env = make_env(
+                        cfg.env,
+                        1,
+                        cfg.eval_track or cfg.track,
+                        cfg.scenario,
+                        sensors,
+                        repeat,
+                        cfg.eval_max_episode_steps,
+                        cfg.seed + 10_000,
+                    )
                 scalars, frames = evaluate(agent, eval_env, cfg.eval_episodes, cfg.video_frames)
                 log("eval", scalars)
                 if frames:
@@ -254,8 +310,13 @@ def train(cfg: Config) -> dict[str, Any]:
         env.close()
         if eval_env is not None:
             eval_env.close()
-    return {"step": step, "updates": agent.updates, "episodes": episodes,
-            "recent": list(recent), "best_progress": best_progress}
+    return {
+        "step": step,
+        "updates": agent.updates,
+        "episodes": episodes,
+        "recent": list(recent),
+        "best_progress": best_progress,
+    }
 
 
 def write_video(path: Path, frames: list[np.ndarray], fps: int = 25) -> None:

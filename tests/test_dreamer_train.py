@@ -1,0 +1,54 @@
+"""End-to-end `dreamer.train` of every variant for a few hundred env steps on the tiny preset."""
+
+import json
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+import torch
+from dreamer.config import AGENTS, DECODED_TARGETS, ENCODED_SENSORS, load_config, parse_config
+from dreamer.train import train
+
+torch.set_num_threads(1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("agent", AGENTS)
+def test_train_every_variant_end_to_end(agent, tmp_path):
+    logdir = tmp_path / agent
+    cfg = parse_config(
+        [
+            "--preset",
+            "tiny",
+            "--env",
+            "fake",
+            "--agent",
+            agent,
+            "--steps",
+            "400",
+            "--logdir",
+            str(logdir),
+            "--action-repeat",
+            "4",
+        ]
+    )
+    summary = train(cfg)
+    # 400 steps at 2 envs x repeat 4: 50 agent steps; training phases at 100, 200, 300, 400.
+    assert summary["step"] == 400
+    assert summary["updates"] == 4 * cfg.train_steps
+    assert load_config(logdir / "config.json") == cfg
+    rows = [json.loads(line) for line in (logdir / "metrics.jsonl").open()]
+    kinds = {r["kind"] for r in rows}
+    assert {"train", "perf", "eval"} <= kinds
+    train_rows = [r for r in rows if r["kind"] == "train"]
+    assert all(np.isfinite(r["model_loss"]) and r["kl"] >= 0 for r in train_rows)
+    keys = set(ENCODED_SENSORS[agent] + DECODED_TARGETS[agent])
+    episodes = sorted((logdir / "replay").glob("*.npz"))
+    assert len(episodes) == summary["episodes"]
+    with np.load(episodes[0]) as ep:
+        assert set(ep.files) == keys | {"action", "reward", "is_first", "is_terminal"}
+        assert ep["is_first"][0] and not ep["is_first"][1:].any()
+        assert ep["is_terminal"][-1] or len(ep["reward"]) == 200 // 4 + 1
+    videos = sorted((logdir / "videos").glob("*.gif"))
+    assert videos and iio.imread(videos[-1]).shape[0] == cfg.video_frames
+    assert (logdir / "checkpoint.pt").exists()
