@@ -33,9 +33,12 @@ def test_train_every_variant_end_to_end(agent, tmp_path):
         ]
     )
     summary = train(cfg)
-    # 400 steps at 2 envs x repeat 4: 50 agent steps; training phases at 100, 200, 300, 400.
+    # 2 envs x repeat 4 = 8 steps per env step. The pretrain updates run at the first step past
+    # the prefill (100) with a finished episode (>= 104); then train_steps every 100 steps:
+    # at most 2 phases fit before 400, at least 1 once an episode ends by step 296.
     assert summary["step"] == 400
-    assert summary["updates"] == 4 * cfg.train_steps
+    phases, rest = divmod(summary["updates"] - cfg.pretrain, cfg.train_steps)
+    assert rest == 0 and 1 <= phases <= 2
     assert load_config(logdir / "config.json") == cfg
     rows = [json.loads(line) for line in (logdir / "metrics.jsonl").open()]
     kinds = {r["kind"] for r in rows}

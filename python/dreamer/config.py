@@ -64,8 +64,8 @@ class Config:
     logdir: str = _f("runs/dreamer", "log directory: config, replay, checkpoint, metrics, videos")
     device: str = _f("auto", "auto | cpu | cuda")
     resume: bool = _f(False, "continue from logdir/checkpoint.pt with the stored replay")
-    threads: int = _f(0, "torch intra-op threads (0: the preset's measured best)")
-    omp_passive: bool = _f(False, "set OMP_WAIT_POLICY=PASSIVE before torch is imported")
+    threads: int = _f(0, "torch intra-op threads (0: measured best, see resolved_threads)")
+    omp_passive: bool = _f(True, "set OMP_WAIT_POLICY=PASSIVE before torch is imported")
     compile: bool = _f(False, "torch.compile the world model (CUDA only; falls back on error)")
     # env
     action_repeat: int = _f(0, "physics steps per action (0: 8 for lidar agents, 4 otherwise)")
@@ -106,6 +106,7 @@ class Config:
     grad_clip: float = _f(100.0, "gradient norm clip")
     adam_eps: float = _f(1e-7, "Adam epsilon")
     prefill: int = _f(5000, "physics steps of uniform random actions before training")
+    pretrain: int = _f(100, "updates once the prefill is collected")
     train_every: int = _f(1000, "physics steps between training phases")
     train_steps: int = _f(100, "updates per training phase")
     # behavior
@@ -127,6 +128,16 @@ class Config:
         if self.action_repeat > 0:
             return self.action_repeat
         return 8 if self.agent in ("lidar", "lidar-map") else 4
+
+    def resolved_threads(self) -> int:
+        """Torch threads: the explicit value; else (measured on 2 shared cores, passive OMP)
+        2 for the MLP-only LiDAR agents and 1 for agents with a camera CNN; 0 keeps torch's
+        default with a GPU (paper preset)."""
+        if self.threads > 0:
+            return self.threads
+        if self.preset == "paper":
+            return 0
+        return 2 if "camera" not in ENCODED_SENSORS[self.agent] else 1
 
     def validate(self) -> None:
         """Raise ValueError naming the first option with a value outside what is allowed."""
@@ -173,7 +184,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "stoch": 24,
         "hidden": 128,
         "units": 128,
-        "cnn_depth": 16,
+        "cnn_depth": 8,
         "lidar_embed": 128,
         "lidar_dec_units": [128, 256],
         "occ_depth": 16,
@@ -189,14 +200,13 @@ PRESETS: dict[str, dict[str, Any]] = {
         "actor_lr": 2e-4,
         "value_lr": 2e-4,
         "prefill": 5000,
+        "pretrain": 100,
         "train_every": 500,
         "train_steps": 25,
         "num_envs": 4,
         "log_every": 2000,
         "eval_every": 50_000,
         "checkpoint_every": 20_000,
-        "threads": 1,
-        "omp_passive": True,
     },
     # For tests and smoke runs: a few hundred env steps in seconds.
     "tiny": {
@@ -217,6 +227,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "batch_length": 8,
         "horizon": 3,
         "prefill": 100,
+        "pretrain": 2,
         "train_every": 100,
         "train_steps": 2,
         "num_envs": 2,
@@ -227,7 +238,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "video_frames": 5,
         "checkpoint_every": 200,
         "threads": 1,
-        "omp_passive": True,
     },
 }
 """Named overrides of the Config defaults; explicit command-line flags override a preset."""

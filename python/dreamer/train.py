@@ -24,8 +24,8 @@ def configure_threads(cfg: Config) -> None:
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     import torch
 
-    if cfg.threads > 0:
-        torch.set_num_threads(cfg.threads)
+    if cfg.resolved_threads() > 0:
+        torch.set_num_threads(cfg.resolved_threads())
 
 
 def resolve_device(name: str) -> str:
@@ -251,7 +251,14 @@ def train(cfg: Config) -> dict[str, Any]:
                     recent.append(stats)
                     best_progress = max(best_progress, progress)
             pending_reset = term | trunc
-            while step >= cfg.prefill and replay.episodes and step - last_train >= cfg.train_every:
+            if step < cfg.prefill or not replay.episodes:
+                last_train = step  # no catch-up for the prefill phase
+            elif agent.updates == 0 and cfg.pretrain > 0:  # Dreamer v1: pretrain after prefill
+                for _ in range(cfg.pretrain):
+                    batch = replay.sample(cfg.batch_size, cfg.batch_length, rng)
+                    train_metrics.append(agent.train_step(batch))
+                last_train = step
+            while step - last_train >= cfg.train_every:
                 for _ in range(cfg.train_steps):
                     batch = replay.sample(cfg.batch_size, cfg.batch_length, rng)
                     train_metrics.append(agent.train_step(batch))
