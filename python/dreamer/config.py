@@ -197,6 +197,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "batch_length": 32,
         "horizon": 15,
         "actor_init_std": 1.0,
+        "free_nats": 1.0,  # a small latent stays under 3 nats, leaving the prior untrained
         "actor_lr": 2e-4,
         "value_lr": 2e-4,
         "prefill": 5000,

@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -167,6 +169,7 @@ def train(cfg: Config) -> dict[str, Any]:
         step, last_train = int(extra["step"]), int(extra["last_train"])
         episodes = int(extra["episodes"])
         rng.bit_generator.state = json.loads(extra["np_rng"])
+    if cfg.resume:
         replay.load()
     writer = SummaryWriter(str(logdir / "tb"))
     metrics_file = (logdir / "metrics.jsonl").open("a")
@@ -216,6 +219,10 @@ def train(cfg: Config) -> dict[str, Any]:
         mininterval=1.0,
         desc=f"{cfg.agent}/{cfg.preset}",
     )
+    # SIGTERM (timeouts, schedulers) unwinds like Ctrl-C, so the final checkpoint is written.
+    previous_handler = None
+    if threading.current_thread() is threading.main_thread():
+        previous_handler = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
         while step < cfg.steps:
             if step < cfg.prefill:
@@ -310,6 +317,8 @@ def train(cfg: Config) -> dict[str, Any]:
                 next_ckpt += cfg.checkpoint_every
                 checkpoint()
     finally:
+        if previous_handler is not None:
+            signal.signal(signal.SIGTERM, previous_handler)
         checkpoint()
         bar.close()
         writer.close()
