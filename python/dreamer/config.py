@@ -263,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train a Dreamer agent on racesim. Defaults below are the paper preset; "
         "--preset overrides them (see dreamer/config.py PRESETS) and explicit flags override "
         "the preset.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     for f in dataclasses.fields(Config):
         flag = "--" + f.name.rstrip("_").replace("_", "-")
