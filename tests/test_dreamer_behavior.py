@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+
 from dreamer.behavior import Behavior, lambda_returns
 from dreamer.config import PRESETS, Config
 

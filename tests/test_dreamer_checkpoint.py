@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import torch
+
 from dreamer.agent import Agent, load_checkpoint, save_checkpoint
 from dreamer.config import PRESETS, Config
 from dreamer.replay import Replay

@@ -3,6 +3,7 @@
 import dataclasses
 
 import pytest
+
 from dreamer.config import PRESETS, Config, build_parser, load_config, parse_config
 
 

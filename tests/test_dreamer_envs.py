@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from dreamer.envs import FakeRaceVectorEnv, make_env
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+
 from dreamer.fusion import product_of_experts
 
 torch.set_num_threads(1)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+
 from dreamer.agent import Agent
 from dreamer.config import AGENTS, PRESETS, Config
 

@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+
 from dreamer.rssm import RSSM, kl_loss
 
 torch.set_num_threads(1)

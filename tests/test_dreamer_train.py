@@ -6,6 +6,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 import torch
+
 from dreamer.config import AGENTS, DECODED_TARGETS, ENCODED_SENSORS, load_config, parse_config
 from dreamer.train import train
 

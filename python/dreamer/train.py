@@ -89,6 +89,19 @@ def _atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def lap_time(info: dict[str, Any], i: int) -> float:
+    """Best completed lap time of env `i` this episode (s), NaN before its first lap.
+
+    racesim reports `laps` and `best_lap_time` (0 until a lap is completed); the fake env
+    reports `lap_time` (NaN until then).
+    """
+    if "laps" in info and "best_lap_time" in info:
+        return float(info["best_lap_time"][i]) if info["laps"][i] > 0 else float("nan")
+    if "lap_time" in info:
+        return float(info["lap_time"][i])
+    return float("nan")
+
+
 def evaluate(agent, env, episodes: int, video_frames: int) -> tuple[dict[str, float], list]:
     """Deterministic-policy episodes on `env` (1 env); returns mean metrics and video frames."""
     from dreamer.agent import to_env_action
@@ -111,7 +124,7 @@ def evaluate(agent, env, episodes: int, video_frames: int) -> tuple[dict[str, fl
             ret += float(reward[0])
             first = np.zeros(1, bool)
             done = bool(term[0] or trunc[0])
-        lap = info.get("lap_time", [np.nan])[0] if "lap_time" in info else np.nan
+        lap = lap_time(info, 0)
         results.append(
             {
                 "return": ret,
@@ -252,8 +265,8 @@ def train(cfg: Config) -> dict[str, Any]:
                         "collision": float(term[i]),
                         "length": float(len(builders[i].data["reward"]) * repeat),
                     }
-                    if "lap_time" in info and np.isfinite(info["lap_time"][i]):
-                        stats["lap_time"] = float(info["lap_time"][i])
+                    if np.isfinite(lap_time(info, i)):
+                        stats["lap_time"] = lap_time(info, i)
                     log("episode", stats)
                     recent.append(stats)
                     best_progress = max(best_progress, progress)
