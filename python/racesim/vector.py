@@ -346,6 +346,19 @@ class RaceVectorEnv(VectorEnv):
         """(num_envs, num_cars, 4) float64: progress (laps), laps, last and best lap time (s)."""
         return self._batch.car_progress()
 
+    def driver_actions(self, driver: str = "waypoint-follower") -> np.ndarray:
+        """What a rule-based driver would do with every ego car now: (num_envs, 2) float32.
+
+        `driver` is "waypoint-follower", "pure-pursuit" or "follow-the-gap" (needs "lidar" among
+        the sensors). The actions are in this env's action space (normalized when
+        `normalized_actions`), so `env.step(env.driver_actions())` drives the baseline.
+        """
+        a = self._batch.driver_actions(driver)
+        if self.normalized_actions:
+            lo = self._batch.min_motor
+            a[:, 0] = (a[:, 0] - lo) / (0.5 * (1.0 - lo)) - 1.0
+        return a
+
     def render_env(self, index: int = 0) -> np.ndarray:
         """Top-down RGB frame (H, W, 3) uint8 of environment `index`."""
         if not 0 <= index < self.num_envs:

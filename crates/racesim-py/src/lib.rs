@@ -16,7 +16,7 @@ use pyo3::types::PyDict;
 
 use racesim::batch::{AutoReset, Batch, ObsBuffers, StepBuffers};
 use racesim::config::RenderConfig;
-use racesim::drivers::DriverKind;
+use racesim::drivers::{Driver, DriverKind};
 use racesim::env::{
     CollisionMode, EnvConfig, EnvInfo, RaceResult, Sensors, STATE_DIM, STATE_FIELDS,
 };
@@ -370,6 +370,7 @@ struct PyBatch {
     final_info: InfoArrays,
     infos: Vec<EnvInfo>,
     final_infos: Vec<EnvInfo>,
+    experts: std::collections::HashMap<String, Vec<Driver>>,
 }
 
 fn parse_autoreset(s: &str) -> PyResult<AutoReset> {
@@ -534,6 +535,7 @@ impl PyBatch {
             final_info: InfoArrays::new(py, n),
             infos: vec![EnvInfo::default(); n],
             final_infos: vec![EnvInfo::default(); n],
+            experts: Default::default(),
             batch,
         })
     }
@@ -752,6 +754,33 @@ impl PyBatch {
             self.final_info.fill(py, &self.final_infos)?;
         }
         Ok(())
+    }
+
+    /// The actions of rule-based driver `name` for every ego car now: (num_envs, 2) float32 in
+    /// the paper's action box. Each environment keeps its own driver state between calls.
+    fn driver_actions<'py>(
+        &mut self,
+        py: Python<'py>,
+        name: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let kind = DriverKind::from_name(name).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "unknown driver {name:?}; allowed: {}",
+                DriverKind::NAMES.join(", ")
+            ))
+        })?;
+        let n = self.batch.num_envs();
+        let drivers = self
+            .experts
+            .entry(name.to_string())
+            .or_insert_with(|| (0..n).map(|_| Driver::new(kind.clone())).collect());
+        let mut out = vec![0.0f32; 2 * n];
+        let batch = &mut self.batch;
+        guarded("driver_actions", || {
+            py.detach(|| batch.driver_actions(drivers, &mut out))
+                .map_err(sim_err)
+        })?;
+        PyArray1::from_vec(py, out).reshape([n, 2])
     }
 
     /// Top-down RGB frame (H, W, 3) uint8 of environment `index`.

@@ -15,7 +15,11 @@ fn main() {
     let cfg = match config {
         "multimodal" => EnvConfig {
             scenario: ScenarioConfig::preset(ScenarioKind::Obstacles),
-            sensors: Sensors { lidar: true, camera: true, occupancy: false },
+            sensors: Sensors {
+                lidar: true,
+                camera: true,
+                occupancy: false,
+            },
             action_repeat: 4,
             ..Default::default()
         },
@@ -27,7 +31,9 @@ fn main() {
     let mut state = vec![0.0; n * STATE_DIM];
     let (mut r, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
     let mut info = vec![EnvInfo::default(); n];
-    let actions: Vec<f32> = (0..n).flat_map(|i| [0.4 + 0.05 * (i % 10) as f32, 0.05]).collect();
+    let actions: Vec<f32> = (0..n)
+        .flat_map(|i| [0.4 + 0.05 * (i % 10) as f32, 0.05])
+        .collect();
     let t0 = std::time::Instant::now();
     for _ in 0..steps {
         b.step(
@@ -50,5 +56,8 @@ fn main() {
         .expect("step");
     }
     let dt = t0.elapsed().as_secs_f64();
-    println!("{config}: {:.0} env-steps/s ({n} envs x {steps} steps)", (n * steps) as f64 / dt);
+    println!(
+        "{config}: {:.0} env-steps/s ({n} envs x {steps} steps)",
+        (n * steps) as f64 / dt
+    );
 }

@@ -11,6 +11,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use crate::config::RenderConfig;
+use crate::drivers::Driver;
 use crate::env::{Env, EnvConfig, EnvInfo, ObsSlot, StepOutcome, World, STATE_DIM};
 use crate::error::SimError;
 use crate::track::Track;
@@ -130,6 +131,44 @@ impl Batch {
     /// The environments.
     pub fn envs(&self) -> &[Env] {
         &self.envs
+    }
+
+    /// The actions rule-based drivers would take for every ego car now: `drivers[i]` drives
+    /// environment `i` (a fresh driver per environment keeps its controller state); writes
+    /// `[N * 2]` (motor, steering) in the action box. Follow-the-gap needs a LiDAR in the world.
+    pub fn driver_actions(
+        &mut self,
+        drivers: &mut [Driver],
+        out: &mut [f32],
+    ) -> Result<(), SimError> {
+        let n = self.num_envs();
+        if drivers.len() != n || out.len() != 2 * n {
+            return Err(SimError::Buffer(format!(
+                "driver_actions needs {n} drivers and {} outputs, got {} and {}",
+                2 * n,
+                drivers.len(),
+                out.len()
+            )));
+        }
+        if self.world.lidar.is_none() && drivers.iter().any(|d| d.kind().needs_scan()) {
+            return Err(SimError::Config(
+                "follow-the-gap needs a LiDAR: observe \"lidar\" in this batch".into(),
+            ));
+        }
+        let world = &*self.world;
+        self.envs
+            .par_iter_mut()
+            .zip(drivers.par_iter_mut())
+            .zip(out.par_chunks_mut(2))
+            .for_each(|((env, d), o)| {
+                if env.info(world).agent_steps == 0 {
+                    d.reset();
+                }
+                let c = env.decide(world, 0, d);
+                o[0] = c.motor;
+                o[1] = c.steer;
+            });
+        Ok(())
     }
 
     /// A top-down frame of environment `index` (see [`Env::render_topdown`]).

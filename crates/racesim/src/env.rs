@@ -438,25 +438,11 @@ impl Env {
         // Controls: the ego's action and each opponent driver's decision.
         let mut controls = [Control::default(); 16];
         controls[0] = ego;
-        for k in 0..self.drivers.len() {
-            let i = k + 1;
-            let scan = if self.drivers[k].kind().needs_scan() {
-                self.scan_from(world, i);
-                Some(&self.scratch_scan[..])
-            } else {
-                None
-            };
-            let input = DriverInput {
-                track,
-                car: &self.cars[i],
-                s_m: self.progress[i].s_m(),
-                scan,
-                lidar: &cfg.lidar,
-                vehicle: &cfg.vehicle,
-                dt_s: (DT_S * cfg.action_repeat as f64) as f32,
-            };
-            controls[i] = self.drivers[k].act(&input);
+        let mut drivers = std::mem::take(&mut self.drivers);
+        for (k, d) in drivers.iter_mut().enumerate() {
+            controls[k + 1] = self.decide(world, k + 1, d);
         }
+        self.drivers = drivers;
 
         let progress_before = self.progress[0].progress_laps(track);
         let mut out = StepOutcome::default();
@@ -533,6 +519,25 @@ impl Env {
         self.prev_steer = ego.steer;
         self.episode_return += out.reward as f64;
         out
+    }
+
+    /// The command `driver` gives car `i` now (computing that car's LiDAR scan if it needs one).
+    pub fn decide(&mut self, world: &World, i: usize, driver: &mut Driver) -> Control {
+        let cfg = &world.cfg;
+        let needs_scan = driver.kind().needs_scan() && world.lidar.is_some();
+        if needs_scan {
+            self.scan_from(world, i);
+        }
+        let input = DriverInput {
+            track: &world.track,
+            car: &self.cars[i],
+            s_m: self.progress[i].s_m(),
+            scan: needs_scan.then_some(&self.scratch_scan[..]),
+            lidar: &cfg.lidar,
+            vehicle: &cfg.vehicle,
+            dt_s: (DT_S * cfg.action_repeat as f64) as f32,
+        };
+        driver.act(&input)
     }
 
     /// The LiDAR scan of car `i` (others and obstacles as targets) into the scratch buffer.
