@@ -78,6 +78,8 @@ pub struct FollowTheGapParams {
     pub free_range_m: f32,
     /// Gaps narrower than this (arc width at the free range) are ignored, meters.
     pub min_gap_m: f32,
+    /// Rays of the chosen gap within this of its deepest range count as "farthest", meters.
+    pub far_tolerance_m: f32,
     /// Proportional steering gain.
     pub kp: f32,
     /// Derivative steering gain, seconds.
@@ -97,10 +99,11 @@ impl Default for FollowTheGapParams {
         FollowTheGapParams {
             half_fov_rad: 90.0_f32.to_radians(),
             lookahead_m: 5.9,
-            inflate_m: 0.4,
-            median_window_rad: 10.0_f32.to_radians(),
+            inflate_m: 0.25,
+            median_window_rad: 1.0_f32.to_radians(),
             free_range_m: 1.2,
             min_gap_m: 0.2,
+            far_tolerance_m: 0.1,
             kp: 1.4,
             kd: 0.1,
             max_speed_mps: 4.0,
@@ -170,6 +173,7 @@ pub struct Driver {
     prev_error: Option<f32>,
     filtered: Vec<f32>,
     inflated: Vec<f32>,
+    window: Vec<f32>,
 }
 
 impl Driver {
@@ -181,6 +185,7 @@ impl Driver {
             prev_error: None,
             filtered: Vec::new(),
             inflated: Vec::new(),
+            window: Vec::new(),
         }
     }
 
@@ -231,39 +236,42 @@ impl Driver {
     }
 
     fn follow_the_gap(&mut self, p: &FollowTheGapParams, input: &DriverInput) -> (f32, f32) {
+        let lidar = input.lidar;
         let Some(scan) = input.scan else {
             return (0.0, p.min_speed_mps);
         };
-        let lidar = input.lidar;
-        let n = scan.len();
-        let step = if n > 1 {
-            lidar.fov_rad / (n - 1) as f32
+        let n = scan.len().min(lidar.num_rays);
+        // Rays within the used field of view: [first, first + m).
+        let Some(first) = (0..n).find(|&i| lidar.ray_angle(i) >= -p.half_fov_rad) else {
+            return (0.0, p.min_speed_mps);
+        };
+        let last = (first..n)
+            .rev()
+            .find(|&i| lidar.ray_angle(i) <= p.half_fov_rad)
+            .unwrap_or(first);
+        let m = last + 1 - first;
+        let step = if lidar.num_rays > 1 {
+            lidar.fov_rad / (lidar.num_rays - 1) as f32
         } else {
             1.0
         };
-        // Rays within the used field of view.
-        let first = (0..n)
-            .find(|&i| lidar.ray_angle(i) >= -p.half_fov_rad)
-            .unwrap_or(0);
-        let last = (0..n)
-            .rev()
-            .find(|&i| lidar.ray_angle(i) <= p.half_fov_rad)
-            .unwrap_or(n - 1);
-        let m = last + 1 - first;
-        // Median filter over the window, then clip to the look-ahead.
+        let scan = &scan[first..=last];
+
+        // Median filter, then clip to the look-ahead.
         let half_w = (0.5 * p.median_window_rad / step) as usize;
         self.filtered.clear();
-        let mut window: Vec<f32> = Vec::with_capacity(2 * half_w + 1);
         for k in 0..m {
-            window.clear();
             let lo = k.saturating_sub(half_w);
             let hi = (k + half_w).min(m - 1);
-            window.extend_from_slice(&scan[first + lo..=first + hi]);
-            let mid = window.len() / 2;
-            let (_, med, _) = window.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+            self.window.clear();
+            self.window.extend_from_slice(&scan[lo..=hi]);
+            let mid = self.window.len() / 2;
+            let (_, med, _) = self.window.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
             self.filtered.push(med.min(p.lookahead_m));
         }
-        // Inflate every obstacle point by the car's width.
+
+        // Inflate every return by `inflate_m`: the ray at each angle then reads how far a
+        // disc of that radius could travel along it (a disparity extender on every point).
         self.inflated.clear();
         self.inflated.extend_from_slice(&self.filtered);
         for k in 0..m {
@@ -271,7 +279,11 @@ impl Driver {
             if r >= p.lookahead_m {
                 continue;
             }
-            let half = (p.inflate_m / r.max(1e-3)).atan();
+            let half = if r > p.inflate_m {
+                (p.inflate_m / r).asin()
+            } else {
+                std::f32::consts::FRAC_PI_2
+            };
             let spread = (half / step) as usize;
             let lo = k.saturating_sub(spread);
             let hi = (k + spread).min(m - 1);
@@ -279,48 +291,78 @@ impl Driver {
                 *v = v.min(r);
             }
         }
-        // Widest free gap (arc width at the free range).
-        let mut best: Option<(usize, usize)> = None;
-        let mut k = 0;
-        while k < m {
-            if self.inflated[k] > p.free_range_m {
-                let start = k;
-                while k < m && self.inflated[k] > p.free_range_m {
-                    k += 1;
-                }
-                let width = (k - start) as f32 * step * p.free_range_m;
-                if width >= p.min_gap_m && best.is_none_or(|(a, b)| k - start > b - a) {
-                    best = Some((start, k));
-                }
-            } else {
-                k += 1;
+
+        // The gaps: consecutive rays free beyond `free_range_m`, at least `min_gap_m` wide
+        // there. Take the one reaching deepest (ties: the wider). Not the widest by angle:
+        // a wide opening close by would beat the real passage beside an obstacle ahead.
+        let mut gap: Option<(usize, usize, f32)> = None;
+        for (a, b) in runs(&self.inflated, 0, m, |r| r > p.free_range_m) {
+            let width = (b - a) as f32 * step * p.free_range_m;
+            if width < p.min_gap_m {
+                continue;
+            }
+            let depth = self.inflated[a..b].iter().copied().fold(0.0f32, f32::max);
+            let better = gap.is_none_or(|(ga, gb, gd)| {
+                depth > gd + p.far_tolerance_m
+                    || (depth >= gd - p.far_tolerance_m && b - a > gb - ga)
+            });
+            if better {
+                gap = Some((a, b, depth));
             }
         }
-        let target_angle = match best {
-            Some((a, b)) => {
-                // Aim at the middle of the farthest stretch of the gap.
-                let far = self.inflated[a..b].iter().cloned().fold(0.0f32, f32::max);
-                let cutoff = far - 0.1;
-                let (mut lo, mut hi) = (b, a);
-                for i in a..b {
-                    if self.inflated[i] >= cutoff {
-                        lo = lo.min(i);
-                        hi = hi.max(i);
+        let target_angle = match gap {
+            Some((a, b, far)) => {
+                // Inside it, the widest contiguous stretch within `far_tolerance_m` of the
+                // gap's deepest range; aim at that stretch's middle. (The middle of all deep
+                // rays together could lie between two stretches: on an obstacle.)
+                let cutoff = far - p.far_tolerance_m;
+                let mut best = (a, a + 1);
+                for (lo, hi) in runs(&self.inflated, a, b, |r| r >= cutoff) {
+                    if hi - lo > best.1 - best.0 {
+                        best = (lo, hi);
                     }
                 }
-                lidar.ray_angle(first + (lo + hi) / 2)
+                lidar.ray_angle(first + (best.0 + best.1 - 1) / 2)
             }
             None => 0.0,
         };
+        if std::env::var("FTG_DEBUG").is_ok() {
+            let ds: Vec<String> = (0..m).step_by(20).map(|k| format!("{:.1}", self.inflated[k])).collect();
+            eprintln!("gap {:?} target {:.3} infl {}", gap.map(|(a,b,_)| (lidar.ray_angle(first+a), lidar.ray_angle(first+b-1))), target_angle, ds.join(" "));
+        }
+        let max_steer = input.vehicle.max_steer_rad;
         let steer = self
             .pid(target_angle, p.kp, 0.0, p.kd, input.dt_s)
-            .clamp(-input.vehicle.max_steer_rad, input.vehicle.max_steer_rad);
-        let excess = ((steer.abs() - p.slow_steer_rad)
-            / (input.vehicle.max_steer_rad - p.slow_steer_rad).max(1e-6))
-        .clamp(0.0, 1.0);
+            .clamp(-max_steer, max_steer);
+        let excess =
+            ((steer.abs() - p.slow_steer_rad) / (max_steer - p.slow_steer_rad).max(1e-6))
+                .clamp(0.0, 1.0);
         let speed = (p.max_speed_mps * (1.0 - p.max_speed_cut * excess)).max(p.min_speed_mps);
         (steer, speed)
     }
+}
+
+/// Maximal runs `[lo, hi)` of consecutive indices in `[a, b)` whose values satisfy `pred`.
+fn runs<'a>(
+    values: &'a [f32],
+    a: usize,
+    b: usize,
+    pred: impl Fn(f32) -> bool + 'a,
+) -> impl Iterator<Item = (usize, usize)> + 'a {
+    let mut k = a;
+    std::iter::from_fn(move || {
+        while k < b && !pred(values[k]) {
+            k += 1;
+        }
+        if k >= b {
+            return None;
+        }
+        let lo = k;
+        while k < b && pred(values[k]) {
+            k += 1;
+        }
+        Some((lo, k))
+    })
 }
 
 fn pure_pursuit(p: &PurePursuitParams, input: &DriverInput) -> (f32, f32) {
