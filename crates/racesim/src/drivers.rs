@@ -92,6 +92,8 @@ pub struct FollowTheGapParams {
     pub slow_steer_rad: f32,
     /// Largest fractional speed cut when steering hard.
     pub max_speed_cut: f32,
+    /// Speed is capped at the free range straight ahead divided by this, seconds.
+    pub headway_s: f32,
 }
 
 impl Default for FollowTheGapParams {
@@ -110,6 +112,7 @@ impl Default for FollowTheGapParams {
             min_speed_mps: 1.5,
             slow_steer_rad: 5.0_f32.to_radians(),
             max_speed_cut: 0.3,
+            headway_s: 0.5,
         }
     }
 }
@@ -337,7 +340,15 @@ impl Driver {
         let excess =
             ((steer.abs() - p.slow_steer_rad) / (max_steer - p.slow_steer_rad).max(1e-6))
                 .clamp(0.0, 1.0);
-        let speed = (p.max_speed_mps * (1.0 - p.max_speed_cut * excess)).max(p.min_speed_mps);
+        // Slow down when the way straight ahead is short (inflated range at heading 0).
+        let ahead = self.inflated[(0..m)
+            .min_by(|&i, &j| {
+                lidar.ray_angle(first + i).abs().total_cmp(&lidar.ray_angle(first + j).abs())
+            })
+            .unwrap_or(0)];
+        let speed = (p.max_speed_mps * (1.0 - p.max_speed_cut * excess))
+            .min(ahead / p.headway_s)
+            .max(p.min_speed_mps);
         (steer, speed)
     }
 }
