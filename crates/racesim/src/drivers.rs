@@ -105,7 +105,7 @@ impl Default for FollowTheGapParams {
             median_window_rad: 1.0_f32.to_radians(),
             free_range_m: 1.2,
             min_gap_m: 0.2,
-            far_tolerance_m: 0.1,
+            far_tolerance_m: 0.5,
             kp: 1.4,
             kd: 0.1,
             max_speed_mps: 4.0,
