@@ -32,7 +32,7 @@ pub struct WaypointParams {
 impl Default for WaypointParams {
     fn default() -> Self {
         WaypointParams {
-            speed_mps: 3.3,
+            speed_mps: 3.4,
             lookahead_m: 0.6,
             lookahead_per_mps_s: 0.2,
             kp: 1.0,
