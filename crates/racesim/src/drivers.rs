@@ -11,6 +11,7 @@
 use crate::config::{LidarConfig, VehicleParams};
 use crate::track::Track;
 use crate::vehicle::{wrap_angle, CarState, Control};
+use parry2d::math::Vector;
 
 /// Waypoint follower parameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -269,7 +270,9 @@ impl Driver {
             self.window.clear();
             self.window.extend_from_slice(&scan[lo..=hi]);
             let mid = self.window.len() / 2;
-            let (_, med, _) = self.window.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+            let (_, med, _) = self
+                .window
+                .select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
             self.filtered.push(med.min(p.lookahead_m));
         }
 
@@ -325,25 +328,23 @@ impl Driver {
                         best = (lo, hi);
                     }
                 }
-                lidar.ray_angle(first + (best.0 + best.1 - 1) / 2)
+                0.5 * (lidar.ray_angle(first + best.0) + lidar.ray_angle(first + best.1 - 1))
             }
             None => 0.0,
         };
-        if std::env::var("FTG_DEBUG").is_ok() {
-            let ds: Vec<String> = (0..m).step_by(20).map(|k| format!("{:.1}", self.inflated[k])).collect();
-            eprintln!("gap {:?} target {:.3} infl {}", gap.map(|(a,b,_)| (lidar.ray_angle(first+a), lidar.ray_angle(first+b-1))), target_angle, ds.join(" "));
-        }
         let max_steer = input.vehicle.max_steer_rad;
         let steer = self
             .pid(target_angle, p.kp, 0.0, p.kd, input.dt_s)
             .clamp(-max_steer, max_steer);
-        let excess =
-            ((steer.abs() - p.slow_steer_rad) / (max_steer - p.slow_steer_rad).max(1e-6))
-                .clamp(0.0, 1.0);
+        let excess = ((steer.abs() - p.slow_steer_rad) / (max_steer - p.slow_steer_rad).max(1e-6))
+            .clamp(0.0, 1.0);
         // Slow down when the way straight ahead is short (inflated range at heading 0).
         let ahead = self.inflated[(0..m)
             .min_by(|&i, &j| {
-                lidar.ray_angle(first + i).abs().total_cmp(&lidar.ray_angle(first + j).abs())
+                lidar
+                    .ray_angle(first + i)
+                    .abs()
+                    .total_cmp(&lidar.ray_angle(first + j).abs())
             })
             .unwrap_or(0)];
         let speed = (p.max_speed_mps * (1.0 - p.max_speed_cut * excess))
@@ -379,12 +380,19 @@ fn runs<'a>(
 fn pure_pursuit(p: &PurePursuitParams, input: &DriverInput) -> (f32, f32) {
     let car = input.car;
     let look = (p.lookahead_m + p.lookahead_per_mps_s * car.speed as f32) as f64;
-    // Find the centerline point about `look` meters from the rear axle, ahead along the track.
+    // The centerline point `look` meters ahead of the rear axle's projection.
     let (target, _) = input.track.pose_at(input.s_m + look);
+    let steer = pure_pursuit_steer_rad(car, target, input.vehicle.wheelbase_m);
+    (steer, p.speed_mps)
+}
+
+/// The pure-pursuit steering angle (radians, + is left) that puts the rear axle of `car`
+/// on a circle through `target`: `atan(2 L sin(alpha) / ld)`, with `alpha` the target's
+/// bearing from the heading and `ld` its distance (Coulter 1992).
+pub fn pure_pursuit_steer_rad(car: &CarState, target: Vector, wheelbase_m: f32) -> f32 {
     let dx = target.x as f64 - car.x;
     let dy = target.y as f64 - car.y;
     let ld = (dx * dx + dy * dy).sqrt().max(1e-3);
     let alpha = wrap_angle(dy.atan2(dx) - car.yaw);
-    let steer = (2.0 * input.vehicle.wheelbase_m as f64 * alpha.sin() / ld).atan() as f32;
-    (steer, p.speed_mps)
+    (2.0 * wheelbase_m as f64 * alpha.sin() / ld).atan() as f32
 }

@@ -2,14 +2,16 @@
 
 use std::sync::Arc;
 
-use racesim::config::VehicleParams;
+use racesim::config::{LidarConfig, VehicleParams};
 use racesim::drivers::{
-    Driver, DriverInput, DriverKind, FollowTheGapParams, PurePursuitParams, WaypointParams,
+    pure_pursuit_steer_rad, Driver, DriverInput, DriverKind, FollowTheGapParams, PurePursuitParams,
+    WaypointParams,
 };
 use racesim::env::{Env, EnvConfig, ObsSlot, Sensors, World};
 use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
-use racesim::track::{list_shipped, Track};
+use racesim::track::{list_shipped, Track, Wall};
 use racesim::vehicle::CarState;
+use racesim::Vector;
 
 /// Physics steps allowed for one lap (40 s, the seed paper's evaluation episode).
 const LAP_BUDGET_STEPS: u32 = 4000;
@@ -94,6 +96,232 @@ fn drivers() -> [DriverKind; 3] {
     ]
 }
 
+fn assert_laps(
+    kind: &DriverKind,
+    track: &str,
+    scenario: ScenarioKind,
+    start: StartMode,
+    seed: u64,
+) {
+    let w = world(track, kind, scenario, start);
+    let r = drive(&w, kind, seed);
+    assert!(
+        r.laps >= 1 && !r.crashed,
+        "{kind:?} on {track} ({scenario:?}, {start:?}, seed {seed}): laps {}, crashed {}, \
+         after {} physics steps",
+        r.laps,
+        r.crashed,
+        r.physics_steps
+    );
+}
+
+/// Grid start plus `random` random starts on every shipped track, alone.
+fn laps_everywhere(kind: DriverKind, random: u64) {
+    for track in list_shipped() {
+        assert_laps(&kind, track, ScenarioKind::Single, StartMode::Grid, 0);
+        for seed in 1..=random {
+            assert_laps(&kind, track, ScenarioKind::Single, StartMode::Random, seed);
+        }
+    }
+}
+
+#[test]
+fn waypoint_follower_laps_every_shipped_track_without_collision() {
+    laps_everywhere(DriverKind::WaypointFollower(WaypointParams::default()), 4);
+}
+
+#[test]
+fn pure_pursuit_laps_every_shipped_track_without_collision() {
+    laps_everywhere(DriverKind::PurePursuit(PurePursuitParams::default()), 4);
+}
+
+#[test]
+fn follow_the_gap_laps_every_shipped_track_without_collision() {
+    laps_everywhere(DriverKind::FollowTheGap(FollowTheGapParams::default()), 2);
+}
+
+#[test]
+fn follow_the_gap_laps_among_static_obstacles() {
+    let kind = DriverKind::FollowTheGap(FollowTheGapParams::default());
+    for track in ["training", "head_to_head"] {
+        for seed in 0..4 {
+            assert_laps(
+                &kind,
+                track,
+                ScenarioKind::Obstacles,
+                StartMode::Random,
+                seed,
+            );
+        }
+    }
+}
+
+#[test]
+fn waypoint_follower_cruises_at_its_set_speed() {
+    // Lap time = standing start + length at the cruise speed (the seed paper's opponent
+    // lapped ~75 m in 22.5 s, 3.3-3.4 m/s). The follower cuts corners a little, so its
+    // path is at most a few percent shorter than the centerline.
+    let p = WaypointParams::default();
+    let kind = DriverKind::WaypointFollower(p.clone());
+    for track in list_shipped() {
+        let w = world(track, &kind, ScenarioKind::Single, StartMode::Grid);
+        let r = drive(&w, &kind, 0);
+        let ideal = w.track.length_m() / p.speed_mps as f64;
+        assert!(
+            r.lap_time_s > 0.95 * ideal && r.lap_time_s < ideal + 1.0,
+            "{track}: lap {:.2} s, length / speed {ideal:.2} s",
+            r.lap_time_s
+        );
+        let cruise = &r.states[r.states.len() / 2];
+        assert!(
+            (cruise.speed - p.speed_mps as f64).abs() < 1e-3,
+            "{}",
+            cruise.speed
+        );
+    }
+}
+
+#[test]
+fn drivers_are_deterministic() {
+    for kind in drivers() {
+        let scenario = if kind.needs_scan() {
+            ScenarioKind::Obstacles
+        } else {
+            ScenarioKind::Single
+        };
+        let w = world("training", &kind, scenario, StartMode::Random);
+        let a = drive(&w, &kind, 5);
+        let b = drive(&w, &kind, 5);
+        assert_eq!(a.states.len(), b.states.len());
+        for (x, y) in a.states.iter().zip(&b.states) {
+            for (u, v) in [
+                (x.x, y.x),
+                (x.y, y.y),
+                (x.yaw, y.yaw),
+                (x.speed, y.speed),
+                (x.steer, y.steer),
+            ] {
+                assert_eq!(u.to_bits(), v.to_bits(), "{kind:?}");
+            }
+        }
+        // A different start is a different run (the comparison above can fail).
+        let c = drive(&w, &kind, 6);
+        assert_ne!(a.states[10], c.states[10]);
+    }
+}
+
+#[test]
+fn pure_pursuit_steering_law_hand_computed() {
+    // Car at the origin heading +x, target (1, 1): alpha = 45 deg, ld = sqrt(2),
+    // steer = atan(2 L sin(alpha) / ld) = atan(2 * 0.33 * (sqrt(2)/2) / sqrt(2)) = atan(0.33).
+    let v = VehicleParams::default();
+    let car = CarState::at(0.0, 0.0, 0.0);
+    let want = 0.33f64.atan();
+    let got = pure_pursuit_steer_rad(&car, Vector::new(1.0, 1.0), v.wheelbase_m);
+    assert!((got as f64 - want).abs() < 1e-6, "{got} vs {want}");
+    // Mirrored target: mirrored steer.
+    let got = pure_pursuit_steer_rad(&car, Vector::new(1.0, -1.0), v.wheelbase_m);
+    assert!((got as f64 + want).abs() < 1e-6);
+
+    // Through the driver: a diamond centerline (0,0) -> (1,1) -> (0,2) -> (-1,1) puts the
+    // look-ahead point sqrt(2) m along it exactly on its vertex (1, 1).
+    let center = vec![
+        Vector::new(0.0, 0.0),
+        Vector::new(1.0, 1.0),
+        Vector::new(0.0, 2.0),
+        Vector::new(-1.0, 1.0),
+    ];
+    let far_wall = Wall {
+        points: vec![Vector::new(-5.0, -5.0), Vector::new(5.0, -5.0)],
+        closed: false,
+    };
+    let track = Track::from_parts(
+        "diamond",
+        "",
+        center,
+        vec![0.5; 4],
+        vec![0.5; 4],
+        vec![far_wall],
+    )
+    .unwrap();
+    let params = PurePursuitParams {
+        speed_mps: 2.0,
+        lookahead_m: std::f32::consts::SQRT_2,
+        lookahead_per_mps_s: 0.25,
+    };
+    let mut driver = Driver::new(DriverKind::PurePursuit(params));
+    let control = driver.act(&DriverInput {
+        track: &track,
+        car: &car, // at rest: the look-ahead is lookahead_m
+        s_m: 0.0,
+        scan: None,
+        lidar: &LidarConfig::default(),
+        vehicle: &v,
+        dt_s: 0.01,
+    });
+    assert!((control.steer as f64 * v.max_steer_rad as f64 - want).abs() < 1e-5);
+    assert!((control.motor - 2.0 / v.max_speed_mps).abs() < 1e-6);
+}
+
+/// A scan of 1 m everywhere except 10 m within `half_width_deg` of `center_deg`.
+fn opening_scan(lidar: &LidarConfig, center_deg: f32, half_width_deg: f32) -> Vec<f32> {
+    (0..lidar.num_rays)
+        .map(|i| {
+            let a = lidar.ray_angle(i).to_degrees();
+            if (a - center_deg).abs() <= half_width_deg {
+                10.0
+            } else {
+                1.0
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn follow_the_gap_aims_into_the_only_opening_and_mirrors() {
+    // Walls at 1 m all round except an opening 40 deg wide centered 10 deg left. The
+    // opening's edges are inflated by asin(0.25 / 1) = 14.5 deg each, which leaves a
+    // symmetric free stretch around 10 deg: the target. First decision (no derivative):
+    // steer = kp * 10 deg. Speed: the ray straight ahead is 1 m, so the headway cap gives
+    // 1 m / 0.5 s = 2 m/s, above the 1.5 m/s floor and below the steering-cut speed.
+    let v = VehicleParams::default();
+    let lidar = LidarConfig::default();
+    let p = FollowTheGapParams::default();
+    let track = Track::shipped("head_to_head").unwrap();
+    let car = CarState::at(0.0, 0.0, 0.0);
+    let mut steer = [0.0f32; 2];
+    for (k, sign) in [1.0f32, -1.0].into_iter().enumerate() {
+        let scan = opening_scan(&lidar, sign * 10.0, 20.0);
+        let mut driver = Driver::new(DriverKind::FollowTheGap(p.clone()));
+        let c = driver.act(&DriverInput {
+            track: &track,
+            car: &car,
+            s_m: 0.0,
+            scan: Some(&scan),
+            lidar: &lidar,
+            vehicle: &v,
+            dt_s: 0.04,
+        });
+        let step_deg = lidar.fov_rad.to_degrees() / (lidar.num_rays - 1) as f32;
+        let want = p.kp * (sign * 10.0f32).to_radians();
+        steer[k] = c.steer * v.max_steer_rad;
+        assert!(
+            (steer[k] - want).abs() <= p.kp * step_deg.to_radians(),
+            "steer {} want {want}",
+            steer[k]
+        );
+        assert!(
+            (c.motor - 2.0 / v.max_speed_mps).abs() < 1e-5,
+            "motor {}",
+            c.motor
+        );
+    }
+    assert!(
+        (steer[0] + steer[1]).abs() < 1e-5,
+        "mirrored scan, mirrored steer: {steer:?}"
+    );
+}
+
 #[test]
 #[ignore = "prints the lap-time table for the report"]
 fn lap_table() {
@@ -102,16 +330,22 @@ fn lap_table() {
             let w = world(track, &kind, ScenarioKind::Single, StartMode::Grid);
             let r = drive(&w, &kind, 0);
             println!(
-                "{:?} {track}: laps {} crashed {} lap {:.2} s steps {}",
-                std::mem::discriminant(&kind),
+                "{} {track}: laps {} crashed {} lap {:.2} s",
+                kind_name(&kind),
                 r.laps,
                 r.crashed,
                 r.lap_time_s,
-                r.physics_steps
             );
         }
     }
-    let _ = VehicleParams::default();
+}
+
+fn kind_name(k: &DriverKind) -> &'static str {
+    match k {
+        DriverKind::WaypointFollower(_) => "waypoint-follower",
+        DriverKind::PurePursuit(_) => "pure-pursuit",
+        DriverKind::FollowTheGap(_) => "follow-the-gap",
+    }
 }
 
 fn min_clearance(track: &Track, states: &[CarState]) -> f32 {
@@ -140,7 +374,11 @@ fn sweep() {
             if obst && !(track == "training" || track == "head_to_head") {
                 continue;
             }
-            let sk = if obst { ScenarioKind::Obstacles } else { ScenarioKind::Single };
+            let sk = if obst {
+                ScenarioKind::Obstacles
+            } else {
+                ScenarioKind::Single
+            };
             let w = world(track, &kind, sk, StartMode::Random);
             let mut fails = vec![];
             let mut clear = f32::MAX;
@@ -154,34 +392,9 @@ fn sweep() {
                 }
                 clear = clear.min(min_clearance(&w.track, &r.states));
             }
-            println!("k{k} {track}: fails {fails:?} min axle clearance {clear:.3} times {times:.1?}");
+            println!(
+                "k{k} {track}: fails {fails:?} min axle clearance {clear:.3} times {times:.1?}"
+            );
         }
-    }
-}
-
-#[test]
-#[ignore = "exploration"]
-fn diag() {
-    let track = std::env::var("TRACK").unwrap_or("training".into());
-    let seed: u64 = std::env::var("SEED").map_or(0, |s| s.parse().unwrap());
-    let kind = drivers()[2].clone();
-    let w = world(&track, &kind, ScenarioKind::Obstacles, StartMode::Random);
-    let env = Env::new(&w, seed, 0).unwrap();
-    let r = drive(&w, &kind, seed);
-    let last = r.states.last().unwrap();
-    let fp = last.footprint(&w.cfg.vehicle);
-    println!("crashed {} steps {} car {:?} s {:.2} wall {}", r.crashed, r.physics_steps, last, w.track.project(last.position()).s_m, racesim::collision::hits_wall(&w.track, &fp));
-    let start = env.cars()[0];
-    println!("start s {:.2}", w.track.project(start.position()).s_m);
-    for o in env.obstacles() {
-        let p = w.track.project(o.center);
-        let d = o.center - last.position();
-        let (s, c) = (last.yaw as f32).sin_cos();
-        println!("  obstacle s {:.2} lat {:.2} yaw {:.2} rel ({:.2}, {:.2}) hit {}", p.s_m, p.lateral_m, o.axis.y.atan2(o.axis.x), c * d.x + s * d.y, -s * d.x + c * d.y, racesim::collision::bodies_overlap(o, &fp));
-    }
-    let n = r.states.len();
-    for st in &r.states[n.saturating_sub(12)..] {
-        let p = w.track.project(st.position());
-        println!("  s {:.2} lat {:.2} yaw-tan {:.2} v {:.2} steer {:.3}", p.s_m, p.lateral_m, racesim::vehicle::wrap_angle(st.yaw - (p.tangent.y.atan2(p.tangent.x)) as f64), st.speed, st.steer);
     }
 }

@@ -121,7 +121,10 @@ fn impossible_obstacle_constraints_are_an_error_naming_them() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("could not place obstacle") && e.contains("of 60"), "{e}");
+    assert!(
+        e.contains("could not place obstacle") && e.contains("of 60"),
+        "{e}"
+    );
     cfg.obstacle_spacing_m = f32::NAN;
     let e = cfg.validate().unwrap_err().to_string();
     assert!(e.contains("obstacle_spacing_m") && e.contains("NaN"), "{e}");
@@ -141,14 +144,23 @@ fn head_to_head_opponents_start_the_gap_ahead_along_the_centerline() {
             let mut cfg = ScenarioConfig::preset(ScenarioKind::HeadToHead);
             cfg.start = start;
             cfg.opponent_gap_m = gap_m;
-            cfg.opponents = vec![DriverKind::WaypointFollower(WaypointParams::default()); opponents];
+            cfg.opponents =
+                vec![DriverKind::WaypointFollower(WaypointParams::default()); opponents];
             let mut rng = Rng::new(3, 1);
             for _ in 0..20 {
                 let p = place(&track, &cfg, &vehicle, None, &mut rng).unwrap();
                 assert_eq!(p.cars.len(), 1 + opponents);
-                let s: Vec<f64> = p.cars.iter().map(|c| track.project(c.position()).s_m).collect();
+                let s: Vec<f64> = p
+                    .cars
+                    .iter()
+                    .map(|c| track.project(c.position()).s_m)
+                    .collect();
                 if start == StartMode::Grid {
-                    assert!(s[0].min(len - s[0]) < 1e-3, "{name}: grid start at s = {}", s[0]);
+                    assert!(
+                        s[0].min(len - s[0]) < 1e-3,
+                        "{name}: grid start at s = {}",
+                        s[0]
+                    );
                 }
                 for (k, sk) in s.iter().enumerate().skip(1) {
                     let ahead = (sk - s[0]).rem_euclid(len);
@@ -212,7 +224,11 @@ fn race(world: &World, ego: WaypointParams, ego_ahead: bool) -> (RaceResult, u32
             dt_s: DT_S as f32,
         });
         let out = env.step(world, control);
-        assert!(!out.terminated, "no collision in a clean race (step {step}, cars {:?})", env.cars());
+        assert!(
+            !out.terminated,
+            "no collision in a clean race (step {step}, cars {:?})",
+            env.cars()
+        );
         let info = env.info(world);
         if decided.is_none() && info.race != RaceResult::Undecided {
             decided = Some((info.race, step));
@@ -254,7 +270,10 @@ fn a_faster_ego_wins_and_a_slower_one_loses() {
     assert!(laps >= 1);
     let t = step as f64 * DT_S;
     let ideal = len / fast.speed_mps as f64;
-    assert!(t > ideal && t < ideal + 1.5, "won after {t:.2} s, ideal {ideal:.2} s");
+    assert!(
+        t > ideal && t < ideal + 1.5,
+        "won after {t:.2} s, ideal {ideal:.2} s"
+    );
 
     // The preset start (opponent 3 m ahead) against a slower ego: lost.
     let world = duel("head_to_head", fast);
