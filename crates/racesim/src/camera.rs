@@ -85,13 +85,7 @@ pub(crate) fn cast_grid(
         let k = if step > 0 { c + 1 } else { c };
         o + k as f32 * cell
     };
-    let inv = |d: f32| {
-        if d.abs() < 1e-12 {
-            f32::INFINITY
-        } else {
-            1.0 / d
-        }
-    };
+    let inv = |d: f32| if d.abs() < 1e-12 { f32::INFINITY } else { 1.0 / d };
     let (ix, iy) = (inv(dir.x), inv(dir.y));
     let mut tmax_x = if ix.is_finite() {
         (next_boundary(cx, step_x, lo.x) - origin.x) * ix
@@ -525,8 +519,8 @@ impl Camera {
                 let hit = eye + dir * tw;
                 let i = wall_seg[c] as usize;
                 let along = if self.stripe_along_y[i] { hit.y } else { hit.x };
-                let striped =
-                    cfg.wall_stripe_m > 0.0 && ((along.abs() / cfg.wall_stripe_m) as u64) % 2 == 1;
+                let striped = cfg.wall_stripe_m > 0.0
+                    && ((along.abs() / cfg.wall_stripe_m) as u64) % 2 == 1;
                 let base = if striped {
                     cfg.wall_stripe_rgb
                 } else {
@@ -651,9 +645,8 @@ fn build_visibility(
     let grown: Vec<bool> = (0..nx * ny)
         .map(|c| {
             let (cx, cy) = (c % nx, c / nx);
-            (cy.saturating_sub(1)..=(cy + 1).min(ny - 1)).any(|y| {
-                (cx.saturating_sub(1)..=(cx + 1).min(nx - 1)).any(|x| relevant[y * nx + x])
-            })
+            (cy.saturating_sub(1)..=(cy + 1).min(ny - 1))
+                .any(|y| (cx.saturating_sub(1)..=(cx + 1).min(nx - 1)).any(|x| relevant[y * nx + x]))
         })
         .collect();
     // Lattice points owned by cell (x, y): its bottom edge (k points, corner first) and

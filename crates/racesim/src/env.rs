@@ -557,8 +557,7 @@ impl Env {
     /// Computes the observed sensors of the ego car into `slot`.
     pub fn observe(&mut self, world: &World, slot: ObsSlot) {
         let vehicle = &world.cfg.vehicle;
-        let (opponent_rgb, obstacle_rgb) =
-            (world.cfg.camera.opponent_rgb, world.cfg.camera.obstacle_rgb);
+        let (opponent_rgb, obstacle_rgb) = (world.cfg.camera.opponent_rgb, world.cfg.camera.obstacle_rgb);
         let ego = self.cars[0];
         self.scratch_bodies.clear();
         self.scratch_colored.clear();

@@ -201,7 +201,8 @@ impl OccupancyMap {
                 for col in c0 as usize..=c1 as usize {
                     let l = (half - (col as f32 + 0.5)) * cell;
                     let d = car_pos + fwd * a + left * l - b.center;
-                    if d.dot(b.axis).abs() <= b.half_length && d.dot(n_axis).abs() <= b.half_width {
+                    if d.dot(b.axis).abs() <= b.half_length && d.dot(n_axis).abs() <= b.half_width
+                    {
                         out[row * n + col] = 0;
                     }
                 }

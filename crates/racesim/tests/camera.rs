@@ -236,10 +236,7 @@ fn car_dead_ahead_is_centered_and_wall_shows_above_it() {
         .collect();
     assert!(!car_cols.is_empty(), "the car is not visible");
     let mirrored: Vec<usize> = car_cols.iter().rev().map(|c| w - 1 - c).collect();
-    assert_eq!(
-        car_cols, mirrored,
-        "car columns not symmetric about the image center"
-    );
+    assert_eq!(car_cols, mirrored, "car columns not symmetric about the image center");
     // Its width in columns: the rear face spans lateral +-wid/2 at depth 2.5 m.
     let expected = f * (wid as f64) / 2.5;
     assert!(
@@ -258,15 +255,9 @@ fn car_dead_ahead_is_centered_and_wall_shows_above_it() {
         let first_wall = col.iter().position(|&p| p == Px::Wall).unwrap() as i64;
         let first_car = col.iter().position(|&p| p == Px::Car).unwrap() as i64;
         let first_floor = col.iter().position(|&p| p == Px::Floor).unwrap() as i64;
-        assert!(
-            (first_wall - first_row_at(wall_top)).abs() <= 1,
-            "column {c}"
-        );
+        assert!((first_wall - first_row_at(wall_top)).abs() <= 1, "column {c}");
         assert!((first_car - first_row_at(car_top)).abs() <= 1, "column {c}");
-        assert!(
-            (first_floor - first_row_at(car_bottom)).abs() <= 1,
-            "column {c}"
-        );
+        assert!((first_floor - first_row_at(car_bottom)).abs() <= 1, "column {c}");
         assert!(first_wall < first_car && first_car < first_floor);
         assert!(col[first_wall as usize..first_car as usize]
             .iter()
@@ -382,19 +373,12 @@ fn wall_distances_match_f64_brute_force_on_a_wavy_track() {
 /// Spielberg from the real F1TENTH data (centerline + widths), when present.
 fn spielberg() -> Option<Track> {
     let dir = std::env::var("RACESIM_F1TENTH_DATA").unwrap_or_else(|_| {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/data/f1tenth_racetracks"
-        )
-        .into()
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/f1tenth_racetracks").into()
     });
     let text = std::fs::read_to_string(format!("{dir}/Spielberg/Spielberg_centerline.csv")).ok()?;
     let mut center = Vec::new();
     let (mut wr, mut wl) = (Vec::new(), Vec::new());
-    for line in text
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-    {
+    for line in text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
         let v: Vec<f32> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
         center.push(Vector::new(v[0], v[1]));
         wr.push(v[2]);
@@ -492,11 +476,7 @@ fn occupancy_grid_matches_the_analytic_ring() {
                 let lateral = (n as f32 / 2.0 - (c as f32 + 0.5)) * cell;
                 let p = pos + fwd * ahead + left * lateral;
                 if let Some(want) = in_square_ring(p, 10.0, 6.0, 0.12) {
-                    assert_eq!(
-                        out[r * n + c],
-                        want as u8,
-                        "pose {pos:?}: cell ({r}, {c}) at {p:?}"
-                    );
+                    assert_eq!(out[r * n + c], want as u8, "pose {pos:?}: cell ({r}, {c}) at {p:?}");
                     checked += 1;
                 }
             }
@@ -572,25 +552,13 @@ fn topdown_shows_cars_and_track_and_png_round_trips() {
         let o = (y * w + x) * 3;
         [img[o], img[o + 1], img[o + 2]]
     };
-    assert_eq!(
-        px(Vector::new(-0.2, -8.0)),
-        ego.color,
-        "rear of the ego car"
-    );
+    assert_eq!(px(Vector::new(-0.2, -8.0)), ego.color, "rear of the ego car");
     assert_eq!(px(Vector::new(0.2, -8.0)), cfg.heading_rgb, "heading mark");
     assert_eq!(px(Vector::new(5.0, -8.0)), cfg.floor_rgb, "corridor floor");
-    assert_eq!(
-        px(Vector::new(0.0, 0.0)),
-        cfg.background_rgb,
-        "inside the inner square"
-    );
+    assert_eq!(px(Vector::new(0.0, 0.0)), cfg.background_rgb, "inside the inner square");
     let wall_near = (-2..=2).any(|k| px(Vector::new(0.0, -10.0 + k as f32 / s)) == cfg.wall_rgb);
     assert!(wall_near, "outer wall");
-    assert_eq!(
-        px(Vector::new(0.0, -9.0)),
-        cfg.lidar_rgb,
-        "a LiDAR ray to the right"
-    );
+    assert_eq!(px(Vector::new(0.0, -9.0)), cfg.lidar_rgb, "a LiDAR ray to the right");
     // Text is drawn in the top-left corner.
     let text_px = (0..20 * w)
         .filter(|i| img[i * 3..i * 3 + 3] == cfg.text_rgb)
