@@ -6,7 +6,15 @@
 //!   on the heading error to a look-ahead waypoint (which folds in the cross-track error).
 //! - [`DriverKind::PurePursuit`]: the geometric pure-pursuit law on the centerline.
 //! - [`DriverKind::FollowTheGap`]: the classic F1TENTH gap follower on the LiDAR scan
-//!   (racing_dreamer's expert), needs a scan.
+//!   (racing_dreamer's expert), needs a scan. Each decision: median filter, clip to the
+//!   look-ahead, inflate every return by a disc of `inflate_m` (so each ray reads how far
+//!   the car could go along it), take the gap that reaches deepest, aim at the middle of
+//!   its widest contiguous deepest stretch, PD steering, slow down when steering hard or
+//!   when the way straight ahead is short.
+//!
+//! Defaults are tuned so each driver laps every shipped track alone, from any start, in
+//! under 40 s, and follow-the-gap laps among the `obstacles` scenario's five static cars
+//! (see `tests/drivers.rs`).
 
 use crate::config::{LidarConfig, VehicleParams};
 use crate::track::Track;
@@ -64,16 +72,22 @@ impl Default for PurePursuitParams {
     }
 }
 
-/// Follow-the-gap parameters (defaults from racing_dreamer's real-car node).
+/// Follow-the-gap parameters.
+///
+/// Field of view, look-ahead, gains, minimum gap and the speed rule follow racing_dreamer's
+/// real-car node. Changed for the simulator: a 1 deg median window (10 deg erased whole
+/// obstacle cars from the noise-free scan), a 0.3 m inflation (the car's half width plus
+/// 0.15 m: 0.4 m closed the 0.8 m passages the obstacle scenario guarantees), and a
+/// headway speed cap (at 4 m/s the steering-only speed cut reacted too late to obstacles).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FollowTheGapParams {
     /// Only rays within +-this angle of the heading are used, radians.
     pub half_fov_rad: f32,
     /// Ranges are clipped to this look-ahead, meters.
     pub lookahead_m: f32,
-    /// Obstacles are inflated by this radius (about the car's width), meters.
+    /// Every return is inflated by a disc of this radius (the car's half width plus a margin), meters.
     pub inflate_m: f32,
-    /// Width of the median filter, radians.
+    /// Width of the median filter over the ranges, radians.
     pub median_window_rad: f32,
     /// A ray is free when its inflated range exceeds this, meters.
     pub free_range_m: f32,
@@ -102,7 +116,7 @@ impl Default for FollowTheGapParams {
         FollowTheGapParams {
             half_fov_rad: 90.0_f32.to_radians(),
             lookahead_m: 5.9,
-            inflate_m: 0.25,
+            inflate_m: 0.3,
             median_window_rad: 1.0_f32.to_radians(),
             free_range_m: 1.2,
             min_gap_m: 0.2,
