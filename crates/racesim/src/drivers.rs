@@ -6,11 +6,20 @@
 //!   on the heading error to a look-ahead waypoint (which folds in the cross-track error).
 //! - [`DriverKind::PurePursuit`]: the geometric pure-pursuit law on the centerline.
 //! - [`DriverKind::FollowTheGap`]: the classic F1TENTH gap follower on the LiDAR scan
-//!   (racing_dreamer's expert), needs a scan.
+//!   (racing_dreamer's expert), needs a scan. Each decision: median filter, clip to the
+//!   look-ahead, inflate every return by a disc of `inflate_m` (so each ray reads how far
+//!   the car could go along it), take the gap that reaches deepest, aim at the middle of
+//!   its widest contiguous deepest stretch, PD steering, slow down when steering hard or
+//!   when the way straight ahead is short.
+//!
+//! Defaults are tuned so each driver laps every shipped track alone, from any start, in
+//! under 40 s, and follow-the-gap laps among the `obstacles` scenario's five static cars
+//! (see `tests/drivers.rs`).
 
 use crate::config::{LidarConfig, VehicleParams};
 use crate::track::Track;
 use crate::vehicle::{wrap_angle, CarState, Control};
+use parry2d::math::Vector;
 
 /// Waypoint follower parameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -32,7 +41,7 @@ pub struct WaypointParams {
 impl Default for WaypointParams {
     fn default() -> Self {
         WaypointParams {
-            speed_mps: 3.3,
+            speed_mps: 3.4,
             lookahead_m: 0.6,
             lookahead_per_mps_s: 0.2,
             kp: 1.0,
@@ -63,21 +72,29 @@ impl Default for PurePursuitParams {
     }
 }
 
-/// Follow-the-gap parameters (defaults from racing_dreamer's real-car node).
+/// Follow-the-gap parameters.
+///
+/// Field of view, look-ahead, gains, minimum gap and the speed rule follow racing_dreamer's
+/// real-car node. Changed for the simulator: a 1 deg median window (10 deg erased whole
+/// obstacle cars from the noise-free scan), a 0.3 m inflation (the car's half width plus
+/// 0.15 m: 0.4 m closed the 0.8 m passages the obstacle scenario guarantees), and a
+/// headway speed cap (at 4 m/s the steering-only speed cut reacted too late to obstacles).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FollowTheGapParams {
     /// Only rays within +-this angle of the heading are used, radians.
     pub half_fov_rad: f32,
     /// Ranges are clipped to this look-ahead, meters.
     pub lookahead_m: f32,
-    /// Obstacles are inflated by this radius (about the car's width), meters.
+    /// Every return is inflated by a disc of this radius (the car's half width plus a margin), meters.
     pub inflate_m: f32,
-    /// Width of the median filter, radians.
+    /// Width of the median filter over the ranges, radians.
     pub median_window_rad: f32,
     /// A ray is free when its inflated range exceeds this, meters.
     pub free_range_m: f32,
     /// Gaps narrower than this (arc width at the free range) are ignored, meters.
     pub min_gap_m: f32,
+    /// Rays of the chosen gap within this of its deepest range count as "farthest", meters.
+    pub far_tolerance_m: f32,
     /// Proportional steering gain.
     pub kp: f32,
     /// Derivative steering gain, seconds.
@@ -90,6 +107,8 @@ pub struct FollowTheGapParams {
     pub slow_steer_rad: f32,
     /// Largest fractional speed cut when steering hard.
     pub max_speed_cut: f32,
+    /// Speed is capped at the free range straight ahead divided by this, seconds.
+    pub headway_s: f32,
 }
 
 impl Default for FollowTheGapParams {
@@ -97,16 +116,18 @@ impl Default for FollowTheGapParams {
         FollowTheGapParams {
             half_fov_rad: 90.0_f32.to_radians(),
             lookahead_m: 5.9,
-            inflate_m: 0.4,
-            median_window_rad: 10.0_f32.to_radians(),
+            inflate_m: 0.3,
+            median_window_rad: 1.0_f32.to_radians(),
             free_range_m: 1.2,
             min_gap_m: 0.2,
+            far_tolerance_m: 0.5,
             kp: 1.4,
             kd: 0.1,
             max_speed_mps: 4.0,
             min_speed_mps: 1.5,
             slow_steer_rad: 5.0_f32.to_radians(),
             max_speed_cut: 0.3,
+            headway_s: 0.5,
         }
     }
 }
@@ -170,6 +191,7 @@ pub struct Driver {
     prev_error: Option<f32>,
     filtered: Vec<f32>,
     inflated: Vec<f32>,
+    window: Vec<f32>,
 }
 
 impl Driver {
@@ -181,6 +203,7 @@ impl Driver {
             prev_error: None,
             filtered: Vec::new(),
             inflated: Vec::new(),
+            window: Vec::new(),
         }
     }
 
@@ -231,39 +254,44 @@ impl Driver {
     }
 
     fn follow_the_gap(&mut self, p: &FollowTheGapParams, input: &DriverInput) -> (f32, f32) {
+        let lidar = input.lidar;
         let Some(scan) = input.scan else {
             return (0.0, p.min_speed_mps);
         };
-        let lidar = input.lidar;
-        let n = scan.len();
-        let step = if n > 1 {
-            lidar.fov_rad / (n - 1) as f32
+        let n = scan.len().min(lidar.num_rays);
+        // Rays within the used field of view: [first, first + m).
+        let Some(first) = (0..n).find(|&i| lidar.ray_angle(i) >= -p.half_fov_rad) else {
+            return (0.0, p.min_speed_mps);
+        };
+        let last = (first..n)
+            .rev()
+            .find(|&i| lidar.ray_angle(i) <= p.half_fov_rad)
+            .unwrap_or(first);
+        let m = last + 1 - first;
+        let step = if lidar.num_rays > 1 {
+            lidar.fov_rad / (lidar.num_rays - 1) as f32
         } else {
             1.0
         };
-        // Rays within the used field of view.
-        let first = (0..n)
-            .find(|&i| lidar.ray_angle(i) >= -p.half_fov_rad)
-            .unwrap_or(0);
-        let last = (0..n)
-            .rev()
-            .find(|&i| lidar.ray_angle(i) <= p.half_fov_rad)
-            .unwrap_or(n - 1);
-        let m = last + 1 - first;
-        // Median filter over the window, then clip to the look-ahead.
+        let scan = &scan[first..=last];
+
+        // Median filter, then clip to the look-ahead.
         let half_w = (0.5 * p.median_window_rad / step) as usize;
         self.filtered.clear();
-        let mut window: Vec<f32> = Vec::with_capacity(2 * half_w + 1);
         for k in 0..m {
-            window.clear();
             let lo = k.saturating_sub(half_w);
             let hi = (k + half_w).min(m - 1);
-            window.extend_from_slice(&scan[first + lo..=first + hi]);
-            let mid = window.len() / 2;
-            let (_, med, _) = window.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+            self.window.clear();
+            self.window.extend_from_slice(&scan[lo..=hi]);
+            let mid = self.window.len() / 2;
+            let (_, med, _) = self
+                .window
+                .select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
             self.filtered.push(med.min(p.lookahead_m));
         }
-        // Inflate every obstacle point by the car's width.
+
+        // Inflate every return by `inflate_m`: the ray at each angle then reads how far a
+        // disc of that radius could travel along it (a disparity extender on every point).
         self.inflated.clear();
         self.inflated.extend_from_slice(&self.filtered);
         for k in 0..m {
@@ -271,7 +299,11 @@ impl Driver {
             if r >= p.lookahead_m {
                 continue;
             }
-            let half = (p.inflate_m / r.max(1e-3)).atan();
+            let half = if r > p.inflate_m {
+                (p.inflate_m / r).asin()
+            } else {
+                std::f32::consts::FRAC_PI_2
+            };
             let spread = (half / step) as usize;
             let lo = k.saturating_sub(spread);
             let hi = (k + spread).min(m - 1);
@@ -279,59 +311,102 @@ impl Driver {
                 *v = v.min(r);
             }
         }
-        // Widest free gap (arc width at the free range).
-        let mut best: Option<(usize, usize)> = None;
-        let mut k = 0;
-        while k < m {
-            if self.inflated[k] > p.free_range_m {
-                let start = k;
-                while k < m && self.inflated[k] > p.free_range_m {
-                    k += 1;
-                }
-                let width = (k - start) as f32 * step * p.free_range_m;
-                if width >= p.min_gap_m && best.is_none_or(|(a, b)| k - start > b - a) {
-                    best = Some((start, k));
-                }
-            } else {
-                k += 1;
+
+        // The gaps: consecutive rays free beyond `free_range_m`, at least `min_gap_m` wide
+        // there. Take the one reaching deepest (ties: the wider). Not the widest by angle:
+        // a wide opening close by would beat the real passage beside an obstacle ahead.
+        let mut gap: Option<(usize, usize, f32)> = None;
+        for (a, b) in runs(&self.inflated, 0, m, |r| r > p.free_range_m) {
+            let width = (b - a) as f32 * step * p.free_range_m;
+            if width < p.min_gap_m {
+                continue;
+            }
+            let depth = self.inflated[a..b].iter().copied().fold(0.0f32, f32::max);
+            let better = gap.is_none_or(|(ga, gb, gd)| {
+                depth > gd + p.far_tolerance_m
+                    || (depth >= gd - p.far_tolerance_m && b - a > gb - ga)
+            });
+            if better {
+                gap = Some((a, b, depth));
             }
         }
-        let target_angle = match best {
-            Some((a, b)) => {
-                // Aim at the middle of the farthest stretch of the gap.
-                let far = self.inflated[a..b].iter().cloned().fold(0.0f32, f32::max);
-                let cutoff = far - 0.1;
-                let (mut lo, mut hi) = (b, a);
-                for i in a..b {
-                    if self.inflated[i] >= cutoff {
-                        lo = lo.min(i);
-                        hi = hi.max(i);
+        let target_angle = match gap {
+            Some((a, b, far)) => {
+                // Inside it, the widest contiguous stretch within `far_tolerance_m` of the
+                // gap's deepest range; aim at that stretch's middle. (The middle of all deep
+                // rays together could lie between two stretches: on an obstacle.)
+                let cutoff = far - p.far_tolerance_m;
+                let mut best = (a, a + 1);
+                for (lo, hi) in runs(&self.inflated, a, b, |r| r >= cutoff) {
+                    if hi - lo > best.1 - best.0 {
+                        best = (lo, hi);
                     }
                 }
-                lidar.ray_angle(first + (lo + hi) / 2)
+                0.5 * (lidar.ray_angle(first + best.0) + lidar.ray_angle(first + best.1 - 1))
             }
             None => 0.0,
         };
+        let max_steer = input.vehicle.max_steer_rad;
         let steer = self
             .pid(target_angle, p.kp, 0.0, p.kd, input.dt_s)
-            .clamp(-input.vehicle.max_steer_rad, input.vehicle.max_steer_rad);
-        let excess = ((steer.abs() - p.slow_steer_rad)
-            / (input.vehicle.max_steer_rad - p.slow_steer_rad).max(1e-6))
-        .clamp(0.0, 1.0);
-        let speed = (p.max_speed_mps * (1.0 - p.max_speed_cut * excess)).max(p.min_speed_mps);
+            .clamp(-max_steer, max_steer);
+        let excess = ((steer.abs() - p.slow_steer_rad) / (max_steer - p.slow_steer_rad).max(1e-6))
+            .clamp(0.0, 1.0);
+        // Slow down when the way straight ahead is short (inflated range at heading 0).
+        let ahead = self.inflated[(0..m)
+            .min_by(|&i, &j| {
+                lidar
+                    .ray_angle(first + i)
+                    .abs()
+                    .total_cmp(&lidar.ray_angle(first + j).abs())
+            })
+            .unwrap_or(0)];
+        let speed = (p.max_speed_mps * (1.0 - p.max_speed_cut * excess))
+            .min(ahead / p.headway_s)
+            .max(p.min_speed_mps);
         (steer, speed)
     }
+}
+
+/// Maximal runs `[lo, hi)` of consecutive indices in `[a, b)` whose values satisfy `pred`.
+fn runs<'a>(
+    values: &'a [f32],
+    a: usize,
+    b: usize,
+    pred: impl Fn(f32) -> bool + 'a,
+) -> impl Iterator<Item = (usize, usize)> + 'a {
+    let mut k = a;
+    std::iter::from_fn(move || {
+        while k < b && !pred(values[k]) {
+            k += 1;
+        }
+        if k >= b {
+            return None;
+        }
+        let lo = k;
+        while k < b && pred(values[k]) {
+            k += 1;
+        }
+        Some((lo, k))
+    })
 }
 
 fn pure_pursuit(p: &PurePursuitParams, input: &DriverInput) -> (f32, f32) {
     let car = input.car;
     let look = (p.lookahead_m + p.lookahead_per_mps_s * car.speed as f32) as f64;
-    // Find the centerline point about `look` meters from the rear axle, ahead along the track.
+    // The centerline point `look` meters ahead of the rear axle's projection.
     let (target, _) = input.track.pose_at(input.s_m + look);
+    let steer = pure_pursuit_steer_rad(car, target, input.vehicle.wheelbase_m);
+    (steer, p.speed_mps)
+}
+
+/// The pure-pursuit steering angle (radians, + is left) that puts the rear axle of `car`
+/// on a circle through `target`: `atan(2 L sin(alpha) / ld)`, with `alpha` the target's
+/// bearing from the heading and `ld` its distance (Coulter 1992).
+pub fn pure_pursuit_steer_rad(car: &CarState, target: Vector, wheelbase_m: f32) -> f32 {
     let dx = target.x as f64 - car.x;
     let dy = target.y as f64 - car.y;
     let ld = (dx * dx + dy * dy).sqrt().max(1e-3);
     let alpha = wrap_angle(dy.atan2(dx) - car.yaw);
-    let steer = (2.0 * input.vehicle.wheelbase_m as f64 * alpha.sin() / ld).atan() as f32;
-    (steer, p.speed_mps)
+    (2.0 * wheelbase_m as f64 * alpha.sin() / ld).atan() as f32
 }
