@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::config::RenderConfig;
+use crate::config::{RenderConfig, DT_S};
 use crate::drivers::Driver;
 use crate::env::{Env, EnvConfig, EnvInfo, ObsSlot, StepOutcome, World, STATE_DIM};
 use crate::error::SimError;
@@ -156,6 +156,7 @@ impl Batch {
             ));
         }
         let world = &*self.world;
+        let period_s = (DT_S * world.cfg.action_repeat as f64) as f32;
         self.envs
             .par_iter_mut()
             .zip(drivers.par_iter_mut())
@@ -164,7 +165,7 @@ impl Batch {
                 if env.info(world).agent_steps == 0 {
                     d.reset();
                 }
-                let c = env.decide(world, 0, d);
+                let c = env.decide(world, 0, d, period_s);
                 o[0] = c.motor;
                 o[1] = c.steer;
             });

@@ -82,6 +82,9 @@ pub struct EnvConfig {
     pub max_episode_steps: u32,
     /// Collision handling.
     pub collision: CollisionMode,
+    /// Rule-based opponents decide every this many physics steps (4 = 25 Hz), independent
+    /// of the ego's action repeat.
+    pub driver_period_steps: u32,
 }
 
 impl Default for EnvConfig {
@@ -101,6 +104,7 @@ impl Default for EnvConfig {
             action_repeat: 1,
             max_episode_steps: 2000,
             collision: CollisionMode::Terminate,
+            driver_period_steps: 4,
         }
     }
 }
@@ -112,6 +116,12 @@ impl EnvConfig {
             return Err(SimError::Config(format!(
                 "action_repeat must be in 1..=1000, got {}",
                 self.action_repeat
+            )));
+        }
+        if self.driver_period_steps == 0 || self.driver_period_steps > 1000 {
+            return Err(SimError::Config(format!(
+                "driver_period_steps must be in 1..=1000, got {}",
+                self.driver_period_steps
             )));
         }
         if self.max_episode_steps == 0 {
@@ -243,14 +253,18 @@ impl World {
 }
 
 /// Outcome of a head-to-head race so far.
+///
+/// The race is one lap to a common finish line at the ego's start: a car that starts `d`
+/// meters ahead of it along the centerline (signed, within half a lap) finishes when it has
+/// driven `L - d` (an opponent 3 m ahead needs `L - 3`, one 3 m behind `L + 3`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum RaceResult {
     /// Nobody has finished the first lap yet (or there are no opponents).
     #[default]
     Undecided,
-    /// The ego finished the first lap strictly before every opponent.
+    /// The ego crossed the finish line strictly before every opponent.
     Won,
-    /// An opponent finished the first lap first (or at the same physics step).
+    /// An opponent crossed the finish line first (or at the same physics step).
     Lost,
 }
 
@@ -310,6 +324,8 @@ pub struct Env {
     cars: Vec<CarState>,
     crashed: Vec<bool>,
     drivers: Vec<Driver>,
+    driver_controls: Vec<Control>,
+    race_distance_m: Vec<f64>,
     progress: Vec<ProgressTracker>,
     obstacles: Vec<Obb>,
     rng: Rng,
@@ -337,6 +353,8 @@ impl Env {
                 .iter()
                 .map(|k| Driver::new(k.clone()))
                 .collect(),
+            driver_controls: Vec::new(),
+            race_distance_m: Vec::new(),
             progress: Vec::new(),
             obstacles: Vec::new(),
             rng: Rng::new(seed, index),
@@ -396,9 +414,23 @@ impl Env {
             .iter()
             .map(|c| ProgressTracker::new(&world.track, c.position()))
             .collect();
+        let len = world.track.length_m();
+        let ego_start = self.progress[0].start_s_m();
+        self.race_distance_m = self
+            .progress
+            .iter()
+            .map(|p| {
+                let mut d = (p.start_s_m() - ego_start).rem_euclid(len);
+                if d > 0.5 * len {
+                    d -= len;
+                }
+                len - d
+            })
+            .collect();
         for d in &mut self.drivers {
             d.reset();
         }
+        self.driver_controls = vec![Control::default(); self.drivers.len()];
         self.physics_steps = 0;
         self.agent_steps = 0;
         self.prev_steer = 0.0;
@@ -435,21 +467,24 @@ impl Env {
         let dt = DT_S;
         let ego = action.clipped(&cfg.vehicle);
 
-        // Controls: the ego's action and each opponent driver's decision.
-        let mut controls = [Control::default(); 16];
-        controls[0] = ego;
-        let mut drivers = std::mem::take(&mut self.drivers);
-        for (k, d) in drivers.iter_mut().enumerate() {
-            controls[k + 1] = self.decide(world, k + 1, d);
-        }
-        self.drivers = drivers;
-
         let progress_before = self.progress[0].progress_laps(track);
         let mut out = StepOutcome::default();
         self.collided = false;
         let mut footprints = [Obb::new(Default::default(), 0.0, 0.0, 0.0); 16];
         let n = self.cars.len();
+        let mut controls = [Control::default(); 16];
+        controls[0] = ego;
         for _ in 0..cfg.action_repeat {
+            // Opponents decide at their own rate (every driver_period_steps physics steps).
+            if !self.drivers.is_empty() && self.physics_steps % cfg.driver_period_steps == 0 {
+                let period_s = (DT_S * cfg.driver_period_steps as f64) as f32;
+                let mut drivers = std::mem::take(&mut self.drivers);
+                for (k, d) in drivers.iter_mut().enumerate() {
+                    self.driver_controls[k] = self.decide(world, k + 1, d, period_s);
+                }
+                self.drivers = drivers;
+            }
+            controls[1..n].copy_from_slice(&self.driver_controls);
             let before: [CarState; 16] = std::array::from_fn(|i| {
                 if i < n {
                     self.cars[i]
@@ -486,17 +521,15 @@ impl Env {
             }
             for i in 0..n {
                 let car = &self.cars[i];
-                let lap = self.progress[i].update(track, car.position(), car.heading(), time_s);
-                if lap
-                    && self.progress[i].laps() == 1
-                    && self.race == RaceResult::Undecided
-                    && n > 1
-                {
-                    self.race = if i == 0 {
-                        RaceResult::Won
-                    } else {
-                        RaceResult::Lost
-                    };
+                self.progress[i].update(track, car.position(), car.heading(), time_s);
+            }
+            if n > 1 && self.race == RaceResult::Undecided {
+                // Decide only after every car has moved, so a dead heat is a loss.
+                let done = |i: usize| self.progress[i].driven_m() >= self.race_distance_m[i];
+                if (1..n).any(done) {
+                    self.race = RaceResult::Lost;
+                } else if done(0) {
+                    self.race = RaceResult::Won;
                 }
             }
             if self.collided && cfg.collision == CollisionMode::Terminate {
@@ -521,8 +554,9 @@ impl Env {
         out
     }
 
-    /// The command `driver` gives car `i` now (computing that car's LiDAR scan if it needs one).
-    pub fn decide(&mut self, world: &World, i: usize, driver: &mut Driver) -> Control {
+    /// The command `driver` gives car `i` now (computing that car's LiDAR scan if it needs one);
+    /// `dt_s` is the time until its next decision.
+    pub fn decide(&mut self, world: &World, i: usize, driver: &mut Driver, dt_s: f32) -> Control {
         let cfg = &world.cfg;
         let needs_scan = driver.kind().needs_scan() && world.lidar.is_some();
         if needs_scan {
@@ -535,7 +569,7 @@ impl Env {
             scan: needs_scan.then_some(&self.scratch_scan[..]),
             lidar: &cfg.lidar,
             vehicle: &cfg.vehicle,
-            dt_s: (DT_S * cfg.action_repeat as f64) as f32,
+            dt_s,
         };
         driver.act(&input)
     }

@@ -80,6 +80,11 @@ impl ProgressTracker {
         self.driven_m / track.length_m()
     }
 
+    /// Signed distance driven along the centerline since the episode's start, meters.
+    pub fn driven_m(&self) -> f64 {
+        self.driven_m
+    }
+
     /// Completed laps since the episode's start.
     pub fn laps(&self) -> u32 {
         self.laps

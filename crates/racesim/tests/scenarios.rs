@@ -232,12 +232,30 @@ fn race(world: &World, ego: WaypointParams, ego_ahead: bool) -> (RaceResult, u32
         let info = env.info(world);
         if decided.is_none() && info.race != RaceResult::Undecided {
             decided = Some((info.race, step));
-            // The winner has its lap; a won race means the opponent has none yet.
-            let laps: Vec<u32> = env.progress().iter().map(|p| p.laps()).collect();
-            let winner = usize::from(info.race == RaceResult::Lost);
-            assert_eq!(laps[winner], 1, "laps {laps:?}");
+            // The finish line is the ego's start: the winner has just driven its race
+            // distance (a lap minus its head start), the loser has not.
+            let len = world.track.length_m();
+            let gap = cfg.scenario.opponent_gap_m as f64;
+            let (ego_need, opp_need) = if ego_ahead {
+                (len, len + gap)
+            } else {
+                (len, len - gap)
+            };
+            let driven: Vec<f64> = env.progress().iter().map(|p| p.driven_m()).collect();
+            let step_m = 0.06; // at most one physics step of driving past the line
             if info.race == RaceResult::Won {
-                assert_eq!(laps[1], 0, "laps {laps:?}");
+                assert!(
+                    driven[0] >= ego_need && driven[0] < ego_need + step_m,
+                    "{driven:?}"
+                );
+                assert!(driven[1] < opp_need, "{driven:?}");
+            } else {
+                let starts: Vec<f64> = env.progress().iter().map(|p| p.start_s_m()).collect();
+                assert!(
+                    driven[1] >= opp_need && driven[1] < opp_need + step_m,
+                    "{driven:?} need {opp_need} starts {starts:?} len {len}"
+                );
+                assert!(driven[0] < ego_need, "{driven:?}");
             }
         }
         if let Some((r, at)) = decided {
@@ -278,21 +296,6 @@ fn a_faster_ego_wins_and_a_slower_one_loses() {
     // The preset start (opponent 3 m ahead) against a slower ego: lost.
     let world = duel("head_to_head", fast);
     let (result, _, _) = race(&world, slow, false);
-    assert_eq!(result, RaceResult::Lost);
-}
-
-#[test]
-#[ignore = "env.rs decides the race inside the per-car loop, so a tie goes to the ego (Won); \
-            RaceResult documents a tie as Lost"]
-fn a_dead_heat_is_lost() {
-    // Equal drivers, ego ahead: each car's lap is counted from its own start, so the
-    // two laps end on the same physics step, which RaceResult documents as a loss.
-    let slow = WaypointParams {
-        speed_mps: 2.0,
-        ..Default::default()
-    };
-    let world = duel("head_to_head", slow.clone());
-    let (result, _, _) = race(&world, slow, true);
     assert_eq!(result, RaceResult::Lost);
 }
 
