@@ -277,3 +277,34 @@ def test_bench_smoke_prints_json(capsys):
     out = json.loads(capsys.readouterr().out)
     assert [r["num_envs"] for r in out["results"]] == [1, 2]
     assert all(r["config"] == "lidar" and r["env_steps_per_s"] > 0 for r in out["results"])
+
+
+@pytest.mark.parametrize("driver", ["waypoint-follower", "pure-pursuit"])
+def test_rule_based_driver_actions_lap_the_track_without_collision(driver):
+    env = RaceVectorEnv(
+        2,
+        track="head_to_head",
+        sensors=("state",),
+        start="grid",
+        max_episode_steps=4000,
+        action_repeat=4,
+        seed=0,
+    )
+    env.reset(seed=0)
+    for _ in range(1000):
+        _, _, term, trunc, info = env.step(env.driver_actions(driver))
+        assert not term.any(), "the driver never crashes alone"
+        if info["laps"].min() >= 1:
+            break
+    assert np.all(info["laps"] >= 1)
+    # Its lap time matches the track length at its cruise speed (3.4-3.5 m/s) plus the start.
+    assert np.all((info["best_lap_time"] > 76.5 / 3.5) & (info["best_lap_time"] < 76.5 / 3.4 + 2))
+
+
+def test_driver_actions_reject_unknown_drivers():
+    env = RaceVectorEnv(1, sensors=("state",))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"unknown driver \"autopilot\"; allowed: waypoint"):
+        env.driver_actions("autopilot")
+    with pytest.raises(ValueError, match="follow-the-gap needs a LiDAR"):
+        env.driver_actions("follow-the-gap")
