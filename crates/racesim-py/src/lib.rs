@@ -7,15 +7,19 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Arc;
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray3, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray3, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use racesim::batch::{AutoReset, Batch, ObsBuffers, StepBuffers};
-use racesim::drivers::DriverKind;
-use racesim::env::{CollisionMode, EnvConfig, EnvInfo, RaceResult, Sensors, STATE_DIM, STATE_FIELDS};
 use racesim::config::RenderConfig;
+use racesim::drivers::DriverKind;
+use racesim::env::{
+    CollisionMode, EnvConfig, EnvInfo, RaceResult, Sensors, STATE_DIM, STATE_FIELDS,
+};
 use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
 use racesim::track::Track;
 use racesim::vehicle::CarState;
@@ -63,7 +67,9 @@ impl PyTrack {
     /// Loads a shipped track by name, or a track file (.toml, F1TENTH centerline .csv or map .yaml).
     #[staticmethod]
     fn load(name_or_path: &str) -> PyResult<PyTrack> {
-        let t = guarded("Track.load", || Track::load(name_or_path).map_err(track_err))?;
+        let t = guarded("Track.load", || {
+            Track::load(name_or_path).map_err(track_err)
+        })?;
         Ok(PyTrack { inner: Arc::new(t) })
     }
 
@@ -147,7 +153,9 @@ impl PyTrack {
     /// Point (x, y) and heading (radians) on the centerline at arc length `s_m`.
     fn pose_at(&self, s_m: f64) -> PyResult<(f64, f64, f64)> {
         if !s_m.is_finite() {
-            return Err(PyValueError::new_err(format!("s_m must be finite, got {s_m}")));
+            return Err(PyValueError::new_err(format!(
+                "s_m must be finite, got {s_m}"
+            )));
         }
         let (p, yaw) = self.inner.pose_at(s_m);
         Ok((p.x as f64, p.y as f64, yaw as f64))
@@ -166,7 +174,10 @@ impl PyTrack {
 /// Names of the tracks shipped with racesim.
 #[pyfunction]
 fn list_tracks() -> Vec<String> {
-    racesim::track::list_shipped().iter().map(|s| s.to_string()).collect()
+    racesim::track::list_shipped()
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
 }
 
 /// Preallocated numpy arrays for the per-env summaries.
@@ -209,7 +220,9 @@ impl InfoArrays {
             f: impl Fn(&EnvInfo) -> T,
         ) -> PyResult<()> {
             let mut rw = a.bind(py).readwrite();
-            let s = rw.as_slice_mut().map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            let s = rw
+                .as_slice_mut()
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
             for (o, i) in s.iter_mut().zip(infos) {
                 *o = f(i);
             }
@@ -220,8 +233,12 @@ impl InfoArrays {
         put(py, &self.laps, infos, |i| i.laps as i64)?;
         // 0 before the first completed lap (NaN would break equality checks on infos).
         let or_zero = |t: f64| if t.is_nan() { 0.0 } else { t };
-        put(py, &self.last_lap_time, infos, |i| or_zero(i.last_lap_time_s))?;
-        put(py, &self.best_lap_time, infos, |i| or_zero(i.best_lap_time_s))?;
+        put(py, &self.last_lap_time, infos, |i| {
+            or_zero(i.last_lap_time_s)
+        })?;
+        put(py, &self.best_lap_time, infos, |i| {
+            or_zero(i.best_lap_time_s)
+        })?;
         put(py, &self.collision, infos, |i| i.collision)?;
         put(py, &self.wrong_way, infos, |i| i.wrong_way)?;
         put(py, &self.time, infos, |i| i.time_s)?;
@@ -275,8 +292,12 @@ impl ObsArrays {
                     .unbind()
             }),
             occupancy: cfg.sensors.occupancy.then(|| {
-                numpy::PyArray3::zeros(py, [n, cfg.occupancy.size_cells, cfg.occupancy.size_cells], false)
-                    .unbind()
+                numpy::PyArray3::zeros(
+                    py,
+                    [n, cfg.occupancy.size_cells, cfg.occupancy.size_cells],
+                    false,
+                )
+                .unbind()
             }),
             state: PyArray2::zeros(py, [n, STATE_DIM], false).unbind(),
         }
@@ -629,7 +650,11 @@ impl PyBatch {
     fn step_arrays<'py>(
         &self,
         py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>) {
+    ) -> (
+        Bound<'py, PyArray1<f32>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+    ) {
         (
             self.reward.bind(py).clone(),
             self.terminated.bind(py).clone(),
@@ -694,7 +719,9 @@ impl PyBatch {
                 actions.shape()
             )));
         }
-        let acts = actions.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let acts = actions
+            .as_slice()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
         let mut views = ObsViews::new(py, &self.obs);
         let mut final_views = ObsViews::new(py, &self.final_obs);
         let mut reward = self.reward.bind(py).readwrite();
@@ -702,7 +729,9 @@ impl PyBatch {
         let mut truncated = self.truncated.bind(py).readwrite();
         let bufs = StepBuffers {
             obs: views.buffers()?,
-            reward: reward.as_slice_mut().map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
+            reward: reward
+                .as_slice_mut()
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
             terminated: terminated
                 .as_slice_mut()
                 .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
@@ -714,7 +743,9 @@ impl PyBatch {
             final_info: Some(&mut self.final_infos),
         };
         let batch = &mut self.batch;
-        guarded("step", || py.detach(|| batch.step(acts, bufs)).map_err(sim_err))?;
+        guarded("step", || {
+            py.detach(|| batch.step(acts, bufs)).map_err(sim_err)
+        })?;
         drop((views, final_views, reward, terminated, truncated));
         self.info.fill(py, &self.infos)?;
         if self.batch.autoreset() == AutoReset::SameStep {
@@ -724,14 +755,20 @@ impl PyBatch {
     }
 
     /// Top-down RGB frame (H, W, 3) uint8 of environment `index`.
-    fn render<'py>(&mut self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        index: usize,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
         let n = self.batch.num_envs();
         if index >= n {
             return Err(PyValueError::new_err(format!(
                 "env index {index} out of range for num_envs = {n}"
             )));
         }
-        let (px, w, h) = guarded("render", || Ok(self.batch.render_topdown(index, &RenderConfig::default())))?;
+        let (px, w, h) = guarded("render", || {
+            Ok(self.batch.render_topdown(index, &RenderConfig::default()))
+        })?;
         let flat = PyArray1::from_vec(py, px);
         Ok(flat.reshape([h, w, 3])?)
     }

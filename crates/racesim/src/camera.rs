@@ -192,6 +192,8 @@ pub struct Camera {
     row_floor_z: Vec<f32>,
     /// Per row: the two floor tile colors shaded by that row's forward depth.
     row_floor_rgb: Vec<[[u8; 3]; 2]>,
+    /// The same two colors packed by [`rgb_u32`], for the row-major fill.
+    row_floor_u32: Vec<[u32; 2]>,
     /// First row below the horizon (the first whose pixel center sees the floor).
     floor_start_row: usize,
 }
@@ -285,7 +287,7 @@ impl Camera {
             let k = 1.0 / (1.0 + d / cfg.shade_distance_m);
             rgb.map(|v| (v as f32 * k) as u8)
         };
-        let row_floor_rgb = row_floor_z
+        let row_floor_rgb: Vec<[[u8; 3]; 2]> = row_floor_z
             .iter()
             .map(|&z: &f32| {
                 let z = if z.is_finite() { z } else { f32::MAX };
@@ -302,6 +304,10 @@ impl Camera {
             col_u,
             col_cos,
             floor_start_row: row_floor_z.iter().position(|z| z.is_finite()).unwrap_or(h),
+            row_floor_u32: row_floor_rgb
+                .iter()
+                .map(|c: &[[u8; 3]; 2]| c.map(rgb_u32))
+                .collect(),
             row_floor_rgb,
             row_floor_z,
         })
@@ -327,6 +333,7 @@ impl Camera {
 
     /// Nearest wall per column: distance along the column's unit ray (infinite when none)
     /// and the segment hit. Writes the first `width_px` entries of `t` and `seg`.
+    #[inline(always)]
     fn wall_hits(&self, eye: Vector, fwd: Vector, left: Vector, t: &mut [f32], seg: &mut [u32]) {
         let w = self.cfg.width_px;
         let half_w = 0.5 * w as f32;
@@ -421,23 +428,187 @@ impl Camera {
     /// # Panics
     /// If `out.len() != height_px * width_px * 3` (the caller's buffer is validated upstream).
     pub fn render(&self, car_pos: Vector, yaw: f32, bodies: &[(Obb, [u8; 3])], out: &mut [u8]) {
-        let cfg = &self.cfg;
-        let (w, h) = (cfg.width_px, cfg.height_px);
+        let (w, h) = (self.cfg.width_px, self.cfg.height_px);
         assert_eq!(
             out.len(),
             w * h * 3,
             "camera frame buffer must hold height_px * width_px * 3 = {} bytes",
             w * h * 3
         );
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { self.render_avx2(car_pos, yaw, bodies, out) };
+            return;
+        }
+        self.render_portable(car_pos, yaw, bodies, out);
+    }
+
+    /// [`Camera::render`] compiled for AVX2 (same IEEE operations, no FMA: same image).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn render_avx2(
+        &self,
+        car_pos: Vector,
+        yaw: f32,
+        bodies: &[(Obb, [u8; 3])],
+        out: &mut [u8],
+    ) {
+        self.render_portable(car_pos, yaw, bodies, out);
+    }
+
+    /// [`Camera::render`] for the baseline target: per-column spans, then a row-major
+    /// fill of sky, wall and floor, then the bodies painted over their columns.
+    #[inline(always)]
+    fn render_portable(
+        &self,
+        car_pos: Vector,
+        yaw: f32,
+        bodies: &[(Obb, [u8; 3])],
+        out: &mut [u8],
+    ) {
+        let cfg = &self.cfg;
+        let (w, h) = (cfg.width_px, cfg.height_px);
         let (eye, fwd, left) = self.eye(car_pos, yaw);
         let mut wall_t = [0f32; MAX_WIDTH_PX];
         let mut wall_seg = [0u32; MAX_WIDTH_PX];
         self.wall_hits(eye, fwd, left, &mut wall_t, &mut wall_seg);
 
+        let f = self.focal_px;
+        let eye_h = cfg.mount_height_m;
+        let horizon = 0.5 * h as f32;
+        let top_of = |height: f32, z: f32| horizon - f * (height - eye_h) / z;
+        let bottom_of = |z: f32| horizon + f * eye_h / z;
+        // Pixel row r (center r + 0.5) shows a span [top, bottom) when top <= r + 0.5 < bottom.
+        let row_of = |y: f32| (y - 0.5).ceil().clamp(0.0, h as f32) as usize;
+
+        // Per column: the wall span [r0, r1) and its color, the first floor row, the ray.
+        let mut col_r0 = [0u32; MAX_WIDTH_PX];
+        let mut col_r1 = [0u32; MAX_WIDTH_PX];
+        let mut col_floor = [0u32; MAX_WIDTH_PX];
+        let mut col_wall = [0u32; MAX_WIDTH_PX];
+        let mut ray_x = [0f32; MAX_WIDTH_PX];
+        let mut ray_y = [0f32; MAX_WIDTH_PX];
+        for c in 0..w {
+            let ray = fwd + left * self.col_u[c]; // floor point = eye + z * ray
+            ray_x[c] = ray.x;
+            ray_y[c] = ray.y;
+            let (r0, r1, rgb) = self.wall_span(
+                eye,
+                fwd,
+                left,
+                c,
+                wall_t[c],
+                wall_seg[c],
+                &top_of,
+                &bottom_of,
+                &row_of,
+            );
+            col_r0[c] = r0 as u32;
+            col_r1[c] = r1 as u32;
+            col_wall[c] = rgb_u32(rgb);
+            col_floor[c] = r1.max(self.floor_start_row) as u32;
+        }
+        let sky = rgb_u32(cfg.sky_rgb);
+        let inv_tile = 1.0 / cfg.floor_tile_m;
+        let row_stride = w * 3;
+        let mut px = [0u32; MAX_WIDTH_PX];
+        for (r, row) in out.chunks_exact_mut(row_stride).enumerate() {
+            let ri = r as u32;
+            if r < self.floor_start_row {
+                for c in 0..w {
+                    let in_wall = (col_r0[c] <= ri) & (ri < col_r1[c]);
+                    px[c] = if in_wall { col_wall[c] } else { sky };
+                }
+            } else {
+                let z = self.row_floor_z[r];
+                let [even, odd] = self.row_floor_u32[r];
+                for c in 0..w {
+                    let x = eye.x + ray_x[c] * z;
+                    let y = eye.y + ray_y[c] * z;
+                    let tx = (x.abs() * inv_tile) as i32;
+                    let ty = (y.abs() * inv_tile) as i32;
+                    // Shaded by forward depth (per row), not ray length, to stay cheap.
+                    let floor = if (tx + ty) & 1 == 0 { even } else { odd };
+                    let in_wall = (col_r0[c] <= ri) & (ri < col_r1[c]);
+                    let below = ri >= col_floor[c];
+                    px[c] = if in_wall {
+                        col_wall[c]
+                    } else if below {
+                        floor
+                    } else {
+                        sky
+                    };
+                }
+            }
+            write_row(row, &px[..w]);
+        }
+        if !bodies.is_empty() {
+            self.paint_bodies(eye, fwd, left, bodies, &wall_t, &wall_seg, out);
+        }
+    }
+
+    /// The wall span `[r0, r1)` of column `c` and its shaded, striped color
+    /// (`(0, 0, _)` when the column sees no wall).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn wall_span(
+        &self,
+        eye: Vector,
+        fwd: Vector,
+        left: Vector,
+        c: usize,
+        tw: f32,
+        seg: u32,
+        top_of: &impl Fn(f32, f32) -> f32,
+        bottom_of: &impl Fn(f32) -> f32,
+        row_of: &impl Fn(f32) -> usize,
+    ) -> (usize, usize, [u8; 3]) {
+        let cfg = &self.cfg;
+        if !tw.is_finite() {
+            return (0, 0, cfg.sky_rgb);
+        }
+        let cosc = self.col_cos[c];
+        let dir = (fwd + left * self.col_u[c]) * cosc;
+        let z = (tw * cosc).max(cfg.near_m);
+        let hit = eye + dir * tw;
+        let i = seg as usize;
+        let along = if self.stripe_along_y[i] { hit.y } else { hit.x };
+        let striped =
+            cfg.wall_stripe_m > 0.0 && ((along.abs() / cfg.wall_stripe_m) as u64) % 2 == 1;
+        let base = if striped {
+            cfg.wall_stripe_rgb
+        } else {
+            cfg.wall_rgb
+        };
+        (
+            row_of(top_of(cfg.wall_height_m, z)),
+            row_of(bottom_of(z)),
+            self.shade(base, tw),
+        )
+    }
+
+    /// Paints the bodies over the sky/wall/floor image, column by column, far to near;
+    /// a column where a body lies behind its wall is repainted whole in painter's order.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn paint_bodies(
+        &self,
+        eye: Vector,
+        fwd: Vector,
+        left: Vector,
+        bodies: &[(Obb, [u8; 3])],
+        wall_t: &[f32; MAX_WIDTH_PX],
+        wall_seg: &[u32; MAX_WIDTH_PX],
+        out: &mut [u8],
+    ) {
+        let cfg = &self.cfg;
+        let (w, h) = (cfg.width_px, cfg.height_px);
         // Column range each body can cover (conservative; the slab test is exact).
         let half_w = 0.5 * w as f32;
         let f = self.focal_px;
         let mut ranges = [(0usize, 0usize); MAX_CULLED_BODIES];
+        let (mut any_c0, mut any_c1) = (usize::MAX, 0usize);
         for (k, (obb, _)) in bodies.iter().take(MAX_CULLED_BODIES).enumerate() {
             let mut umin = f32::INFINITY;
             let mut umax = f32::NEG_INFINITY;
@@ -468,14 +639,25 @@ impl Camera {
             } else {
                 (1, 0)
             };
+            if ranges[k].0 <= ranges[k].1 {
+                any_c0 = any_c0.min(ranges[k].0);
+                any_c1 = any_c1.max(ranges[k].1);
+            }
+        }
+        if bodies.len() > MAX_CULLED_BODIES {
+            (any_c0, any_c1) = (0, w - 1);
+        }
+        if any_c0 > any_c1 {
+            return;
         }
 
         let eye_h = cfg.mount_height_m;
         let horizon = 0.5 * h as f32;
         let top_of = |height: f32, z: f32| horizon - f * (height - eye_h) / z;
         let bottom_of = |z: f32| horizon + f * eye_h / z;
+        let row_of = |y: f32| (y - 0.5).ceil().clamp(0.0, h as f32) as usize;
         let row_stride = w * 3;
-        for c in 0..w {
+        for c in any_c0..=any_c1 {
             let dir = (fwd + left * self.col_u[c]) * self.col_cos[c];
             let cosc = self.col_cos[c];
             let tw = wall_t[c];
@@ -528,44 +710,39 @@ impl Camera {
                 hits[j] = hit;
                 n_hits = (n_hits + 1).min(MAX_COLUMN_BODIES);
             }
-            // Pixel row r (center r + 0.5) shows a span [top, bottom) when top <= r + 0.5 < bottom.
-            let row_of = |y: f32| (y - 0.5).ceil().clamp(0.0, h as f32) as usize;
-            let wall = if tw.is_finite() {
-                let z = (tw * cosc).max(cfg.near_m);
-                let hit = eye + dir * tw;
-                let i = wall_seg[c] as usize;
-                let along = if self.stripe_along_y[i] { hit.y } else { hit.x };
-                let striped =
-                    cfg.wall_stripe_m > 0.0 && ((along.abs() / cfg.wall_stripe_m) as u64) % 2 == 1;
-                let base = if striped {
-                    cfg.wall_stripe_rgb
-                } else {
-                    cfg.wall_rgb
-                };
-                Some((
-                    row_of(top_of(cfg.wall_height_m, z)),
-                    row_of(bottom_of(z)),
-                    self.shade(base, tw),
-                ))
-            } else {
-                None
-            };
-            // Painter's order, far to near: sky and floor, then bodies behind the wall
-            // (only ever visible above it when taller), the wall, the nearer bodies.
-            let floor_from = wall.map_or(self.floor_start_row, |w| w.1.max(self.floor_start_row));
-            paint(out, row_stride, c, 0, floor_from, cfg.sky_rgb);
-            let ray = fwd + left * self.col_u[c]; // floor point = eye + z * ray
-            let inv_tile = 1.0 / cfg.floor_tile_m;
-            for r in floor_from..h {
-                let p = eye + ray * self.row_floor_z[r];
-                let tx = (p.x.abs() * inv_tile) as i32;
-                let ty = (p.y.abs() * inv_tile) as i32;
-                // Shaded by forward depth (per row), not ray length, to stay cheap.
-                let rgb = self.row_floor_rgb[r][((tx + ty) & 1) as usize];
-                let o = r * row_stride + c * 3;
-                out[o..o + 3].copy_from_slice(&rgb);
+            if n_hits == 0 {
+                continue;
             }
-            let mut wall_pending = wall;
+            // The row-major fill already painted sky, floor and wall. Bodies nearer than
+            // the wall paint over it in painter's order; a body behind the wall (shown
+            // above it only when taller) needs the whole column repainted far to near.
+            let mut wall_pending = None;
+            if hits[..n_hits].iter().any(|hit| !(hit.t_in < tw)) {
+                let (r0, r1, rgb) = self.wall_span(
+                    eye,
+                    fwd,
+                    left,
+                    c,
+                    tw,
+                    wall_seg[c],
+                    &top_of,
+                    &bottom_of,
+                    &row_of,
+                );
+                let floor_from = r1.max(self.floor_start_row);
+                paint(out, row_stride, c, 0, floor_from, cfg.sky_rgb);
+                let ray = fwd + left * self.col_u[c]; // floor point = eye + z * ray
+                let inv_tile = 1.0 / cfg.floor_tile_m;
+                for r in floor_from..h {
+                    let p = eye + ray * self.row_floor_z[r];
+                    let tx = (p.x.abs() * inv_tile) as i32;
+                    let ty = (p.y.abs() * inv_tile) as i32;
+                    let rgb = self.row_floor_rgb[r][((tx + ty) & 1) as usize];
+                    let o = r * row_stride + c * 3;
+                    out[o..o + 3].copy_from_slice(&rgb);
+                }
+                wall_pending = tw.is_finite().then_some((r0, r1, rgb));
+            }
             for hit in hits[..n_hits].iter().rev() {
                 if hit.t_in < tw {
                     if let Some((r0, r1, rgb)) = wall_pending.take() {
@@ -586,6 +763,33 @@ impl Camera {
             }
         }
     }
+}
+
+/// Packs an RGB color into the low three bytes of a `u32` (little-endian byte order).
+#[inline(always)]
+fn rgb_u32(rgb: [u8; 3]) -> u32 {
+    u32::from_le_bytes([rgb[0], rgb[1], rgb[2], 0])
+}
+
+/// Writes the packed colors `px` as RGB bytes into `row` (`3 * px.len()` bytes): one
+/// unaligned 4-byte store per pixel, each overwriting the spare byte of the one before.
+#[inline(always)]
+fn write_row(row: &mut [u8], px: &[u32]) {
+    let Some((last, head)) = px.split_last() else {
+        return;
+    };
+    assert_eq!(row.len(), 3 * px.len(), "row holds 3 bytes per pixel");
+    let base = row.as_mut_ptr();
+    for (c, &v) in head.iter().enumerate() {
+        // SAFETY: c < px.len() - 1, so bytes 3c..3c + 4 lie within row (3 * px.len() bytes).
+        unsafe {
+            base.add(3 * c)
+                .cast::<[u8; 4]>()
+                .write_unaligned(v.to_le_bytes())
+        };
+    }
+    let o = 3 * head.len();
+    row[o..o + 3].copy_from_slice(&last.to_le_bytes()[..3]);
 }
 
 /// Writes `rgb` into rows `r0..r1` of column `c`.

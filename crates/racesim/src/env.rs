@@ -558,7 +558,8 @@ impl Env {
     /// Computes the observed sensors of the ego car into `slot`.
     pub fn observe(&mut self, world: &World, slot: ObsSlot) {
         let vehicle = &world.cfg.vehicle;
-        let (opponent_rgb, obstacle_rgb) = (world.cfg.camera.opponent_rgb, world.cfg.camera.obstacle_rgb);
+        let (opponent_rgb, obstacle_rgb) =
+            (world.cfg.camera.opponent_rgb, world.cfg.camera.obstacle_rgb);
         let ego = self.cars[0];
         self.scratch_bodies.clear();
         self.scratch_colored.clear();
@@ -643,7 +644,11 @@ impl Env {
         for (i, c) in self.cars.iter().enumerate().rev() {
             cars.push(CarView {
                 footprint: c.footprint(vehicle),
-                color: if i == 0 { cfg.ego_rgb } else { cam.opponent_rgb },
+                color: if i == 0 {
+                    cfg.ego_rgb
+                } else {
+                    cam.opponent_rgb
+                },
             });
         }
         let mut ranges = Vec::new();
@@ -654,10 +659,19 @@ impl Env {
             ranges = self.scratch_scan.clone();
             angles = lidar.ray_angles();
             let ego = &self.cars[0];
-            lidar_view = Some((ego.point_ahead(lidar.config().mount_offset_m), ego.yaw as f32));
+            lidar_view = Some((
+                ego.point_ahead(lidar.config().mount_offset_m),
+                ego.yaw as f32,
+            ));
         }
         let info = self.info(world);
-        let fmt_lap = |t: f64| if t.is_nan() { "-".to_string() } else { format!("{t:.2}") };
+        let fmt_lap = |t: f64| {
+            if t.is_nan() {
+                "-".to_string()
+            } else {
+                format!("{t:.2}")
+            }
+        };
         let mut text = vec![
             format!(
                 "{} t {:.2} s lap {} progress {:.1}%",
