@@ -25,6 +25,8 @@ use std::collections::HashMap;
 
 /// Widest image [`Camera`] accepts, pixels (per-column scratch lives on the stack).
 pub const MAX_WIDTH_PX: usize = 512;
+/// Widths up to this use small per-frame scratch arrays, pixels.
+const SMALL_WIDTH_PX: usize = 64;
 /// Most bodies nearer than the wall drawn in one column (the nearest are kept).
 const MAX_COLUMN_BODIES: usize = 16;
 /// Most bodies whose column ranges are culled per frame; further bodies test every column.
@@ -334,11 +336,19 @@ impl Camera {
     /// Nearest wall per column: distance along the column's unit ray (infinite when none)
     /// and the segment hit. Writes the first `width_px` entries of `t` and `seg`.
     #[inline(always)]
-    fn wall_hits(&self, eye: Vector, fwd: Vector, left: Vector, t: &mut [f32], seg: &mut [u32]) {
+    /// `N >= width_px` sizes the stack scratch (small images do not clear 512 entries).
+    fn wall_hits<const N: usize>(
+        &self,
+        eye: Vector,
+        fwd: Vector,
+        left: Vector,
+        t: &mut [f32],
+        seg: &mut [u32],
+    ) {
         let w = self.cfg.width_px;
         let half_w = 0.5 * w as f32;
         let f = self.focal_px;
-        let mut dirs = [Vector::ZERO; MAX_WIDTH_PX];
+        let mut dirs = [Vector::ZERO; N];
         for c in 0..w {
             dirs[c] = (fwd + left * self.col_u[c]) * self.col_cos[c];
             t[c] = f32::INFINITY;
@@ -407,7 +417,7 @@ impl Camera {
         assert_eq!(out.len(), w, "wall_distances needs width_px = {w} values");
         let (eye, fwd, left) = self.eye(car_pos, yaw);
         let mut seg = [0u32; MAX_WIDTH_PX];
-        self.wall_hits(eye, fwd, left, out, &mut seg);
+        self.wall_hits::<MAX_WIDTH_PX>(eye, fwd, left, out, &mut seg);
     }
 
     #[inline]
@@ -457,10 +467,26 @@ impl Camera {
         self.render_portable(car_pos, yaw, bodies, out);
     }
 
-    /// [`Camera::render`] for the baseline target: per-column spans, then a row-major
-    /// fill of sky, wall and floor, then the bodies painted over their columns.
+    /// [`Camera::render`] for the baseline target.
     #[inline(always)]
     fn render_portable(
+        &self,
+        car_pos: Vector,
+        yaw: f32,
+        bodies: &[(Obb, [u8; 3])],
+        out: &mut [u8],
+    ) {
+        if self.cfg.width_px <= SMALL_WIDTH_PX {
+            self.render_n::<SMALL_WIDTH_PX>(car_pos, yaw, bodies, out);
+        } else {
+            self.render_n::<MAX_WIDTH_PX>(car_pos, yaw, bodies, out);
+        }
+    }
+
+    /// [`Camera::render`] with `N >= width_px` columns of scratch: per-column spans, then a
+    /// row-major fill of sky, wall and floor, then the bodies painted over their columns.
+    #[inline(always)]
+    fn render_n<const N: usize>(
         &self,
         car_pos: Vector,
         yaw: f32,
@@ -470,9 +496,9 @@ impl Camera {
         let cfg = &self.cfg;
         let (w, h) = (cfg.width_px, cfg.height_px);
         let (eye, fwd, left) = self.eye(car_pos, yaw);
-        let mut wall_t = [0f32; MAX_WIDTH_PX];
-        let mut wall_seg = [0u32; MAX_WIDTH_PX];
-        self.wall_hits(eye, fwd, left, &mut wall_t, &mut wall_seg);
+        let mut wall_t = [0f32; N];
+        let mut wall_seg = [0u32; N];
+        self.wall_hits::<N>(eye, fwd, left, &mut wall_t, &mut wall_seg);
 
         let f = self.focal_px;
         let eye_h = cfg.mount_height_m;
@@ -483,12 +509,12 @@ impl Camera {
         let row_of = |y: f32| (y - 0.5).ceil().clamp(0.0, h as f32) as usize;
 
         // Per column: the wall span [r0, r1) and its color, the first floor row, the ray.
-        let mut col_r0 = [0u32; MAX_WIDTH_PX];
-        let mut col_r1 = [0u32; MAX_WIDTH_PX];
-        let mut col_floor = [0u32; MAX_WIDTH_PX];
-        let mut col_wall = [0u32; MAX_WIDTH_PX];
-        let mut ray_x = [0f32; MAX_WIDTH_PX];
-        let mut ray_y = [0f32; MAX_WIDTH_PX];
+        let mut col_r0 = [0u32; N];
+        let mut col_r1 = [0u32; N];
+        let mut col_floor = [0u32; N];
+        let mut col_wall = [0u32; N];
+        let mut ray_x = [0f32; N];
+        let mut ray_y = [0f32; N];
         for c in 0..w {
             let ray = fwd + left * self.col_u[c]; // floor point = eye + z * ray
             ray_x[c] = ray.x;
@@ -512,7 +538,7 @@ impl Camera {
         let sky = rgb_u32(cfg.sky_rgb);
         let inv_tile = 1.0 / cfg.floor_tile_m;
         let row_stride = w * 3;
-        let mut px = [0u32; MAX_WIDTH_PX];
+        let mut px = [0u32; N];
         for (r, row) in out.chunks_exact_mut(row_stride).enumerate() {
             let ri = r as u32;
             if r < self.floor_start_row {
@@ -526,10 +552,10 @@ impl Camera {
                 for c in 0..w {
                     let x = eye.x + ray_x[c] * z;
                     let y = eye.y + ray_y[c] * z;
-                    let tx = (x.abs() * inv_tile) as i32;
-                    let ty = (y.abs() * inv_tile) as i32;
                     // Shaded by forward depth (per row), not ray length, to stay cheap.
-                    let floor = if (tx + ty) & 1 == 0 { even } else { odd };
+                    let odd_tile =
+                        (tile_parity(x.abs() * inv_tile) ^ tile_parity(y.abs() * inv_tile)) != 0;
+                    let floor = if odd_tile { odd } else { even };
                     let in_wall = (col_r0[c] <= ri) & (ri < col_r1[c]);
                     let below = ri >= col_floor[c];
                     px[c] = if in_wall {
@@ -598,8 +624,8 @@ impl Camera {
         fwd: Vector,
         left: Vector,
         bodies: &[(Obb, [u8; 3])],
-        wall_t: &[f32; MAX_WIDTH_PX],
-        wall_seg: &[u32; MAX_WIDTH_PX],
+        wall_t: &[f32],
+        wall_seg: &[u32],
         out: &mut [u8],
     ) {
         let cfg = &self.cfg;
@@ -763,6 +789,18 @@ impl Camera {
             }
         }
     }
+}
+
+/// Parity (0 or 1) of `v as i32` for `v >= 0` or NaN, as the saturating cast gives it
+/// (`i32::MAX`, odd, from 2^31 up; 0 for NaN), in a form that vectorizes.
+#[inline(always)]
+fn tile_parity(v: f32) -> i32 {
+    // The largest f32 below 2^31 (even); `min` maps NaN to it too (even, like NaN as i32 = 0).
+    const BELOW_2_31: f32 = 2_147_483_520.0;
+    let clamped = v.min(BELOW_2_31);
+    // SAFETY: `clamped` is finite and in [0, 2^31), so it fits an i32.
+    let t = unsafe { clamped.to_int_unchecked::<i32>() };
+    (t | (v >= 2_147_483_648.0) as i32) & 1
 }
 
 /// Packs an RGB color into the low three bytes of a `u32` (little-endian byte order).
