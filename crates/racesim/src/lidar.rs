@@ -325,6 +325,9 @@ impl Lidar {
                 lidar.cull_ok = classify_fine_cells(track.segments(), &lidar.flags);
             }
         }
+        // Padding, so the sweep can read whole lanes of vertices past a run's end.
+        lidar.vx.extend([0.0; VLANES]);
+        lidar.vy.extend([0.0; VLANES]);
         Ok(lidar)
     }
 
@@ -380,8 +383,8 @@ impl Lidar {
             if self.hidden(r, frame, out) {
                 continue;
             }
-            let (a, b) = (r.start as usize, r.end as usize + 1);
-            self.sweep_chain(&self.vx[a..b], &self.vy[a..b], frame, out);
+            let (a, n) = (r.start as usize, (r.end - r.start) as usize + 1);
+            self.sweep_chain(&self.vx[a..], &self.vy[a..], n, frame, out);
         }
         for obb in others {
             let d = obb.center - origin;
@@ -390,9 +393,13 @@ impl Lidar {
                 continue;
             }
             let c = obb.corners();
-            let xs = [c[0].x, c[1].x, c[2].x, c[3].x, c[0].x];
-            let ys = [c[0].y, c[1].y, c[2].y, c[3].y, c[0].y];
-            self.sweep_chain(&xs, &ys, frame, out);
+            let mut xs = [0.0f32; 5 + VLANES];
+            let mut ys = [0.0f32; 5 + VLANES];
+            for (k, v) in [c[0], c[1], c[2], c[3], c[0]].into_iter().enumerate() {
+                xs[k] = v.x;
+                ys[k] = v.y;
+            }
+            self.sweep_chain(&xs, &ys, 5, frame, out);
         }
     }
 
@@ -499,64 +506,112 @@ impl Lidar {
             .filter_map(|(s, ok)| ok.then_some(s))
     }
 
-    /// Sweeps the polyline `xs, ys` (segments between consecutive vertices)
-    /// into the fan of rays, block by block of [`BLOCK`] vertices.
+    /// Sweeps the polyline of the first `n` vertices of `xs, ys` (segments between
+    /// consecutive vertices) into the fan of rays, block by block of [`BLOCK`] vertices.
+    /// `xs` and `ys` hold at least `n + VLANES - 1` values (whole lanes are read).
     #[inline(always)]
-    fn sweep_chain(&self, xs: &[f32], ys: &[f32], f: Frame, out: &mut [f32]) {
-        let n = xs.len();
+    fn sweep_chain(&self, xs: &[f32], ys: &[f32], n: usize, f: Frame, out: &mut [f32]) {
         let mut j = 0;
         while j + 1 < n {
             let k = (n - j).min(BLOCK);
-            self.sweep_block(&xs[j..j + k], &ys[j..j + k], f, out);
+            self.sweep_block(&xs[j..], &ys[j..], k, f, out);
             j += k - 1; // blocks overlap by one vertex (recomputed bit-identically)
         }
     }
 
+    /// One block of `m <= BLOCK` vertices in three passes: every vertex into the sensor
+    /// frame with its ray coordinate, every segment's ray range (both a lane of
+    /// [`VLANES`] at a time, so they vectorize), then the exact tests of each range.
     #[inline(always)]
-    fn sweep_block(&self, xs: &[f32], ys: &[f32], f: Frame, out: &mut [f32]) {
-        let m = xs.len().min(BLOCK);
-        let mut lx = [0.0f32; BLOCK];
-        let mut ly = [0.0f32; BLOCK];
-        let mut lu = [0.0f32; BLOCK];
-        for i in 0..m {
-            let dx = xs[i] - f.ox;
-            let dy = ys[i] - f.oy;
-            let x = f.c * dx + f.s * dy;
-            let y = f.c * dy - f.s * dx;
-            lx[i] = x;
-            ly[i] = y;
-            lu[i] = atan2_approx(y, x) * self.inv_step + self.u0;
+    fn sweep_block(&self, xs: &[f32], ys: &[f32], m: usize, f: Frame, out: &mut [f32]) {
+        let m = m.min(BLOCK);
+        let groups = m.div_ceil(VLANES);
+        let mut lx = [0.0f32; BLOCK + VLANES];
+        let mut ly = [0.0f32; BLOCK + VLANES];
+        let mut lu = [0.0f32; BLOCK + VLANES];
+        for g in 0..groups {
+            let o = g * VLANES;
+            let gx: &[f32; VLANES] = xs[o..o + VLANES].try_into().expect("lane");
+            let gy: &[f32; VLANES] = ys[o..o + VLANES].try_into().expect("lane");
+            for i in 0..VLANES {
+                let dx = gx[i] - f.ox;
+                let dy = gy[i] - f.oy;
+                let x = f.c * dx + f.s * dy;
+                let y = f.c * dy - f.s * dx;
+                lx[o + i] = x;
+                ly[o + i] = y;
+                lu[o + i] = atan2_approx(y, x) * self.inv_step + self.u0;
+            }
         }
         let n_rays = self.cfg.num_rays;
         let last = (n_rays - 1) as f32;
         let max_r = self.cfg.max_range_m * 1.001;
         let max_r2 = max_r * max_r;
+        let period = self.period_u;
+        // Per segment: rays k0..=k1 without a shift (empty when k0 > k1), the widened
+        // interval [a, b] in ray units, and whether a shift by a turn can also meet the fan.
+        let mut k0 = [0i32; BLOCK];
+        let mut k1 = [0i32; BLOCK];
+        let mut ua = [0.0f32; BLOCK];
+        let mut ub = [0.0f32; BLOCK];
+        let mut wrap = [false; BLOCK];
+        for g in 0..groups {
+            let o = g * VLANES;
+            for i in o..o + VLANES {
+                let (px, py, qx, qy) = (lx[i], ly[i], lx[i + 1], ly[i + 1]);
+                let cr = px * qy - py * qx;
+                let (ex, ey) = (qx - px, qy - py);
+                // Distance from the sensor to the segment's line exceeds the range.
+                let far = cr * cr > max_r2 * (ex * ex + ey * ey);
+                // On the segment's line (cr == 0): every ray (rare, exact).
+                let (lo, span) = if cr > 0.0 {
+                    (lu[i], lu[i + 1] - lu[i])
+                } else if cr < 0.0 {
+                    (lu[i + 1], lu[i] - lu[i + 1])
+                } else {
+                    (0.0, period)
+                };
+                let span = if span < 0.0 { span + period } else { span };
+                let a = lo - self.margin_u;
+                let b = lo + span + self.margin_u;
+                let (r0, r1) = ray_range_lane(a, b, last);
+                k0[i] = r0;
+                k1[i] = if far { -1 } else { r1 };
+                ua[i] = a;
+                ub[i] = b;
+                wrap[i] = !far & ((b >= period) | (a + period <= last));
+            }
+        }
         for i in 0..m - 1 {
-            let (px, py, qx, qy) = (lx[i], ly[i], lx[i + 1], ly[i + 1]);
-            let cr = px * qy - py * qx;
-            let (ex, ey) = (qx - px, qy - py);
-            // Distance from the sensor to the segment's line exceeds the range.
-            if cr * cr > max_r2 * (ex * ex + ey * ey) {
+            let wraps = wrap[i];
+            if k0[i] > k1[i] && !wraps {
                 continue;
             }
-            let (lo, span) = if cr > 0.0 {
-                (lu[i], lu[i + 1] - lu[i])
-            } else if cr < 0.0 {
-                (lu[i + 1], lu[i] - lu[i + 1])
-            } else {
-                // On the segment's line: test every ray (rare, exact).
-                (0.0, self.period_u)
-            };
-            let span = if span < 0.0 {
-                span + self.period_u
-            } else {
-                span
-            };
-            let a = lo - self.margin_u;
-            let b = lo + span + self.margin_u;
-            for shift in self.shifts(a, b, last) {
-                if let Some((k0, k1)) = ray_range(a + shift, b + shift, last) {
-                    hit_rays([px, py, qx, qy], k0, k1, &self.dir_x, &self.dir_y, out);
+            let seg = [lx[i], ly[i], lx[i + 1], ly[i + 1]];
+            if k0[i] <= k1[i] {
+                hit_rays(
+                    seg,
+                    k0[i] as usize,
+                    k1[i] as usize,
+                    &self.dir_x,
+                    &self.dir_y,
+                    out,
+                );
+            }
+            if wraps {
+                let (a, b) = (ua[i], ub[i]);
+                for shift in [-period, period] {
+                    let meets = if shift < 0.0 {
+                        b >= period
+                    } else {
+                        a + period <= last
+                    };
+                    if !meets {
+                        continue;
+                    }
+                    if let Some((r0, r1)) = ray_range(a + shift, b + shift, last) {
+                        hit_rays(seg, r0, r1, &self.dir_x, &self.dir_y, out);
+                    }
                 }
             }
         }
@@ -704,6 +759,20 @@ fn any_above(v: &[f32], d: f32) -> bool {
     chunks.remainder().iter().any(|&x| x > d)
 }
 
+/// [`ray_range`] without branches, for whole lanes: `(k0, k1)`, empty when `k0 > k1`.
+#[inline(always)]
+fn ray_range_lane(a: f32, b: f32, last: f32) -> (i32, i32) {
+    // Clamped into [0, last + 1] and [-1, last] (NaN to 0 and last, as in `ray_range`),
+    // so the integer casts below are in range; an empty interval stays empty.
+    let a = a.max(0.0).min(last + 1.0);
+    let b = b.min(last).max(-1.0);
+    // SAFETY: both values are finite and within [-1, last + 1], far inside i32.
+    let (ta, tb) = unsafe { (a.to_int_unchecked::<i32>(), b.to_int_unchecked::<i32>()) };
+    let k0 = ta + ((ta as f32) < a) as i32; // ceil for a >= 0
+    let k1 = if a > b { -1 } else { tb }; // truncation is floor for b >= 0
+    (k0, if tb < 0 { -1 } else { k1 })
+}
+
 /// Ray indices `k` with `a <= k <= b`, clipped to `[0, last]` (None if empty).
 /// Integer rounding by hand: without SSE4.1, `ceil`/`floor` are library calls.
 #[inline(always)]
@@ -750,6 +819,9 @@ fn hit_rays(seg: [f32; 4], k0: usize, k1: usize, dx: &[f32], dy: &[f32], out: &m
         k = (k + LANES).min(k1 + 1 - LANES).min(n - LANES);
     }
 }
+
+/// Vertices (and segments) per lane of the sweep's first two passes.
+const VLANES: usize = 8;
 
 /// Rays per lane of [`hit_rays`].
 const LANES: usize = 8;
