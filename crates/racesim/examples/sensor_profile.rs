@@ -123,6 +123,26 @@ fn dump(path: &str) -> std::io::Result<()> {
             f.write_all(&img)?;
         }
     }
+    // Bodies taller than the walls (seen above a wall behind them), a wider image.
+    let track = Track::load("training").expect("shipped track");
+    let cfg = CameraConfig {
+        car_height_m: 0.8,
+        width_px: 96,
+        height_px: 40,
+        ..CameraConfig::default()
+    };
+    let cam = Camera::new(&track, cfg.clone()).expect("camera");
+    let mut img = vec![0u8; cfg.width_px * cfg.height_px * 3];
+    for (i, &(p, yaw)) in poses(&track, 200, 4).iter().enumerate() {
+        let s = track.length_m() * i as f64 / 200.0;
+        let bodies = [
+            (opponent(&track, s), cfg.opponent_rgb),
+            (opponent(&track, s + 3.0), cfg.obstacle_rgb),
+            (opponent(&track, s + 9.0), [200, 200, 0]),
+        ];
+        cam.render(p, yaw, &bodies, &mut img);
+        f.write_all(&img)?;
+    }
     f.flush()
 }
 

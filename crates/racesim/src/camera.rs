@@ -21,6 +21,7 @@ use crate::geometry::{cross, Obb, Segment, SegmentGrid};
 use crate::track::Track;
 use parry2d::math::Vector;
 use rayon::prelude::*;
+use std::cmp::Ordering::Less;
 use std::collections::HashMap;
 
 /// Widest image [`Camera`] accepts, pixels (per-column scratch lives on the stack).
@@ -743,7 +744,10 @@ impl Camera {
             // the wall paint over it in painter's order; a body behind the wall (shown
             // above it only when taller) needs the whole column repainted far to near.
             let mut wall_pending = None;
-            if hits[..n_hits].iter().any(|hit| !(hit.t_in < tw)) {
+            if hits[..n_hits]
+                .iter()
+                .any(|hit| hit.t_in.partial_cmp(&tw) != Some(Less))
+            {
                 let (r0, r1, rgb) = self.wall_span(
                     eye,
                     fwd,
