@@ -78,13 +78,13 @@ def test_vector_env_video_helper_writes_decodable_frames(tmp_path):
 def test_gymnasium_record_video_on_single_env(tmp_path):
     env = gym.make("racesim/Race-v0", render_mode="rgb_array", sensors=("state",))
     env = gym.wrappers.RecordVideo(
-        env, str(tmp_path), episode_trigger=lambda e: True, disable_logger=True
+        env, str(tmp_path / "videos"), episode_trigger=lambda e: True, disable_logger=True
     )
     env.reset(seed=0)
     for _ in range(30):
         env.step(np.array([0.5, 0.0], np.float32))
     env.close()
-    videos = list(tmp_path.glob("*.mp4"))
+    videos = list((tmp_path / "videos").glob("*.mp4"))
     assert len(videos) == 1
     reader = imageio.get_reader(videos[0])
     assert sum(1 for _ in reader) == 31  # the reset frame and one per step
