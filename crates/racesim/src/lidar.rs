@@ -27,7 +27,7 @@
 
 use crate::config::LidarConfig;
 use crate::error::SimError;
-use crate::geometry::{ray_segment, Obb, Segment};
+use crate::geometry::{flood_fill, ray_segment, Obb, Segment};
 use crate::rng::Rng;
 use crate::track::Track;
 use parry2d::math::Vector;
@@ -1001,37 +1001,20 @@ fn classify_fine_cells(segs: &[Segment], g: &GridGeom) -> Vec<bool> {
     }
     let mut ok = vec![false; nx * ny];
     let mut seen = vec![false; nx * ny];
-    let mut stack = Vec::new();
     let mut members = Vec::new();
     for start in 0..nx * ny {
         if touched[start] || seen[start] {
             continue;
         }
-        seen[start] = true;
-        stack.push(start);
         members.clear();
-        while let Some(i) = stack.pop() {
-            members.push(i);
-            let (x, y) = (i % nx, i / nx);
-            let mut visit = |j: usize| {
-                if !touched[j] && !seen[j] {
-                    seen[j] = true;
-                    stack.push(j);
-                }
-            };
-            if x > 0 {
-                visit(i - 1);
+        flood_fill(nx, ny, [start], |j| {
+            let enter = !touched[j] && !seen[j];
+            if enter {
+                seen[j] = true;
+                members.push(j);
             }
-            if x + 1 < nx {
-                visit(i + 1);
-            }
-            if y > 0 {
-                visit(i - nx);
-            }
-            if y + 1 < ny {
-                visit(i + nx);
-            }
-        }
+            enter
+        });
         let (ctr, _) = g.cell_box(start % nx, start / nx);
         if region_is_drivable(segs, ctr) {
             for &i in &members {

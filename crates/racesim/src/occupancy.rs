@@ -8,7 +8,7 @@
 
 use crate::config::OccupancyConfig;
 use crate::error::SimError;
-use crate::geometry::Obb;
+use crate::geometry::{flood_fill, Obb};
 use crate::track::Track;
 use parry2d::math::Vector;
 
@@ -88,38 +88,18 @@ impl OccupancyMap {
                 }
             }
         }
-        let mut stack: Vec<usize> = Vec::new();
-        for &p in &track.centerline {
+        let seeds = track.centerline.iter().filter_map(|&p| {
             let (x, y) = cell_of(p);
-            if x >= 0 && y >= 0 && (x as usize) < nx && (y as usize) < ny {
-                let c = y as usize * nx + x as usize;
-                if raster[c] == 0 {
-                    raster[c] = 1;
-                    stack.push(c);
-                }
+            (x >= 0 && y >= 0 && (x as usize) < nx && (y as usize) < ny)
+                .then(|| y as usize * nx + x as usize)
+        });
+        flood_fill(nx, ny, seeds, |c| {
+            let enter = raster[c] == 0;
+            if enter {
+                raster[c] = 1;
             }
-        }
-        while let Some(c) = stack.pop() {
-            let (x, y) = (c % nx, c / nx);
-            let mut visit = |n: usize| {
-                if raster[n] == 0 {
-                    raster[n] = 1;
-                    stack.push(n);
-                }
-            };
-            if x > 0 {
-                visit(c - 1);
-            }
-            if x + 1 < nx {
-                visit(c + 1);
-            }
-            if y > 0 {
-                visit(c - nx);
-            }
-            if y + 1 < ny {
-                visit(c + nx);
-            }
-        }
+            enter
+        });
         let nbx = nx.div_ceil(8);
         let mut blocks = vec![0u64; nbx * ny.div_ceil(8)];
         for (c, &v) in raster.iter().enumerate() {

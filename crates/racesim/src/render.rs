@@ -3,7 +3,7 @@
 //! Also [`write_png`], for saving any RGB image.
 
 use crate::config::RenderConfig;
-use crate::geometry::Obb;
+use crate::geometry::{flood_fill, Obb};
 use crate::track::Track;
 use parry2d::math::Vector;
 use std::io::BufWriter;
@@ -139,40 +139,19 @@ pub fn render_topdown(
             }
         }
     }
-    let mut stack = Vec::new();
-    for &p in &track.centerline {
+    let seeds = track.centerline.iter().filter_map(|&p| {
         let (x, y) = view.px(p);
         let (x, y) = (x.floor() as i64, y.floor() as i64);
-        if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
-            let c = y as usize * w + x as usize;
-            if mask[c] == 0 {
-                mask[c] = 2;
-                stack.push(c);
-            }
+        (x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h)
+            .then(|| y as usize * w + x as usize)
+    });
+    flood_fill(w, h, seeds, |c| {
+        let enter = mask[c] == 0;
+        if enter {
+            mask[c] = 2;
         }
-    }
-    while let Some(c) = stack.pop() {
-        let (x, y) = (c % w, c / w);
-        let mut neighbours = [usize::MAX; 4];
-        if x > 0 {
-            neighbours[0] = c - 1;
-        }
-        if x + 1 < w {
-            neighbours[1] = c + 1;
-        }
-        if y > 0 {
-            neighbours[2] = c - w;
-        }
-        if y + 1 < h {
-            neighbours[3] = c + w;
-        }
-        for n in neighbours {
-            if n != usize::MAX && mask[n] == 0 {
-                mask[n] = 2;
-                stack.push(n);
-            }
-        }
-    }
+        enter
+    });
     for (c, m) in mask.iter().enumerate() {
         let rgb = match m {
             1 => cfg.wall_rgb,
