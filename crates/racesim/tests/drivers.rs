@@ -327,29 +327,3 @@ fn follow_the_gap_aims_into_the_only_opening_and_mirrors() {
         "mirrored scan, mirrored steer: {steer:?}"
     );
 }
-
-#[test]
-#[ignore = "prints the lap-time table for the report"]
-fn lap_table() {
-    for kind in drivers() {
-        for track in list_shipped() {
-            let w = world(track, &kind, ScenarioKind::Single, StartMode::Grid);
-            let r = drive(&w, &kind, 0);
-            println!(
-                "{} {track}: laps {} crashed {} lap {:.2} s",
-                kind_name(&kind),
-                r.laps,
-                r.crashed,
-                r.lap_time_s,
-            );
-        }
-    }
-}
-
-fn kind_name(k: &DriverKind) -> &'static str {
-    match k {
-        DriverKind::WaypointFollower(_) => "waypoint-follower",
-        DriverKind::PurePursuit(_) => "pure-pursuit",
-        DriverKind::FollowTheGap(_) => "follow-the-gap",
-    }
-}
