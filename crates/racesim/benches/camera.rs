@@ -4,39 +4,24 @@ use racesim::camera::Camera;
 use racesim::config::{CameraConfig, OccupancyConfig};
 use racesim::geometry::Obb;
 use racesim::occupancy::OccupancyMap;
-use racesim::track::{Track, Wall};
+use racesim::track::offset::Centerline;
+use racesim::track::Track;
 use racesim::Vector;
 use std::hint::black_box;
 
-/// A closed wavy loop (~90 m) with walls offset +-1 m.
+/// A closed wavy loop (~90 m) with walls offset +-1 m (by the track module).
 fn wavy_track() -> Track {
     let n = 240;
-    let center: Vec<Vector> = (0..n)
+    let rows: Vec<[f64; 4]> = (0..n)
         .map(|i| {
-            let th = std::f32::consts::TAU * i as f32 / n as f32;
+            let th = std::f64::consts::TAU * i as f64 / n as f64;
             let r = 12.0 + 2.0 * (3.0 * th).sin() + (5.0 * th + 0.7).cos();
-            Vector::new(1.3 * r * th.cos(), r * th.sin())
+            [1.3 * r * th.cos(), r * th.sin(), 1.0, 1.0]
         })
         .collect();
-    let (mut right, mut left) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        let t = (center[(i + 1) % n] - center[(i + n - 1) % n]).normalize();
-        let nrm = Vector::new(-t.y, t.x);
-        right.push(center[i] - nrm);
-        left.push(center[i] + nrm);
-    }
-    left.reverse();
-    let walls = vec![
-        Wall {
-            points: right,
-            closed: true,
-        },
-        Wall {
-            points: left,
-            closed: true,
-        },
-    ];
-    Track::from_parts("wavy", "bench", center, vec![1.0; n], vec![1.0; n], walls).unwrap()
+    Centerline::from_rows(&rows, "bench")
+        .and_then(|c| c.into_track("wavy", "bench", true, Vec::new()))
+        .expect("valid bench track")
 }
 
 /// Poses around the track, each with an opponent 2 m ahead on the centerline.

@@ -9,51 +9,25 @@ use racesim::config::LidarConfig;
 use racesim::geometry::Obb;
 use racesim::lidar::{Lidar, LidarOptions};
 use racesim::rng::Rng;
-use racesim::track::{Track, Wall};
+use racesim::track::offset::Centerline;
+use racesim::track::Track;
 use racesim::Vector;
 use std::f64::consts::TAU;
 use std::hint::black_box;
 
-/// Wavy circuit r = 12 + 2 sin(3 theta) (~80 m), 2 m wide, `n` points per wall.
+/// Wavy circuit r = 12 + 2 sin(3 theta) (~80 m), 2 m wide, `n` points per wall
+/// (walls offset by the track module, as for a centerline file).
 fn wavy_track(n: usize) -> Track {
-    let c: Vec<[f64; 2]> = (0..n)
+    let rows: Vec<[f64; 4]> = (0..n)
         .map(|i| {
             let th = TAU * i as f64 / n as f64;
             let r = 12.0 + 2.0 * (3.0 * th).sin();
-            [r * th.cos(), r * th.sin()]
+            [r * th.cos(), r * th.sin(), 1.0, 1.0]
         })
         .collect();
-    let mut right = Vec::with_capacity(n);
-    let mut left = Vec::with_capacity(n);
-    for i in 0..n {
-        let (p, q) = (c[(i + n - 1) % n], c[(i + 1) % n]);
-        let (tx, ty) = (q[0] - p[0], q[1] - p[1]);
-        let l = (tx * tx + ty * ty).sqrt();
-        let (nx, ny) = (-ty / l, tx / l);
-        right.push(Vector::new((c[i][0] - nx) as f32, (c[i][1] - ny) as f32));
-        left.push(Vector::new((c[i][0] + nx) as f32, (c[i][1] + ny) as f32));
-    }
-    left.reverse();
-    Track::from_parts(
-        "bench",
-        "wavy bench track",
-        c.iter()
-            .map(|p| Vector::new(p[0] as f32, p[1] as f32))
-            .collect(),
-        vec![1.0; n],
-        vec![1.0; n],
-        vec![
-            Wall {
-                points: right,
-                closed: true,
-            },
-            Wall {
-                points: left,
-                closed: true,
-            },
-        ],
-    )
-    .expect("valid bench track")
+    Centerline::from_rows(&rows, "bench")
+        .and_then(|c| c.into_track("bench", "wavy bench track", true, Vec::new()))
+        .expect("valid bench track")
 }
 
 fn poses(track: &Track) -> Vec<(Vector, f32)> {

@@ -7,38 +7,22 @@ use racesim::config::{CameraConfig, OccupancyConfig, RenderConfig, VehicleParams
 use racesim::geometry::{ray_segment, Obb};
 use racesim::occupancy::OccupancyMap;
 use racesim::render::{render_topdown, upscale_nearest, write_png, CarView, LidarView};
-use racesim::track::{Track, Wall};
+use racesim::track::offset::Centerline;
+use racesim::track::Track;
 use racesim::Vector;
 
-/// A closed wavy loop with walls offset +-1.1 m (right wall in order, left reversed).
+/// A closed wavy loop with walls offset +-1.1 m (by the track module).
 fn wavy_track() -> Track {
     let n = 240;
-    let center: Vec<Vector> = (0..n)
+    let rows: Vec<[f64; 4]> = (0..n)
         .map(|i| {
-            let th = std::f32::consts::TAU * i as f32 / n as f32;
+            let th = std::f64::consts::TAU * i as f64 / n as f64;
             let r = 12.0 + 2.0 * (3.0 * th).sin() + (5.0 * th + 0.7).cos();
-            Vector::new(1.3 * r * th.cos(), r * th.sin())
+            [1.3 * r * th.cos(), r * th.sin(), 1.1, 1.1]
         })
         .collect();
-    let (mut right, mut left) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        let t = (center[(i + 1) % n] - center[(i + n - 1) % n]).normalize();
-        let nrm = Vector::new(-t.y, t.x);
-        right.push(center[i] - nrm * 1.1);
-        left.push(center[i] + nrm * 1.1);
-    }
-    left.reverse();
-    let walls = vec![
-        Wall {
-            points: right,
-            closed: true,
-        },
-        Wall {
-            points: left,
-            closed: true,
-        },
-    ];
-    Track::from_parts("wavy", "example", center, vec![1.1; n], vec![1.1; n], walls)
+    Centerline::from_rows(&rows, "example")
+        .and_then(|c| c.into_track("wavy", "example", true, Vec::new()))
         .expect("valid example track")
 }
 
