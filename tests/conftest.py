@@ -40,3 +40,42 @@ def _dreamer_collect(num_envs: int, steps: int, seed: int):
 def dreamer_replay():
     """A small in-memory replay of fake-env episodes (random actions)."""
     return _dreamer_collect(num_envs=4, steps=150, seed=0)
+
+
+def make_tiny_run(logdir, agent: str = "multimodal", seed: int = 0, episodes: int = 12):
+    """An untrained tiny-preset run directory: config.json, checkpoint.pt, metrics.jsonl.
+
+    The metrics hold `episodes` episode rows whose progress rises linearly with the step, so
+    learning-curve code has a known answer: progress = seed * 0.01 + step / 10_000.
+    """
+    import json
+    from pathlib import Path
+
+    import torch
+
+    from dreamer.agent import Agent, save_checkpoint
+    from dreamer.config import parse_config
+
+    logdir = Path(logdir)
+    logdir.mkdir(parents=True, exist_ok=True)
+    cfg = parse_config(
+        ["--agent", agent, "--preset", "tiny", "--seed", str(seed), "--logdir", str(logdir)],
+        cuda_available=False,
+    )
+    torch.manual_seed(seed)
+    model = Agent(cfg, "cpu")
+    (logdir / "config.json").write_text(cfg.to_json())
+    save_checkpoint(logdir / "checkpoint.pt", model, {"step": 0, "last_train": 0, "episodes": 0})
+    with (logdir / "metrics.jsonl").open("w") as f:
+        for k in range(episodes):
+            step = 1000 * (k + 1)
+            row = {"kind": "episode", "step": step, "updates": k, "time_s": float(k)}
+            row.update(progress=seed * 0.01 + step / 10_000, collision=0.0, **{"return": 1.0})
+            f.write(json.dumps(row) + "\n")
+    return logdir
+
+
+@pytest.fixture(scope="session")
+def tiny_multimodal_run(tmp_path_factory):
+    """An untrained tiny multimodal agent's run directory (see make_tiny_run)."""
+    return make_tiny_run(tmp_path_factory.mktemp("tiny_multimodal"), "multimodal")

@@ -44,16 +44,30 @@ class VideoRecorder:
 
     def close(self) -> Path:
         """Writes the video (atomically: a temporary file, then rename) and returns its path."""
-        import imageio.v2 as imageio
-
         if not self.frames:
             raise ValueError("no frames captured; call capture() after reset/step first")
-        tmp = self.path.with_name(self.path.stem + ".partial" + self.path.suffix)
-        if self.path.suffix.lower() == ".gif":
-            imageio.mimsave(tmp, self.frames, duration=1.0 / self.fps, loop=0)
-        else:
-            # Even frame sizes for H.264.
-            frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in self.frames]
-            imageio.mimsave(tmp, frames, fps=self.fps, macro_block_size=1)
-        os.replace(tmp, self.path)
-        return self.path
+        return write_frames(self.path, self.frames, self.fps)
+
+
+def write_frames(path: str | os.PathLike, frames: list[np.ndarray], fps: int = 25) -> Path:
+    """Writes RGB frames (H, W, 3) uint8 as an MP4 (H.264) or GIF, chosen by the suffix.
+
+    Atomic: a temporary file beside `path`, then a rename, so a crash never leaves half a video.
+    """
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    if path.suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"video path must end in .mp4 or .gif, got {path.name!r}")
+    if not frames:
+        raise ValueError("no frames to write")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".partial" + path.suffix)
+    if path.suffix.lower() == ".gif":
+        imageio.mimsave(tmp, frames, duration=1000.0 / fps, loop=0)  # ms per frame
+    else:
+        # Even frame sizes for H.264.
+        frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames]
+        imageio.mimsave(tmp, frames, fps=fps, macro_block_size=1)
+    os.replace(tmp, path)
+    return path

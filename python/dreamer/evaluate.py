@@ -1,0 +1,298 @@
+"""`python -m dreamer.evaluate`: the seed paper's evaluation of trained agents and rule-based
+drivers, zero-shot on any tracks and head-to-head against the waypoint follower.
+
+    # single-agent, zero-shot on the tracks it was not trained on (30 episodes of 40 s each)
+    python -m dreamer.evaluate --agent lidar=runs/lidar60 --policy follow-the-gap \\
+        --track oval_chicane --track technical --out zero_shot.json
+
+    # head-to-head (Table II): one-lap races against a waypoint follower 3 m ahead
+    python -m dreamer.evaluate --scenario head_to_head --agent multimodal=runs/mm \\
+        --policy waypoint-follower --policy follow-the-gap --out h2h.json --markdown h2h.md
+
+    # robustness: a multimodal agent with its camera blanked, and a video of one episode
+    python -m dreamer.evaluate --agent mm=runs/mm --sensor-dropout camera --video mm.mp4
+
+Every agent (`--agent NAME=RUN_DIR_OR_CHECKPOINT`) and driver (`--policy NAME`) plays the same
+episodes: same track, scenario, seeds and starts (grid by default). Results go to stdout as
+Markdown tables, to `--out` as JSON (`{"agents": {NAME: {...}}}`, null where a figure does not
+apply; each agent's entry pools all tracks and holds one entry per track under "tracks") and to
+`--markdown`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+SCENARIOS = ("single", "obstacles", "head_to_head")
+"""Scenarios `--scenario` accepts (racesim's)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of `python -m dreamer.evaluate`."""
+    from dreamer.rollout import DRIVERS
+
+    p = argparse.ArgumentParser(
+        prog="python -m dreamer.evaluate",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument(
+        "--agent",
+        action="append",
+        default=[],
+        metavar="NAME=PATH",
+        help="a trained agent: run directory (config.json + checkpoint.pt) or checkpoint file",
+    )
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        choices=DRIVERS,
+        help="a rule-based driver to evaluate beside (or instead of) the agents",
+    )
+    p.add_argument(
+        "--track",
+        action="append",
+        default=[],
+        help="shipped track name or track file (.toml, F1TENTH centerline .csv, map .yaml); "
+        "repeat for several (default: training, or head_to_head in that scenario)",
+    )
+    p.add_argument("--scenario", default="single", choices=SCENARIOS)
+    p.add_argument("--episodes", type=int, default=30)
+    p.add_argument("--max-episode-steps", type=int, default=4000, help="physics steps (40 s)")
+    p.add_argument("--start", default="grid", choices=("grid", "random"))
+    p.add_argument(
+        "--race-laps",
+        type=int,
+        default=None,
+        help="end an episode when the ego completes this many laps (default: 1 in "
+        "head_to_head, 0 = play to the time limit otherwise)",
+    )
+    p.add_argument("--opponent", default="waypoint-follower", choices=DRIVERS)
+    p.add_argument(
+        "--opponent-gap", type=float, default=3.0, help="opponent's start ahead of the ego, m"
+    )
+    p.add_argument("--num-obstacles", type=int, default=None, help="obstacles scenario")
+    p.add_argument("--lidar-noise", type=float, default=0.0, help="LiDAR range noise std, m")
+    p.add_argument(
+        "--sensor-dropout",
+        default=None,
+        choices=("camera", "lidar"),
+        help="blank this sensor of every multimodal agent",
+    )
+    p.add_argument(
+        "--horizon", type=int, default=None, help="imagination horizon for planning (steps)"
+    )
+    p.add_argument(
+        "--plan-samples",
+        type=int,
+        default=0,
+        help="plan by imagining this many actor rollouts of --horizon steps (0: act directly)",
+    )
+    p.add_argument(
+        "--driver-action-repeat", type=int, default=4, help="physics steps per driver action"
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"))
+    p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    p.add_argument("--out", type=Path, default=None, help="results as JSON")
+    p.add_argument("--markdown", type=Path, default=None, help="results as Markdown tables")
+    p.add_argument(
+        "--video", type=Path, default=None, help="MP4 or GIF of one episode (first track)"
+    )
+    p.add_argument("--video-agent", default=None, help="whose episode (default: the first)")
+    return p
+
+
+def parse_named(value: str) -> tuple[str, str]:
+    """`NAME=PATH` -> (NAME, PATH); a bare PATH is named after its directory."""
+    if "=" in value:
+        name, path = value.split("=", 1)
+        if not name or not path:
+            raise ValueError(f"--agent {value!r} must be NAME=PATH with both parts non-empty")
+        return name, path
+    path = Path(value)
+    return (path.parent.name if path.suffix == ".pt" else path.name) or value, value
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def make_controllers(args: argparse.Namespace) -> list:
+    """The agents and drivers to evaluate, in command-line order (agents first)."""
+    from dreamer.rollout import AgentController, DriverController, load_agent
+
+    controllers, names = [], set()
+    overrides = {} if args.horizon is None else {"horizon": args.horizon}
+    for value in args.agent:
+        name, path = parse_named(value)
+        agent, cfg = load_agent(path, _device(args.device), overrides)
+        drop = ()
+        if args.sensor_dropout:
+            if args.sensor_dropout not in agent.wm.sensors or len(agent.wm.sensors) < 2:
+                raise ValueError(
+                    f"--sensor-dropout {args.sensor_dropout} needs a multimodal agent; "
+                    f"{name!r} ({cfg.agent}) encodes {agent.wm.sensors}"
+                )
+            drop = (args.sensor_dropout,)
+        controllers.append(AgentController(agent, cfg, name, drop, args.plan_samples))
+    for driver in args.policy:
+        controllers.append(DriverController(driver, args.driver_action_repeat))
+    for c in controllers:
+        if c.name in names:
+            raise ValueError(f"two entries are named {c.name!r}; name agents with NAME=PATH")
+        names.add(c.name)
+    if not controllers:
+        raise ValueError("nothing to evaluate: give at least one --agent or --policy")
+    return controllers
+
+
+def _device(name: str) -> str:
+    import torch
+
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda requested but torch.cuda.is_available() is False")
+    return name
+
+
+def evaluate(controllers: list, tracks: list[str], spec) -> dict[str, Any]:
+    """Play every controller on every track; the results in the `--out` JSON layout."""
+    import dataclasses
+
+    from dreamer.metrics import summarize
+    from dreamer.rollout import play
+
+    agents: dict[str, Any] = {}
+    for c in controllers:
+        pooled, per_track = [], {}
+        for track in tracks:
+            episodes, _ = play(c, dataclasses.replace(spec, track=track))
+            pooled += episodes
+            per_track[track] = {
+                **summarize(episodes, spec.race_laps),
+                "runs": [dataclasses.asdict(e) for e in episodes],
+            }
+        agents[c.name] = {**summarize(pooled, spec.race_laps), "tracks": per_track}
+    settings = {k: v for k, v in dataclasses.asdict(spec).items() if k != "track" and v is not None}
+    return {"settings": {**settings, "tracks": tracks}, "agents": agents}
+
+
+def markdown(results: dict[str, Any]) -> str:
+    """Markdown tables: the head-to-head table in a race, else one zero-shot table per track."""
+    from dreamer.metrics import HEAD_TO_HEAD_COLUMNS, SINGLE_COLUMNS, markdown_table
+
+    settings = results["settings"]
+    race = settings["scenario"] == "head_to_head"
+    columns = HEAD_TO_HEAD_COLUMNS if race else SINGLE_COLUMNS
+    out = []
+    for track in settings["tracks"]:
+        rows = {name: a["tracks"][track] for name, a in results["agents"].items()}
+        title = "Head-to-head" if race else "Single agent"
+        out.append(
+            f"### {title}: {track} ({settings['scenario']}, {settings['episodes']} episodes "
+            f"of {settings['max_episode_steps'] / 100:.0f} s, {settings['start']} start)\n"
+        )
+        out.append(markdown_table(rows, columns))
+    return "\n".join(out)
+
+
+def record_video(controller, spec, path: Path) -> int:
+    """Play one episode of `controller` on `spec` and write its video; returns the frame count."""
+    import dataclasses
+
+    from dreamer.rollout import play
+    from dreamer.video import compose
+    from racesim.video import write_frames
+
+    sensors = ("lidar", "camera") + tuple(s for s in controller.decoded if s == "occupancy")
+    _, trace = play(
+        controller,
+        dataclasses.replace(spec, episodes=1),
+        trace=True,
+        frames=True,
+        extra_sensors=sensors,
+    )
+    frames = []
+    for t, topdown in enumerate(trace.frames):
+        recon = trace.recon[t] if t < len(trace.recon) else None
+        caption = f"{controller.name}  t={t * controller.action_repeat / 100:5.2f} s"
+        frames.append(compose(topdown, trace.obs[t], recon, trace.lidar_angles, caption))
+    fps = max(1, round(100 / controller.action_repeat))  # real time
+    write_frames(path, frames, fps)
+    return len(frames)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """Command-line entry point; returns the results."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.max_episode_steps < 1:
+        parser.error(f"--max-episode-steps must be >= 1, got {args.max_episode_steps}")
+    if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
+        parser.error(f"--video must end in .mp4 or .gif, got {args.video.name!r}")
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
+    import torch
+
+    from dreamer.rollout import EvalSpec
+
+    torch.set_num_threads(max(1, args.threads))
+    torch.manual_seed(args.seed)
+    default_track = "head_to_head" if args.scenario == "head_to_head" else "training"
+    tracks = args.track or [default_track]
+    race_laps = args.race_laps
+    if race_laps is None:
+        race_laps = 1 if args.scenario == "head_to_head" else 0
+    try:
+        controllers = make_controllers(args)
+        spec = EvalSpec(
+            track=tracks[0],
+            scenario=args.scenario,
+            episodes=args.episodes,
+            max_episode_steps=args.max_episode_steps,
+            start=args.start,
+            race_laps=race_laps,
+            opponent=args.opponent,
+            opponent_gap_m=args.opponent_gap,
+            num_obstacles=args.num_obstacles,
+            lidar_noise_std_m=args.lidar_noise,
+            seed=args.seed,
+        )
+        results = evaluate(controllers, tracks, spec)
+        results["settings"].update(
+            sensor_dropout=args.sensor_dropout,
+            plan_samples=args.plan_samples,
+            horizon=args.horizon,
+        )
+        if args.video is not None:
+            by_name = {c.name: c for c in controllers}
+            who = args.video_agent or controllers[0].name
+            if who not in by_name:
+                raise ValueError(f"--video-agent {who!r} is not one of {sorted(by_name)}")
+            n = record_video(by_name[who], spec, args.video)
+            results["video"] = {"path": str(args.video), "agent": who, "frames": n}
+    except (ValueError, OSError) as err:
+        parser.error(str(err))
+    text = markdown(results)
+    print(text)
+    if args.out is not None:
+        _atomic_write(args.out, json.dumps(results, indent=2) + "\n")
+    if args.markdown is not None:
+        _atomic_write(args.markdown, text)
+    return results
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,370 @@
+"""Controllers (a trained agent or a rule-based driver) and the batched evaluation episodes
+that `dreamer.evaluate` and `dreamer.analyze` share.
+
+One evaluation run plays `episodes` episodes side by side in one `racesim.RaceVectorEnv` (one
+env per episode, each seeded from the run's seed): every env plays exactly one episode and is
+left alone once it ends. The first env can be traced step by step (poses, observations, the
+agent's posterior latent and its decoded reconstructions) for videos and the analysis figures.
+
+An episode ends on a collision, at the time limit, or, with `race_laps` > 0 (head-to-head), when
+the ego completes that many laps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dreamer.config import Config, load_config
+
+DRIVERS = ("waypoint-follower", "follow-the-gap", "pure-pursuit")
+"""Rule-based drivers available as controllers (racesim's `driver_actions`)."""
+DRIVER_SENSORS = {"waypoint-follower": (), "pure-pursuit": (), "follow-the-gap": ("lidar",)}
+"""Observations each rule-based driver needs from the env."""
+MAX_PARALLEL_ENVS = 32
+"""Episodes played side by side in one env batch (more are played in further batches)."""
+
+
+def find_checkpoint(path: str | Path) -> tuple[Path, Path]:
+    """(checkpoint.pt, config.json) of a run directory or of a checkpoint file beside its config."""
+    path = Path(path)
+    ckpt = path / "checkpoint.pt" if path.is_dir() else path
+    config = ckpt.parent / "config.json"
+    if not ckpt.is_file():
+        raise FileNotFoundError(f"no checkpoint at {ckpt} (give a run directory or a .pt file)")
+    if not config.is_file():
+        raise FileNotFoundError(f"checkpoint {ckpt} has no config.json beside it ({config})")
+    return ckpt, config
+
+
+def load_agent(path: str | Path, device: str = "cpu", overrides: dict[str, Any] | None = None):
+    """Rebuild the Agent of a run from its config.json and load its checkpoint (weights only).
+
+    `overrides` replaces config fields that do not change the network shapes (e.g. `horizon`).
+    Returns (agent, cfg).
+    """
+    from dreamer.agent import Agent, load_checkpoint
+
+    ckpt, config = find_checkpoint(path)
+    cfg: Config = load_config(config)
+    for k, v in (overrides or {}).items():
+        if not hasattr(cfg, k):
+            raise ValueError(f"unknown config field {k!r} to override")
+        setattr(cfg, k, v)
+    agent = Agent(cfg, device)
+    load_checkpoint(ckpt, agent)
+    agent.eval()
+    return agent, cfg
+
+
+class DriverController:
+    """A rule-based driver steering the ego car through `env.driver_actions`."""
+
+    def __init__(self, driver: str, action_repeat: int = 4) -> None:
+        if driver not in DRIVERS:
+            raise ValueError(f"unknown driver {driver!r}; allowed: {', '.join(DRIVERS)}")
+        if action_repeat < 1:
+            raise ValueError(f"action_repeat must be >= 1, got {action_repeat}")
+        self.name = driver
+        self.sensors: tuple[str, ...] = DRIVER_SENSORS[driver]
+        self.action_repeat = action_repeat
+        self.decoded: tuple[str, ...] = ()
+
+    def reset(self, n: int) -> None:
+        """Nothing to reset: the drivers are stateless between calls."""
+
+    def act(self, env, obs: dict[str, np.ndarray], is_first: np.ndarray) -> np.ndarray:
+        """(N, 2) actions in the env's box."""
+        return env.driver_actions(self.name)
+
+
+class AgentController:
+    """A trained Dreamer agent acting deterministically (the actor's mode) from its posterior.
+
+    `drop` blanks sensors (the PoE agents drop their experts, the others zero the embedding).
+    With `plan_samples` K > 0 the agent plans instead: from the posterior it imagines K action
+    sequences of `horizon` steps sampled from the actor (the first one its mode), scores each by
+    the predicted discounted rewards plus the bootstrapped value, and takes the best first action.
+    """
+
+    def __init__(
+        self,
+        agent,
+        cfg: Config,
+        name: str = "agent",
+        drop: tuple[str, ...] = (),
+        plan_samples: int = 0,
+    ) -> None:
+        unknown = [s for s in drop if s not in agent.wm.sensors]
+        if unknown:
+            raise ValueError(
+                f"cannot drop {unknown}: agent {cfg.agent!r} encodes only {agent.wm.sensors}"
+            )
+        if len(drop) >= len(agent.wm.sensors):
+            raise ValueError(f"dropping {drop} leaves agent {cfg.agent!r} without any sensor")
+        if plan_samples < 0:
+            raise ValueError(f"plan_samples must be >= 0, got {plan_samples}")
+        self.agent, self.cfg, self.name = agent, cfg, name
+        self.drop = tuple(drop)
+        self.plan_samples = plan_samples
+        self.sensors: tuple[str, ...] = tuple(agent.wm.sensors)
+        self.decoded: tuple[str, ...] = tuple(agent.wm.decoders.keys())
+        self.action_repeat = cfg.resolved_action_repeat()
+        self.state = None
+
+    def reset(self, n: int) -> None:
+        """Forget the latent state (the first call of an episode starts from zero)."""
+        self.state = None
+
+    def act(self, env, obs: dict[str, np.ndarray], is_first: np.ndarray) -> np.ndarray:
+        """(N, 2) actions in the env's box; updates the posterior state."""
+        from dreamer.agent import to_env_action
+
+        obs = {k: obs[k] for k in self.sensors}
+        if self.drop:  # blank the missing sensor so nothing of it can leak
+            obs = {k: (np.zeros_like(v) if k in self.drop else v) for k, v in obs.items()}
+        action, self.state = self.agent.policy(
+            obs, self.state, is_first, explore=False, drop=self.drop
+        )
+        if self.plan_samples > 0:
+            action = self._plan()
+            self.state = (self.state[0], self._tensor(action))
+        low, high = env.single_action_space.low, env.single_action_space.high
+        return to_env_action(action, low, high)
+
+    def _tensor(self, x: np.ndarray):
+        import torch
+
+        return torch.as_tensor(x, device=self.agent.device)
+
+    def _plan(self) -> np.ndarray:
+        """Shooting in imagination from the current posterior: (N, 2) best first actions."""
+        import torch
+
+        from dreamer.rssm import RSSM
+
+        wm, behavior, cfg = self.agent.wm, self.agent.behavior, self.cfg
+        k = self.plan_samples
+        latent = self.state[0]
+        with torch.no_grad():
+            n = next(iter(latent.values())).shape[0]
+            state = {key: v.repeat_interleave(k, 0) for key, v in latent.items()}  # (N K, .)
+            feat = RSSM.feat(state)  # (N K, F)
+            score = torch.zeros(n * k, device=feat.device)
+            weight = torch.ones(n * k, device=feat.device)
+            first = None
+            for t in range(cfg.horizon):
+                action = behavior.actor(feat).sample()  # (N K, 2)
+                if t == 0:
+                    action.view(n, k, -1)[:, 0] = behavior.actor.mode(feat.view(n, k, -1)[:, 0])
+                    first = action
+                state = wm.img_step(state, action)
+                feat = RSSM.feat(state)
+                score = score + weight * wm.reward(feat)
+                weight = weight * cfg.gamma * wm.cont(feat)
+            score = score + weight * behavior.value(feat)
+            best = score.view(n, k).argmax(1)  # (N,)
+            chosen = first.view(n, k, -1)[torch.arange(n), best]  # (N, 2)
+        return chosen.cpu().numpy()
+
+    def features(self) -> np.ndarray:
+        """(N, S + D) model state of the current posterior."""
+        from dreamer.rssm import RSSM
+
+        return RSSM.feat(self.state[0]).cpu().numpy()
+
+    def reconstruct(self) -> dict[str, np.ndarray]:
+        """Decoded observations of the current posterior, in observation units.
+
+        lidar (N, R) meters in [0, 15]; camera (N, 64, 64, 3) uint8; occupancy (N, 64, 64)
+        probability of drivable.
+        """
+        import torch
+
+        from dreamer.networks import LIDAR_MAX_M
+        from dreamer.rssm import RSSM
+
+        out: dict[str, np.ndarray] = {}
+        with torch.no_grad():
+            feat = RSSM.feat(self.state[0])  # (N, F)
+            for name, dec in self.agent.wm.decoders.items():
+                pred = dec(feat)
+                if name == "lidar":  # (N, R), scaled r / 15 - 0.5
+                    pred = ((pred + 0.5) * LIDAR_MAX_M).clamp(0.0, LIDAR_MAX_M)
+                elif name == "camera":  # (N, 3, 64, 64) in [-0.5, 0.5]
+                    pred = ((pred + 0.5) * 255.0).clamp(0, 255).round().to(torch.uint8)
+                    pred = pred.movedim(-3, -1)  # (N, 64, 64, 3)
+                else:  # occupancy logits (N, 1, 64, 64)
+                    pred = torch.sigmoid(pred.squeeze(-3))
+                out[name] = pred.cpu().numpy()
+        return out
+
+
+@dataclass
+class Episode:
+    """Outcome of one evaluation episode (the ego car's)."""
+
+    progress_laps: float
+    """Progress at the end, laps (negative when driven backwards)."""
+    lap_times_s: list[float]
+    """Times of the laps completed, in order, seconds."""
+    collided: bool
+    """The episode ended on a collision of the ego."""
+    reward: float
+    """Sum of the rewards."""
+    race_result: int | None
+    """Head-to-head: 1 won, -1 lost, 0 undecided; None without opponents."""
+    physics_steps: int
+    """Physics steps played."""
+
+
+@dataclass
+class Trace:
+    """Step-by-step record of the first env's episode (index t = after agent step t)."""
+
+    poses: list[np.ndarray] = field(default_factory=list)  # (num_cars, 5) x, y, yaw, v, steer
+    track_fraction: list[float] = field(default_factory=list)
+    progress: list[float] = field(default_factory=list)
+    obs: list[dict[str, np.ndarray]] = field(default_factory=list)
+    features: list[np.ndarray] = field(default_factory=list)  # (S + D,) posterior (agents)
+    recon: list[dict[str, np.ndarray]] = field(default_factory=list)  # decoded (agents)
+    frames: list[np.ndarray] = field(default_factory=list)  # top-down RGB (H, W, 3)
+    lidar_angles: np.ndarray | None = None  # (R,) ray angles from the heading, radians
+
+    def stacked(self, name: str) -> np.ndarray:
+        """One field as an array: poses, track_fraction, progress, features."""
+        return np.stack([np.asarray(x) for x in getattr(self, name)])
+
+
+@dataclass
+class EvalSpec:
+    """Where and how the episodes are played."""
+
+    track: Any = "training"
+    """A shipped track name, a track file, or a racesim.Track."""
+    scenario: str = "single"
+    """single | obstacles | head_to_head."""
+    episodes: int = 30
+    max_episode_steps: int = 4000
+    """Physics steps per episode (4000 = 40 s)."""
+    start: str = "grid"
+    """grid | random."""
+    race_laps: int = 0
+    """End an episode when the ego completes this many laps (0: play to the time limit)."""
+    opponent: str = "waypoint-follower"
+    """The opponent's driver in head_to_head."""
+    opponent_gap_m: float = 3.0
+    """How far ahead of the ego the opponent starts, along the centerline, meters (a gap of
+    the lap length minus d puts it d meters behind)."""
+    num_obstacles: int | None = None
+    lidar_noise_std_m: float = 0.0
+    seed: int = 0
+
+
+def play(
+    controller,
+    spec: EvalSpec,
+    trace: bool = False,
+    frames: bool = False,
+    extra_sensors: tuple[str, ...] = (),
+) -> tuple[list[Episode], Trace | None]:
+    """Play `spec.episodes` episodes with `controller`; optionally trace the first env."""
+    import racesim
+
+    if spec.episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {spec.episodes}")
+    if spec.race_laps < 0:
+        raise ValueError(f"race_laps must be >= 0, got {spec.race_laps}")
+    sensors = tuple(dict.fromkeys((*controller.sensors, *extra_sensors))) or ("state",)
+    track = racesim.vector.load_track(spec.track)
+    episodes: list[Episode] = []
+    record: Trace | None = Trace() if (trace or frames) else None
+    lidar = {"noise_std_m": spec.lidar_noise_std_m} if spec.lidar_noise_std_m > 0 else None
+    for chunk_start in range(0, spec.episodes, MAX_PARALLEL_ENVS):
+        n = min(MAX_PARALLEL_ENVS, spec.episodes - chunk_start)
+        env = racesim.RaceVectorEnv(
+            n,
+            track=track,
+            scenario=spec.scenario,
+            sensors=sensors,
+            action_repeat=controller.action_repeat,
+            max_episode_steps=spec.max_episode_steps,
+            seed=spec.seed + chunk_start,
+            start=spec.start,
+            opponents=[spec.opponent] if spec.scenario == "head_to_head" else None,
+            opponent_gap_m=spec.opponent_gap_m if spec.scenario == "head_to_head" else None,
+            num_obstacles=spec.num_obstacles,
+            lidar=lidar,
+            render_mode="rgb_array" if frames else None,
+        )
+        try:
+            seed = spec.seed + chunk_start
+            record_here = record if chunk_start == 0 else None
+            episodes += _play_batch(controller, env, spec, seed, record_here)
+        finally:
+            env.close()
+    return episodes, record
+
+
+def _play_batch(controller, env, spec: EvalSpec, seed: int, record: Trace | None) -> list[Episode]:
+    n = env.num_envs
+    controller.reset(n)
+    obs, info = env.reset(seed=seed)
+    live = np.ones(n, bool)
+    is_first = np.ones(n, bool)
+    reward_sum = np.zeros(n)
+    laps_seen = np.zeros(n, np.int64)
+    lap_times: list[list[float]] = [[] for _ in range(n)]
+    results: list[Episode | None] = [None] * n
+    steps = 0
+    heads = spec.scenario == "head_to_head"
+    tracing = record is not None
+    want_frames = tracing and env.render_mode == "rgb_array"
+    if tracing and "lidar" in env.sensors:
+        record.lidar_angles = np.asarray(env.lidar_angles, np.float64)
+
+    def snapshot() -> None:
+        record.poses.append(env.car_states()[0].copy())
+        record.track_fraction.append(float(info["track_fraction"][0]))
+        record.progress.append(float(info["progress"][0]))
+        record.obs.append({k: v[0].copy() for k, v in obs.items()})
+        if isinstance(controller, AgentController) and controller.state is not None:
+            record.features.append(controller.features()[0])
+            record.recon.append({k: v[0] for k, v in controller.reconstruct().items()})
+        if want_frames:
+            record.frames.append(env.render_env(0))
+
+    while live.any():
+        action = controller.act(env, obs, is_first)
+        if tracing and live[0]:
+            snapshot()  # the observation the action was chosen from, and its posterior
+        obs, reward, term, trunc, info = env.step(action)
+        is_first = np.zeros(n, bool)
+        steps += 1
+        reward_sum += np.where(live, reward, 0.0)
+        laps = info["laps"]
+        for i in np.flatnonzero(live & (laps > laps_seen)):
+            lap_times[i].append(float(info["last_lap_time"][i]))
+        laps_seen = np.where(live, laps, laps_seen)
+        finished = np.zeros(n, bool)
+        if spec.race_laps > 0:  # a race is over for the ego once it is decided and it is home
+            finished = live & (laps >= spec.race_laps)
+            if heads:
+                finished &= info["race_result"] != 0
+        done = live & (term | trunc | finished)
+        for i in np.flatnonzero(done):
+            results[i] = Episode(
+                progress_laps=float(info["progress"][i]),
+                lap_times_s=lap_times[i],
+                collided=bool(term[i] or info["collision"][i]),
+                reward=float(reward_sum[i]),
+                race_result=int(info["race_result"][i]) if heads else None,
+                physics_steps=int(round(float(info["time"][i]) / 0.01)),
+            )
+        if tracing and done[0]:
+            tracing = False
+        live &= ~done
+    return [r for r in results if r is not None]
