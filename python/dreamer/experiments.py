@@ -1,0 +1,277 @@
+"""`python -m dreamer.experiments`: the seed paper's two studies, one command each.
+
+    python -m dreamer.experiments single-agent --seeds 0-4          # train + zero-shot tables
+    python -m dreamer.experiments multi-agent --seeds 0-4           # train + head-to-head table
+    python -m dreamer.experiments single-agent --dry-run            # print the plan only
+
+single-agent: every variant trained on the `training` track (no obstacles), evaluated zero-shot
+on the other shipped tracks (and the rule-based drivers as baselines). multi-agent: the
+variants of the paper's Table II trained among 5 static obstacles on the `head_to_head` track,
+evaluated in one-lap races against a waypoint follower starting 3 m ahead.
+
+Each (variant, seed) trains with `python -m dreamer.train` in `ROOT/<variant>_s<seed>` (a run
+that has already reached `--steps` is skipped; an unfinished one is resumed from its checkpoint
+and replay). Then every run and the drivers are evaluated with `dreamer.evaluate` (30 episodes
+each), the learning curves over seeds are drawn with `dreamer.analyze curves`, and ROOT gets
+`evaluation.json`, `results.md` (one row per run, plus each variant's mean over seeds and best
+seed, as in the paper) and `curves.png`. The trials run one after another here; `dreamer.sweep`
+runs the same grid in parallel and across machines.
+
+Compute, honestly (2M physics steps per run, the paper's budget): racing_dreamer reported about
+48 h per run on a V100, so the single-agent study (6 variants x 5 seeds = 30 runs) is ~60
+GPU-days and the multi-agent study (4 x 5 = 20 runs) ~40 GPU-days at the paper's model size.
+On a 2-core CPU with `--preset cpu`, a LiDAR agent collects ~160k steps per hour (its 60-minute
+run reached 90% of a pure-pursuit driver's progress on the training track), camera agents a
+third to half of that: a 2M-step CPU run is half a day (LiDAR) to two days (camera); one CPU
+hour buys one LiDAR seed at `--steps 160000`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dreamer.config import AGENTS
+
+
+@dataclass(frozen=True)
+class Study:
+    """One of the paper's experiments: what is trained where, and how it is evaluated."""
+
+    agents: tuple[str, ...]
+    train_track: str
+    train_scenario: str
+    eval_tracks: tuple[str, ...]
+    eval_scenario: str
+    drivers: tuple[str, ...]
+    train_flags: tuple[str, ...] = field(default=())
+
+
+STUDIES: dict[str, Study] = {
+    "single-agent": Study(
+        agents=AGENTS,
+        train_track="training",
+        train_scenario="single",
+        eval_tracks=("oval_chicane", "technical", "head_to_head"),
+        eval_scenario="single",
+        drivers=("waypoint-follower", "follow-the-gap"),
+    ),
+    "multi-agent": Study(
+        agents=("multimodal", "multi-rssm", "camera", "lidar"),
+        train_track="head_to_head",
+        train_scenario="obstacles",
+        eval_tracks=("head_to_head",),
+        eval_scenario="head_to_head",
+        drivers=("waypoint-follower", "follow-the-gap"),
+    ),
+}
+"""The paper's two studies."""
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One training run of a study's grid."""
+
+    agent: str
+    seed: int
+    logdir: Path
+
+    @property
+    def name(self) -> str:
+        """`<agent>_s<seed>`, also the run directory's name."""
+        return f"{self.agent}_s{self.seed}"
+
+
+def parse_seeds(text: str) -> list[int]:
+    """`0-4` -> [0, 1, 2, 3, 4]; `0,3,7` -> [0, 3, 7]; mixed forms allowed (`0-2,9`)."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                lo, hi = (int(x) for x in part.split("-", 1))
+                if hi < lo:
+                    raise ValueError
+                seeds += range(lo, hi + 1)
+            else:
+                seeds.append(int(part))
+        except ValueError:
+            raise ValueError(
+                f"seeds {text!r}: {part!r} is not an integer or a range like 0-4"
+            ) from None
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"seeds {text!r} must name at least one seed, all >= 0")
+    return list(dict.fromkeys(seeds))
+
+
+def parse_agents(text: str | None, study: Study) -> tuple[str, ...]:
+    """Comma-separated variants (default: the study's), each one of dreamer.config.AGENTS."""
+    if not text:
+        return study.agents
+    agents = tuple(a.strip() for a in text.split(",") if a.strip())
+    bad = [a for a in agents if a not in AGENTS]
+    if bad or not agents:
+        raise ValueError(f"agents {bad or text!r} not among {', '.join(AGENTS)}")
+    return agents
+
+
+def trial_steps(logdir: Path) -> int:
+    """Physics steps a run has reached (its checkpoint's step counter), 0 if none."""
+    ckpt = logdir / "checkpoint.pt"
+    if not ckpt.exists():
+        return 0
+    import torch
+
+    return int(torch.load(ckpt, map_location="cpu", weights_only=True).get("step", 0))
+
+
+def train_command(study: Study, trial: Trial, steps: int, preset: str, extra: list[str]) -> list:
+    """The `dreamer.train` command line of one trial (resuming when it has a checkpoint)."""
+    cmd = [
+        sys.executable, "-m", "dreamer.train",
+        "--agent", trial.agent, "--seed", str(trial.seed), "--preset", preset,
+        "--track", study.train_track, "--scenario", study.train_scenario,
+        "--steps", str(steps), "--logdir", str(trial.logdir),
+    ]  # fmt: skip
+    if (trial.logdir / "checkpoint.pt").exists():
+        cmd.append("--resume")
+    return cmd + list(study.train_flags) + extra
+
+
+def evaluate_command(
+    study: Study, trials: list[Trial], out: Path, episodes: int, max_steps: int, seed: int
+) -> list:
+    """One `dreamer.evaluate` call for every trial and the study's drivers."""
+    cmd = [sys.executable, "-m", "dreamer.evaluate", "--scenario", study.eval_scenario]
+    for t in trials:
+        cmd += ["--agent", f"{t.name}={t.logdir}"]
+    for d in study.drivers:
+        cmd += ["--policy", d]
+    for track in study.eval_tracks:
+        cmd += ["--track", track]
+    cmd += ["--episodes", str(episodes), "--max-episode-steps", str(max_steps)]
+    return cmd + ["--seed", str(seed), "--out", str(out)]
+
+
+def aggregate(results: dict[str, Any], trials: list[Trial]) -> dict[str, dict[str, Any]]:
+    """Per variant and track: the mean over seeds and the best seed (by mean progress)."""
+    summary: dict[str, dict[str, Any]] = {}
+    agents = results["agents"]
+    for variant in dict.fromkeys(t.agent for t in trials):
+        names = [t.name for t in trials if t.agent == variant and t.name in agents]
+        per_track = {}
+        for track in results["settings"]["tracks"]:
+            rows = [agents[n]["tracks"][track] for n in names]
+            keys = [k for k, v in rows[0].items() if k != "runs" and not isinstance(v, dict)]
+            mean = {}
+            for k in keys:
+                vals = [r[k] for r in rows if r[k] is not None]
+                mean[k] = float(np.mean(vals)) if vals else None
+            best = max(names, key=lambda n: agents[n]["tracks"][track]["mean_progress_pct"])
+            per_track[track] = {"seeds": len(names), "mean": mean, "best_seed": best}
+        summary[variant] = per_track
+    return summary
+
+
+def results_markdown(results: dict[str, Any], summary: dict[str, Any], race: bool) -> str:
+    """The study's tables: every run and driver, then each variant's seed mean and best seed."""
+    from dreamer.evaluate import markdown
+    from dreamer.metrics import HEAD_TO_HEAD_COLUMNS, SINGLE_COLUMNS, markdown_table
+
+    columns = HEAD_TO_HEAD_COLUMNS if race else SINGLE_COLUMNS
+    parts = [markdown(results)]
+    for track in results["settings"]["tracks"]:
+        rows = {}
+        for variant, per_track in summary.items():
+            entry = per_track[track]
+            rows[f"{variant} (mean of {entry['seeds']} seeds)"] = entry["mean"]
+            rows[f"{variant} (best: {entry['best_seed']})"] = results["agents"][entry["best_seed"]][
+                "tracks"
+            ][track]
+        parts.append(f"### Variants over seeds: {track}\n")
+        parts.append(markdown_table(rows, columns))
+    return "\n".join(parts)
+
+
+def _run(cmd: list, dry_run: bool) -> None:
+    print("$ " + " ".join(str(c) for c in cmd), flush=True)
+    if not dry_run:
+        subprocess.run([str(c) for c in cmd], check=True)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of `python -m dreamer.experiments`."""
+    p = argparse.ArgumentParser(
+        prog="python -m dreamer.experiments",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("study", choices=sorted(STUDIES))
+    p.add_argument("--agents", default=None, help="comma-separated variants (default: study's)")
+    p.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,2,7")
+    p.add_argument("--steps", type=int, default=2_000_000, help="physics steps per run")
+    p.add_argument("--preset", default="auto", help="dreamer.train preset (auto: GPU or CPU)")
+    p.add_argument("--root", type=Path, default=None, help="directory (default runs/<study>)")
+    p.add_argument("--episodes", type=int, default=30, help="evaluation episodes")
+    p.add_argument("--max-episode-steps", type=int, default=4000, help="evaluation, physics")
+    p.add_argument("--eval-seed", type=int, default=0)
+    p.add_argument("--skip-train", action="store_true", help="only evaluate existing runs")
+    p.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
+    p.add_argument("--train-args", default="", help='more dreamer.train flags, e.g. "--num-envs 8"')
+    return p
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any] | None:
+    """Command-line entry point; returns the aggregated results (None in a dry run)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    study = STUDIES[args.study]
+    extra = shlex.split(args.train_args)
+    try:
+        agents = parse_agents(args.agents, study)
+        seeds = parse_seeds(args.seeds)
+        if args.steps < 1 or args.episodes < 1:
+            raise ValueError(f"--steps {args.steps} and --episodes {args.episodes} must be >= 1")
+    except ValueError as err:
+        parser.error(str(err))
+    root = args.root or Path("runs") / args.study
+    trials = [Trial(a, s, root / f"{a}_s{s}") for a in agents for s in seeds]
+    if not args.skip_train:
+        for t in trials:
+            done = 0 if args.dry_run else trial_steps(t.logdir)
+            if done >= args.steps:
+                print(f"# {t.name}: finished ({done} steps), skipped", flush=True)
+                continue
+            _run(train_command(study, t, args.steps, args.preset, extra), args.dry_run)
+    out = root / "evaluation.json"
+    cmd = evaluate_command(
+        study, trials, out, args.episodes, args.max_episode_steps, args.eval_seed
+    )
+    _run(cmd, args.dry_run)
+    curves_cmd = [sys.executable, "-m", "dreamer.analyze", "curves", "--out", root / "curves.png"]
+    for a in agents:
+        curves_cmd += ["--run", f"{a}={root}/{a}_s*"]
+    _run(curves_cmd, args.dry_run)
+    if args.dry_run:
+        return None
+    results = json.loads(out.read_text())
+    summary = aggregate(results, trials)
+    text = results_markdown(results, summary, study.eval_scenario == "head_to_head")
+    tmp = root / f"results.md.tmp{os.getpid()}"
+    tmp.write_text(text)
+    os.replace(tmp, root / "results.md")
+    print(text)
+    return summary
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,72 @@
+"""`dreamer.experiments`: the study grid, seed parsing, aggregation over seeds, and a tiny study
+run end to end (train, skip when finished, evaluate, curves, tables)."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from dreamer.experiments import STUDIES, Trial, aggregate, main, parse_agents, parse_seeds
+
+
+def test_parse_seeds_ranges_and_lists():
+    assert parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert parse_seeds("0,3, 7") == [0, 3, 7]
+    assert parse_seeds("0-2,9,1") == [0, 1, 2, 9]
+    for bad in ("", "a", "4-2", "-1"):
+        with pytest.raises(ValueError, match="seeds"):
+            parse_seeds(bad)
+
+
+def test_parse_agents_checks_the_variants():
+    assert parse_agents(None, STUDIES["multi-agent"]) == STUDIES["multi-agent"].agents
+    assert parse_agents("lidar, camera", STUDIES["single-agent"]) == ("lidar", "camera")
+    with pytest.raises(ValueError, match="not among"):
+        parse_agents("lidar,radar", STUDIES["single-agent"])
+
+
+def test_aggregate_mean_over_seeds_and_best_seed():
+    def row(progress, wins):
+        return {"mean_progress_pct": progress, "race_wins_pct": wins, "runs": []}
+
+    results = {
+        "settings": {"tracks": ["t"]},
+        "agents": {
+            "mm_s0": {"tracks": {"t": row(80.0, 50.0)}},
+            "mm_s1": {"tracks": {"t": row(100.0, None)}},
+            "wf": {"tracks": {"t": row(100.0, 0.0)}},
+        },
+    }
+    trials = [Trial("mm", 0, Path("a")), Trial("mm", 1, Path("b"))]
+    summary = aggregate(results, trials)["mm"]["t"]
+    assert summary["seeds"] == 2 and summary["best_seed"] == "mm_s1"
+    assert summary["mean"]["mean_progress_pct"] == pytest.approx(90.0)
+    assert summary["mean"]["race_wins_pct"] == pytest.approx(50.0)  # None is not averaged
+
+
+def test_dry_run_prints_the_plan(capsys):
+    assert main(["multi-agent", "--seeds", "0-1", "--dry-run", "--root", "r"]) is None
+    out = capsys.readouterr().out
+    assert out.count("dreamer.train") == 2 * len(STUDIES["multi-agent"].agents)
+    assert "--scenario obstacles" in out and "--track head_to_head" in out
+    assert "dreamer.evaluate --scenario head_to_head" in out
+
+
+def test_tiny_study_end_to_end(tmp_path, capsys):
+    pytest.importorskip("racesim")
+    args = ["single-agent", "--agents", "lidar", "--seeds", "0-1", "--preset", "tiny",
+            "--steps", "300", "--episodes", "1", "--max-episode-steps", "200",
+            "--root", str(tmp_path)]  # fmt: skip
+    summary = main(args)
+    for seed in (0, 1):
+        run = tmp_path / f"lidar_s{seed}"
+        assert (run / "checkpoint.pt").exists() and (run / "metrics.jsonl").exists()
+    results = json.loads((tmp_path / "evaluation.json").read_text())
+    assert {"lidar_s0", "lidar_s1", "waypoint-follower", "follow-the-gap"} <= set(results["agents"])
+    assert set(summary["lidar"]) == set(STUDIES["single-agent"].eval_tracks)
+    assert "lidar (mean of 2 seeds)" in (tmp_path / "results.md").read_text()
+    assert (tmp_path / "curves.png").stat().st_size > 0
+    capsys.readouterr()
+    main(args)  # the finished runs are not trained again
+    out = capsys.readouterr().out
+    assert out.count("finished") == 2 and "dreamer.train" not in out
