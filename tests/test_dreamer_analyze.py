@@ -1,0 +1,279 @@
+"""`python -m dreamer.analyze`: learning curves, turn detection, reconstruction metrics and the
+figures, checked against known progress laws, hand-computed track geometry and identities."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import make_tiny_run
+
+from dreamer import analyze
+
+
+def _read_png(path):
+    import matplotlib.image
+
+    return matplotlib.image.imread(path)  # (H, W, 4) float in [0, 1]
+
+
+# -- curves ---------------------------------------------------------------------------------------
+def test_curves_binned_mean_and_band_follow_the_known_progress_law(tmp_path):
+    # make_tiny_run's episodes: progress = seed * 0.01 + step / 10_000, steps 1000 .. 12000
+    for seed in (0, 1):
+        make_tiny_run(tmp_path / f"lidar_s{seed}", "lidar", seed=seed, episodes=12)
+    png, js = tmp_path / "out" / "curves.png", tmp_path / "out" / "curves.json"
+    analyze.main(
+        ["curves", "--run", f"lidar={tmp_path}/lidar_s*", "--bins", "12", "--out", str(png)]
+        + ["--json", str(js)]
+    )
+    curves = json.loads(js.read_text())
+    v = curves["variants"]["lidar"]
+    assert len(v["runs"]) == 2
+    edges = np.array(curves["bin_edges"])
+    width = edges[1] - edges[0]
+    assert edges[-1] == 12000 and len(edges) == 13
+    assert v["n"][0] == 0 and v["mean"][0] is None  # no episode before step 1000
+    for x, n, mean, lo, hi in zip(curves["x"], v["n"], v["mean"], v["min"], v["max"], strict=True):
+        if n == 0:
+            continue
+        assert n == 2
+        # binned at the bin center: the law's value there, within half a bin of its slope
+        assert abs(mean - (0.005 + x / 10_000)) <= 0.5 * width / 10_000 + 1e-12
+        assert abs(lo - (0.00 + x / 10_000)) <= 0.5 * width / 10_000 + 1e-12
+        assert hi - lo == pytest.approx(0.01, abs=1e-12)  # the seeds differ by exactly 0.01
+        assert mean == pytest.approx(0.5 * (lo + hi), abs=1e-12)
+    img = _read_png(png)
+    assert img.shape[:2] == (500, 800)  # figsize (8, 5) at 100 dpi
+    assert img[..., :3].std() > 0.01  # something is drawn
+
+
+def test_curves_of_different_lengths_count_only_runs_with_data(tmp_path):
+    make_tiny_run(tmp_path / "a", "lidar", seed=0, episodes=12)  # steps up to 12000
+    make_tiny_run(tmp_path / "b", "lidar", seed=1, episodes=6)  # steps up to 6000
+    curves = analyze.bin_curves(analyze.resolve_runs([], [tmp_path / "a", tmp_path / "b"]), bins=12)
+    v = curves["variants"]["lidar"]  # grouped by config.json "agent"
+    x = np.array(curves["x"])
+    long_only = x > 7000
+    assert all(n == 1 for n in np.array(v["n"])[long_only])
+    for xi, mean in zip(x[long_only], np.array(v["mean"])[long_only], strict=True):
+        assert abs(mean - xi / 10_000) <= 0.05 + 1e-12  # seed 0 alone
+    assert v["n"][3] == 2
+
+
+# -- turns ----------------------------------------------------------------------------------------
+STRAIGHT_M, RADIUS_M = 20.0, 5.0
+
+
+def _stadium(path, start_m: float = 0.0, spacing: float = 0.1):
+    """A stadium: 20 m straight along +x from (0, 0), a left semicircle of radius 5 m, the back
+    straight, a second semicircle; vertex 0 at arc length `start_m`. Returns its length."""
+    arc = math.pi * RADIUS_M
+    length = 2 * STRAIGHT_M + 2 * arc
+
+    def point(s):
+        s %= length
+        if s < STRAIGHT_M:
+            return s, 0.0
+        if s < STRAIGHT_M + arc:
+            a = (s - STRAIGHT_M) / RADIUS_M - math.pi / 2
+            return STRAIGHT_M + RADIUS_M * math.cos(a), RADIUS_M + RADIUS_M * math.sin(a)
+        if s < 2 * STRAIGHT_M + arc:
+            return STRAIGHT_M - (s - STRAIGHT_M - arc), 2 * RADIUS_M
+        a = (s - 2 * STRAIGHT_M - arc) / RADIUS_M + math.pi / 2
+        return RADIUS_M * math.cos(a), RADIUS_M + RADIUS_M * math.sin(a)
+
+    n = round(length / spacing)
+    rows = [point(start_m + length * i / n) for i in range(n)]
+    body = ",\n".join(f"  [{x:.6f}, {y:.6f}, 1.0, 1.0]" for x, y in rows)
+    path.write_text(f'name = "stadium"\ncenterline = [\n{body}\n]\n')
+    return length
+
+
+def test_turns_of_a_stadium_are_the_middles_of_its_semicircles(tmp_path):
+    import racesim
+
+    length = _stadium(tmp_path / "stadium.toml")
+    turns = analyze.find_turns(racesim.Track.load(str(tmp_path / "stadium.toml")))
+    assert len(turns) == 2
+    arc = math.pi * RADIUS_M
+    expected = [(STRAIGHT_M + arc / 2) / length, (2 * STRAIGHT_M + 1.5 * arc) / length]
+    for turn, want in zip(turns, expected, strict=True):
+        assert turn.fraction == pytest.approx(want, abs=0.05 / length)  # within 5 cm
+        assert turn.angle_deg == pytest.approx(180.0, abs=1.0)
+        assert turn.min_radius_m == pytest.approx(RADIUS_M, rel=0.05)
+    points, labels = analyze.parse_points(
+        "turns", racesim.Track.load(str(tmp_path / "stadium.toml"))
+    )
+    assert points == [round(f, 4) for f in expected] and labels == ["turn 1", "turn 2"]
+
+
+def test_a_turn_across_the_start_line_is_one_turn(tmp_path):
+    import racesim
+
+    arc = math.pi * RADIUS_M
+    start = 2 * STRAIGHT_M + 1.25 * arc  # a quarter into the second semicircle
+    length = _stadium(tmp_path / "shifted.toml", start_m=start)
+    turns = analyze.find_turns(racesim.Track.load(str(tmp_path / "shifted.toml")))
+    assert len(turns) == 2
+    # the second semicircle's middle is now 0.25 arc after the start; the first one's follows
+    expected = [0.25 * arc / length, (STRAIGHT_M + 0.5 * arc - start) % length / length]
+    for turn, want in zip(turns, expected, strict=True):
+        assert turn.fraction == pytest.approx(want, abs=0.05 / length)
+        assert turn.angle_deg == pytest.approx(180.0, abs=1.0)
+    assert turns[0].start > turns[0].end  # spans the start line
+
+
+def test_training_track_turns_are_the_sweeper_then_the_hairpin():
+    turns = analyze.find_turns(analyze.load_track("training"))
+    # tracks/generate.py: 14 m straight, L R10 90 deg, 4 m straight, L R3 180 deg, ...
+    assert [round(t.angle_deg / 90) for t in turns[:2]] == [1, 2]
+    assert 8.0 < turns[0].min_radius_m < 11.0 and 2.5 < turns[1].min_radius_m < 3.5
+    assert [math.copysign(1, t.angle_deg) for t in turns] == [1, 1, -1, -1, 1, 1]
+
+
+# -- reconstruction metrics -----------------------------------------------------------------------
+def _observation(rng):
+    return {
+        "lidar": rng.uniform(0.5, 15.0, 1080).astype(np.float32),
+        "camera": rng.integers(0, 256, (64, 64, 3), dtype=np.uint8),
+        "occupancy": rng.integers(0, 2, (64, 64), dtype=np.uint8),
+    }
+
+
+def test_reconstruction_equal_to_the_truth_scores_one():
+    truth = _observation(np.random.default_rng(0))
+    recon = {**truth, "occupancy": truth["occupancy"].astype(np.float32)}
+    m = analyze.point_metrics(truth, recon)
+    assert set(m) == set(analyze.METRIC_KEYS)
+    for key in analyze.METRIC_KEYS:
+        assert m[key] == pytest.approx(1.0, abs=1e-12), key
+
+
+def test_point_metrics_match_scikit_image_and_skip_what_is_not_decoded():
+    from skimage.metrics import structural_similarity
+
+    rng = np.random.default_rng(1)
+    truth, other = _observation(rng), _observation(rng)
+    recon = {"lidar": 2.0 * truth["lidar"], "camera": other["camera"]}
+    m = analyze.point_metrics(truth, recon)
+    kw = dict(gaussian_weights=True, sigma=1.5, use_sample_covariance=True)
+    t, r = truth["lidar"].astype(np.float64), recon["lidar"].astype(np.float64)
+    assert m["lidar_ssim"] == pytest.approx(structural_similarity(t, r, data_range=15.0, **kw))
+    assert m["lidar_cosine"] == pytest.approx(1.0)  # a scaled scan points the same way
+    ref = structural_similarity(
+        truth["camera"].astype(np.float64),
+        other["camera"].astype(np.float64),
+        data_range=255.0,
+        channel_axis=-1,
+        **kw,
+    )
+    assert m["camera_ssim"] == pytest.approx(ref)
+    assert m["occupancy_iou"] is None and m["occupancy_ssim"] is None
+
+
+def test_occupancy_iou_by_hand():
+    truth = {"occupancy": np.zeros((64, 64), np.uint8)}
+    truth["occupancy"][:32] = 1  # 2048 drivable cells
+    pred = np.zeros((64, 64), np.float32)
+    pred[16:48] = 0.9  # 2048 predicted, 1024 of them right
+    m = analyze.point_metrics(truth, {"occupancy": pred})
+    assert m["occupancy_iou"] == pytest.approx(1024 / 3072)
+
+
+def test_nearest_steps_need_the_point_to_be_reached():
+    # driving from 0.95 across the start line to 0.10 in steps of 0.01
+    frac = (0.95 + 0.01 * np.arange(16)) % 1.0
+    assert list(analyze.nearest_steps(frac, 0.02, 3)) == [6, 7, 8]  # 0.01, 0.02, 0.03
+    assert list(analyze.nearest_steps(frac, 0.97, 1)) == [2]
+    assert analyze.nearest_steps(frac, 0.5, 3) is None
+    assert analyze.nearest_steps(frac, 0.2, 3) is None  # crashed before it
+
+
+def test_reconstruction_on_the_tiny_run(tiny_multimodal_run, tmp_path, capsys):
+    js, md = tmp_path / "r" / "recon.json", tmp_path / "r" / "recon.md"
+    result = analyze.main(
+        ["reconstruction", "--agent", f"mm={tiny_multimodal_run}", "--driver", "waypoint-follower"]
+        + ["--max-steps", "160", "--points", "0.005,0.01,0.5", "--window", "3"]
+        + ["--out", str(js), "--markdown", str(md)]
+    )
+    data = json.loads(js.read_text())
+    assert data == json.loads(json.dumps(result))
+    assert data["track"] == "training" and data["points"] == [0.005, 0.01, 0.5]
+    per_point = data["agents"]["mm"]
+    assert set(per_point) == {"0.005", "0.01", "0.5"}
+    for p in ("0.005", "0.01"):
+        for key in ("lidar_ssim", "lidar_cosine", "camera_ssim", "camera_cosine"):
+            assert -1.0 <= per_point[p][key] <= 1.0
+        assert per_point[p]["occupancy_iou"] is None  # multimodal decodes no map
+    assert all(v is None for v in per_point["0.5"].values())  # 1.6 s never reaches half a lap
+    table = md.read_text()
+    assert "| mm @ 0.5 | n/a | n/a | n/a | n/a | no |" in table
+    assert table in capsys.readouterr().out
+
+
+# -- figures --------------------------------------------------------------------------------------
+def test_latent_map_png_with_clamped_perplexity(tiny_multimodal_run, tmp_path, capsys):
+    png = tmp_path / "fig" / "latent.png"
+    info = analyze.main(
+        ["latent-map", "--agent", f"mm={tiny_multimodal_run}", "--driver", "waypoint-follower"]
+        + ["--max-steps", "120", "--out", str(png)]
+    )
+    assert info["states"] == 30  # 120 physics steps / action repeat 4
+    assert info["perplexity"] == pytest.approx(29 / 3)
+    assert "clamped" in capsys.readouterr().err
+    img = _read_png(png)
+    assert img.shape[:2] == (550, 1200) and img[..., :3].std() > 0.01
+
+
+def test_recon_grid_png(tiny_multimodal_run, tmp_path):
+    png = tmp_path / "grid.png"
+    info = analyze.main(
+        ["recon-grid", "--agent", f"mm={tiny_multimodal_run}", "--driver", "waypoint-follower"]
+        + ["--max-steps", "120", "--points", "0.01,0.5", "--out", str(png)]
+    )
+    assert info["steps"][1] is None and info["steps"][0] is not None
+    img = _read_png(png)
+    assert img.shape[:2] == (900, 640)  # 3 rows (camera truth, recon, LiDAR) x 2 points
+
+
+# -- command-line errors --------------------------------------------------------------------------
+CLI_ERRORS = {
+    "malformed --agent": (lambda run, bare: ["reconstruction", "--agent", "lidar60"], "'lidar60'"),
+    "unknown agent path": (
+        lambda run, bare: ["reconstruction", "--agent", "x=/nonexistent/run"],
+        "/nonexistent/run",
+    ),
+    "point outside [0, 1)": (
+        lambda run, bare: [
+            "recon-grid",
+            "--agent",
+            f"mm={run}",
+            "--points",
+            "1.5",
+            "--out",
+            "g.png",
+        ],
+        "1.5",
+    ),
+    "glob matching nothing": (
+        lambda run, bare: ["curves", "--run", "a=/nonexistent/run_s*", "--out", "c.png"],
+        "/nonexistent/run_s*",
+    ),
+    "run without metrics.jsonl": (
+        lambda run, bare: ["curves", "--run", f"a={bare}", "--out", "c.png"],
+        "metrics.jsonl",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(CLI_ERRORS))
+def test_cli_user_errors_exit_2_with_the_value(tiny_multimodal_run, tmp_path, capsys, case):
+    bare = tmp_path / "bare_run"
+    bare.mkdir()
+    make_args, needle = CLI_ERRORS[case]
+    with pytest.raises(SystemExit) as exc:
+        analyze.main(make_args(tiny_multimodal_run, bare))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
