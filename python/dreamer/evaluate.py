@@ -130,12 +130,13 @@ def _atomic_write(path: Path, text: str) -> None:
 def make_controllers(args: argparse.Namespace) -> list:
     """The agents and drivers to evaluate, in command-line order (agents first)."""
     from dreamer.rollout import AgentController, DriverController, load_agent
+    from dreamer.train import resolve_device
 
     controllers, names = [], set()
     overrides = {} if args.horizon is None else {"horizon": args.horizon}
     for value in args.agent:
         name, path = parse_named(value)
-        agent, cfg = load_agent(path, _device(args.device), overrides)
+        agent, cfg = load_agent(path, resolve_device(args.device), overrides)
         drop = ()
         if args.sensor_dropout:
             if args.sensor_dropout not in agent.wm.sensors or len(agent.wm.sensors) < 2:
@@ -154,16 +155,6 @@ def make_controllers(args: argparse.Namespace) -> list:
     if not controllers:
         raise ValueError("nothing to evaluate: give at least one --agent or --policy")
     return controllers
-
-
-def _device(name: str) -> str:
-    import torch
-
-    if name == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda requested but torch.cuda.is_available() is False")
-    return name
 
 
 def evaluate(controllers: list, tracks: list[str], spec) -> dict[str, Any]:
