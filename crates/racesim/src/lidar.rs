@@ -557,29 +557,38 @@ impl Lidar {
         let mut wrap = [false; BLOCK];
         for g in 0..groups {
             let o = g * VLANES;
-            for i in o..o + VLANES {
-                let (px, py, qx, qy) = (lx[i], ly[i], lx[i + 1], ly[i + 1]);
-                let cr = px * qy - py * qx;
-                let (ex, ey) = (qx - px, qy - py);
+            // Whole lanes, no bounds checks and selects only, so the pass vectorizes.
+            let px: &[f32; VLANES] = lx[o..o + VLANES].try_into().expect("lane");
+            let py: &[f32; VLANES] = ly[o..o + VLANES].try_into().expect("lane");
+            let pu: &[f32; VLANES] = lu[o..o + VLANES].try_into().expect("lane");
+            let qx: &[f32; VLANES] = lx[o + 1..o + 1 + VLANES].try_into().expect("lane");
+            let qy: &[f32; VLANES] = ly[o + 1..o + 1 + VLANES].try_into().expect("lane");
+            let qu: &[f32; VLANES] = lu[o + 1..o + 1 + VLANES].try_into().expect("lane");
+            let gk0: &mut [i32; VLANES] = (&mut k0[o..o + VLANES]).try_into().expect("lane");
+            let gk1: &mut [i32; VLANES] = (&mut k1[o..o + VLANES]).try_into().expect("lane");
+            let gua: &mut [f32; VLANES] = (&mut ua[o..o + VLANES]).try_into().expect("lane");
+            let gub: &mut [f32; VLANES] = (&mut ub[o..o + VLANES]).try_into().expect("lane");
+            let gwrap: &mut [bool; VLANES] = (&mut wrap[o..o + VLANES]).try_into().expect("lane");
+            for i in 0..VLANES {
+                let cr = px[i] * qy[i] - py[i] * qx[i];
+                let (ex, ey) = (qx[i] - px[i], qy[i] - py[i]);
                 // Distance from the sensor to the segment's line exceeds the range.
                 let far = cr * cr > max_r2 * (ex * ex + ey * ey);
-                // On the segment's line (cr == 0): every ray (rare, exact).
-                let (lo, span) = if cr > 0.0 {
-                    (lu[i], lu[i + 1] - lu[i])
-                } else if cr < 0.0 {
-                    (lu[i + 1], lu[i] - lu[i + 1])
-                } else {
-                    (0.0, period)
-                };
+                // Counter-clockwise from `lo` to `hi`; on the segment's line
+                // (cr == 0): every ray (rare, exact).
+                let (pos, neg) = (cr > 0.0, cr < 0.0);
+                let lo = select(pos, pu[i], select(neg, qu[i], 0.0));
+                let hi = select(pos, qu[i], pu[i]);
+                let span = select(pos | neg, hi - lo, period);
                 let span = if span < 0.0 { span + period } else { span };
                 let a = lo - self.margin_u;
                 let b = lo + span + self.margin_u;
                 let (r0, r1) = ray_range_lane(a, b, last);
-                k0[i] = r0;
-                k1[i] = if far { -1 } else { r1 };
-                ua[i] = a;
-                ub[i] = b;
-                wrap[i] = !far & ((b >= period) | (a + period <= last));
+                gk0[i] = r0;
+                gk1[i] = if far { -1 } else { r1 };
+                gua[i] = a;
+                gub[i] = b;
+                gwrap[i] = !far & ((b >= period) | (a + period <= last));
             }
         }
         for i in 0..m - 1 {
@@ -818,6 +827,14 @@ fn hit_rays(seg: [f32; 4], k0: usize, k1: usize, dx: &[f32], dy: &[f32], out: &m
         }
         k = (k + LANES).min(k1 + 1 - LANES).min(n - LANES);
     }
+}
+
+/// `if c { a } else { b }` by bit masks: keeps the choice between two loaded
+/// values a data select, so whole lanes of it vectorize.
+#[inline(always)]
+fn select(c: bool, a: f32, b: f32) -> f32 {
+    let m = (c as u32).wrapping_neg();
+    f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
 }
 
 /// Vertices (and segments) per lane of the sweep's first two passes.
