@@ -154,6 +154,15 @@ impl GridGeom {
     }
 }
 
+/// A lane of runs' bounding circles seen from the sensor: whether the sensor may
+/// be inside each, its nearest distance (meters) and its widened ray interval `[a, b]`.
+struct RunViews {
+    inside: [bool; VLANES],
+    dmin: [f32; VLANES],
+    a: [f32; VLANES],
+    b: [f32; VLANES],
+}
+
 /// Per-scan sensor frame: origin, rotation into the frame.
 #[derive(Clone, Copy)]
 struct Frame {
@@ -379,12 +388,17 @@ impl Lidar {
             c: yaw.cos(),
             s: yaw.sin(),
         };
-        for r in self.runs_for(origin) {
-            if self.hidden(r, frame, out) {
-                continue;
+        for runs in self.runs_for(origin).chunks(VLANES) {
+            // The view of every run of the lane up front (vectorized), the
+            // occlusion test against the scan so far just before each sweep.
+            let views = self.run_views(runs, frame);
+            for (i, r) in runs.iter().enumerate() {
+                if self.hidden(&views, i, out) {
+                    continue;
+                }
+                let (a, n) = (r.start as usize, (r.end - r.start) as usize + 1);
+                self.sweep_chain(&self.vx[a..], &self.vy[a..], n, frame, out);
             }
-            let (a, n) = (r.start as usize, (r.end - r.start) as usize + 1);
-            self.sweep_chain(&self.vx[a..], &self.vy[a..], n, frame, out);
         }
         for obb in others {
             let d = obb.center - origin;
@@ -463,29 +477,54 @@ impl Lidar {
         }
     }
 
-    /// Whether run `r` cannot change the scan: its bounding circle is beyond
-    /// range, outside the field of view, or behind hits already found on every
-    /// ray it subtends (lists are sorted near to far, so this is common).
+    /// How each of up to [`VLANES`] runs appears from the sensor (a whole lane
+    /// at a time, so it vectorizes; lanes past `runs.len()` repeat the first run).
     #[inline(always)]
-    fn hidden(&self, r: &Run, f: Frame, out: &[f32]) -> bool {
-        let dx = r.cx - f.ox;
-        let dy = r.cy - f.oy;
-        let d2 = dx * dx + dy * dy;
-        let rr = r.r * r.r;
-        if d2 <= rr * 1.0001 {
+    fn run_views(&self, runs: &[Run], f: Frame) -> RunViews {
+        let mut cx = [0.0f32; VLANES];
+        let mut cy = [0.0f32; VLANES];
+        let mut cr = [0.0f32; VLANES];
+        for i in 0..VLANES {
+            let r = runs.get(i).unwrap_or(&runs[0]);
+            (cx[i], cy[i], cr[i]) = (r.cx, r.cy, r.r);
+        }
+        let mut v = RunViews {
+            inside: [false; VLANES],
+            dmin: [0.0; VLANES],
+            a: [0.0; VLANES],
+            b: [0.0; VLANES],
+        };
+        for i in 0..VLANES {
+            let dx = cx[i] - f.ox;
+            let dy = cy[i] - f.oy;
+            let d2 = dx * dx + dy * dy;
+            let rr = cr[i] * cr[i];
+            let x = f.c * dx + f.s * dy;
+            let y = f.c * dy - f.s * dx;
+            let uc = atan2_approx(y, x) * self.inv_step + self.u0;
+            let half = atan2_approx(cr[i], (d2 - rr).sqrt()) * self.inv_step + self.margin_u;
+            v.inside[i] = d2 <= rr * 1.0001;
+            v.dmin[i] = d2.sqrt() - cr[i];
+            v.a[i] = uc - half;
+            v.b[i] = uc + half;
+        }
+        v
+    }
+
+    /// Whether run `i` of the lane seen as `v` cannot change the scan: its bounding
+    /// circle is beyond range, outside the field of view, or behind hits already found
+    /// on every ray it subtends (lists are sorted near to far, so this is common).
+    #[inline(always)]
+    fn hidden(&self, v: &RunViews, i: usize, out: &[f32]) -> bool {
+        if v.inside[i] {
             return false; // the sensor may be inside the circle
         }
-        let d = d2.sqrt();
-        let dmin = d - r.r;
+        let dmin = v.dmin[i];
         if dmin > self.cfg.max_range_m {
             return true;
         }
-        let x = f.c * dx + f.s * dy;
-        let y = f.c * dy - f.s * dx;
-        let uc = atan2_approx(y, x) * self.inv_step + self.u0;
-        let half = atan2_approx(r.r, (d2 - rr).sqrt()) * self.inv_step + self.margin_u;
         let last = (self.cfg.num_rays - 1) as f32;
-        let (a, b) = (uc - half, uc + half);
+        let (a, b) = (v.a[i], v.b[i]);
         for shift in self.shifts(a, b, last) {
             if let Some((k0, k1)) = ray_range(a + shift, b + shift, last) {
                 if any_above(&out[k0..=k1], dmin) {
