@@ -36,8 +36,10 @@ use std::f32::consts::{FRAC_PI_2, PI, TAU};
 /// Edge of the fine cells that decide where back-face culling is exact, meters.
 pub const FLAG_CELL_M: f32 = 0.1;
 
-/// Vertices processed per block of the sweep (stack scratch, no allocation).
-const BLOCK: usize = 64;
+/// Vertices processed per block of the sweep (stack scratch, no allocation): a
+/// multiple of [`VLANES`] that holds a whole run piece ([`PIECE_SEGMENTS`] + 1
+/// vertices) or an obstacle (5), so runs are never split.
+const BLOCK: usize = (PIECE_SEGMENTS + 1).div_ceil(VLANES) * VLANES;
 
 /// Upper bound on the error of [`atan2_approx`], radians (measured ~1e-6 rad).
 const ATAN_ERR_RAD: f32 = 1e-4;
@@ -791,20 +793,20 @@ fn push_runs(mask: &[bool], vx: &[f32], vy: &[f32], runs: &mut Vec<Run>) {
 }
 
 /// Whether any value of `v` exceeds `d`, a lane of 8 at a time (vectorizes,
-/// exits at the first lane that does).
+/// exits at the first lane that does); a ragged tail is read as the last 8 values.
 #[inline(always)]
 fn any_above(v: &[f32], d: f32) -> bool {
+    let lane = |c: &[f32]| c.iter().fold(false, |m, &x| m | (x > d));
+    if v.len() < 8 {
+        return lane(v);
+    }
     let mut chunks = v.chunks_exact(8);
     for c in &mut chunks {
-        let mut m = false;
-        for &x in c {
-            m |= x > d;
-        }
-        if m {
+        if lane(c) {
             return true;
         }
     }
-    chunks.remainder().iter().any(|&x| x > d)
+    !chunks.remainder().is_empty() && lane(&v[v.len() - 8..])
 }
 
 /// [`ray_range`] without branches, for whole lanes: `(k0, k1)`, empty when `k0 > k1`.
@@ -1196,6 +1198,23 @@ mod tests {
             lidar.scan(o, yaw, &car, &mut a);
             lidar.scan_portable(o, yaw, &car, &mut b);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+    }
+
+    #[test]
+    fn any_above_matches_a_plain_scan_for_every_length() {
+        let v: Vec<f32> = (0..40).map(|i| ((i * 7) % 11) as f32).collect();
+        for len in 1..=v.len() {
+            for start in 0..v.len() - len + 1 {
+                let w = &v[start..start + len];
+                for d in [-1.0, 3.5, 9.5, 10.0] {
+                    assert_eq!(
+                        any_above(w, d),
+                        w.iter().any(|&x| x > d),
+                        "{start} {len} {d}"
+                    );
+                }
+            }
         }
     }
 
