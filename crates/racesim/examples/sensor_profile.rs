@@ -7,6 +7,7 @@
 //! valgrind --tool=callgrind target/release/examples/sensor_profile lidar 2000
 //! target/release/examples/sensor_profile camera 2000 [track]
 //! target/release/examples/sensor_profile dump /tmp/sensors.bin   # then `cmp` two dumps
+//! target/release/examples/sensor_profile build [track]            # Lidar::new wall time
 //! ```
 use racesim::camera::Camera;
 use racesim::config::{CameraConfig, LidarConfig};
@@ -146,10 +147,37 @@ fn dump(path: &str) -> std::io::Result<()> {
     f.flush()
 }
 
+/// Wall time of `Lidar::new` (the per-track precomputation) on every shipped track, or on
+/// the track at `path` (a shipped name, `.toml`, centerline `.csv` or map `.yaml`).
+fn run_build(path: Option<&str>) {
+    let names: Vec<String> = match path {
+        Some(p) => vec![p.to_string()],
+        None => racesim::track::list_shipped()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+    };
+    for name in names {
+        let track = Track::load(&name).expect("track");
+        let t0 = Instant::now();
+        let lidar = Lidar::new(&track, LidarConfig::default()).expect("default lidar config");
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        black_box(&lidar);
+        println!(
+            "build {name}: {} segments, Lidar::new {ms:.1} ms",
+            track.segments().len()
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: sensor_profile (lidar|camera) N [track] | dump PATH";
+    let usage = "usage: sensor_profile (lidar|camera) N [track] | dump PATH | build [track]";
     let mode = args.get(1).map(String::as_str).unwrap_or("");
+    if mode == "build" {
+        run_build(args.get(2).map(String::as_str));
+        return;
+    }
     if mode == "dump" {
         let path = args.get(2).expect(usage);
         dump(path).expect("write dump");

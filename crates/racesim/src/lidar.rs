@@ -8,16 +8,23 @@
 //!
 //! **Algorithm (angular sweep over precomputed cell lists).** Built once per
 //! track: a uniform grid of `cell_m` cells, each listing, as runs of
-//! consecutive wall vertices, the wall segments within `max_range_m` of the
-//! cell; a second list drops the segments that face away from the whole cell
-//! (back faces can never be the first hit from a point on the drivable side).
-//! Per scan: every listed vertex is moved into the sensor frame once and given
-//! a ray coordinate `u` (a fast `atan2`, error far below a ray spacing); each
-//! segment then visits only the rays its endpoints subtend (widened by a ray,
-//! wrapped at +-180 deg, clipped to the field of view), running the exact
-//! perp-dot test of [`crate::geometry::ray_hit_from_sides`] with a min-update.
-//! Per-vertex side values are computed once per vertex and shared by both
-//! segments that meet there, so a ray through a vertex cannot slip through.
+//! consecutive wall vertices sorted near to far, the wall segments within
+//! `max_range_m` of the cell; a second list drops the segments that face away
+//! from the whole cell (back faces can never be the first hit from a point on
+//! the drivable side). Runs are cut into pieces of at most `PIECE_SEGMENTS` (32)
+//! segments, each with a bounding circle.
+//! Per scan, a lane of `VLANES` (8) runs at a time: every run's bounding circle is
+//! first seen from the sensor in one vectorized pass (distance, ray interval by a
+//! fast `atan2`, error far below a ray spacing); then, run by run, a run is
+//! skipped when every ray it subtends already hit nearer than its circle, else
+//! swept. The sweep of a run moves each vertex into the sensor frame once with
+//! its ray coordinate `u`, computes every segment's ray interval (endpoints'
+//! rays widened by one, wrapped at +-180 deg, clipped to the field of view), both
+//! passes branch-free over whole lanes so they vectorize, then runs the exact
+//! perp-dot test of [`crate::geometry::ray_hit_from_sides`] with a min-update over
+//! each interval, 8 rays at a time. Per-vertex side values are computed once per
+//! vertex and shared by both segments that meet there, so a ray through a vertex
+//! cannot slip through.
 //!
 //! **When culling is used.** Only where it is exact: the walls form closed
 //! chains that never cross, and the sensor lies in a fine cell (`FLAG_CELL_M`)
