@@ -8,16 +8,23 @@
 //!
 //! **Algorithm (angular sweep over precomputed cell lists).** Built once per
 //! track: a uniform grid of `cell_m` cells, each listing, as runs of
-//! consecutive wall vertices, the wall segments within `max_range_m` of the
-//! cell; a second list drops the segments that face away from the whole cell
-//! (back faces can never be the first hit from a point on the drivable side).
-//! Per scan: every listed vertex is moved into the sensor frame once and given
-//! a ray coordinate `u` (a fast `atan2`, error far below a ray spacing); each
-//! segment then visits only the rays its endpoints subtend (widened by a ray,
-//! wrapped at +-180 deg, clipped to the field of view), running the exact
-//! perp-dot test of [`crate::geometry::ray_hit_from_sides`] with a min-update.
-//! Per-vertex side values are computed once per vertex and shared by both
-//! segments that meet there, so a ray through a vertex cannot slip through.
+//! consecutive wall vertices sorted near to far, the wall segments within
+//! `max_range_m` of the cell; a second list drops the segments that face away
+//! from the whole cell (back faces can never be the first hit from a point on
+//! the drivable side). Runs are cut into pieces of at most `PIECE_SEGMENTS` (32)
+//! segments, each with a bounding circle.
+//! Per scan, a lane of `VLANES` (8) runs at a time: every run's bounding circle is
+//! first seen from the sensor in one vectorized pass (distance, ray interval by a
+//! fast `atan2`, error far below a ray spacing); then, run by run, a run is
+//! skipped when every ray it subtends already hit nearer than its circle, else
+//! swept. The sweep of a run moves each vertex into the sensor frame once with
+//! its ray coordinate `u`, computes every segment's ray interval (endpoints'
+//! rays widened by one, wrapped at +-180 deg, clipped to the field of view), both
+//! passes branch-free over whole lanes so they vectorize, then runs the exact
+//! perp-dot test of [`crate::geometry::ray_hit_from_sides`] with a min-update over
+//! each interval, 8 rays at a time. Per-vertex side values are computed once per
+//! vertex and shared by both segments that meet there, so a ray through a vertex
+//! cannot slip through.
 //!
 //! **When culling is used.** Only where it is exact: the walls form closed
 //! chains that never cross, and the sensor lies in a fine cell (`FLAG_CELL_M`)
@@ -36,8 +43,10 @@ use std::f32::consts::{FRAC_PI_2, PI, TAU};
 /// Edge of the fine cells that decide where back-face culling is exact, meters.
 pub const FLAG_CELL_M: f32 = 0.1;
 
-/// Vertices processed per block of the sweep (stack scratch, no allocation).
-const BLOCK: usize = 64;
+/// Vertices processed per block of the sweep (stack scratch, no allocation): a
+/// multiple of [`VLANES`] that holds a whole run piece ([`PIECE_SEGMENTS`] + 1
+/// vertices) or an obstacle (5), so runs are never split.
+const BLOCK: usize = (PIECE_SEGMENTS + 1).div_ceil(VLANES) * VLANES;
 
 /// Upper bound on the error of [`atan2_approx`], radians (measured ~1e-6 rad).
 const ATAN_ERR_RAD: f32 = 1e-4;
@@ -152,6 +161,15 @@ impl GridGeom {
         ];
         ([lo[0] + 0.5 * c, lo[1] + 0.5 * c], lo)
     }
+}
+
+/// A lane of runs' bounding circles seen from the sensor: whether the sensor may
+/// be inside each, its nearest distance (meters) and its widened ray interval `[a, b]`.
+struct RunViews {
+    inside: [bool; VLANES],
+    dmin: [f32; VLANES],
+    a: [f32; VLANES],
+    b: [f32; VLANES],
 }
 
 /// Per-scan sensor frame: origin, rotation into the frame.
@@ -379,12 +397,17 @@ impl Lidar {
             c: yaw.cos(),
             s: yaw.sin(),
         };
-        for r in self.runs_for(origin) {
-            if self.hidden(r, frame, out) {
-                continue;
+        for runs in self.runs_for(origin).chunks(VLANES) {
+            // The view of every run of the lane up front (vectorized), the
+            // occlusion test against the scan so far just before each sweep.
+            let views = self.run_views(runs, frame);
+            for (i, r) in runs.iter().enumerate() {
+                if self.hidden(&views, i, out) {
+                    continue;
+                }
+                let (a, n) = (r.start as usize, (r.end - r.start) as usize + 1);
+                self.sweep_chain(&self.vx[a..], &self.vy[a..], n, frame, out);
             }
-            let (a, n) = (r.start as usize, (r.end - r.start) as usize + 1);
-            self.sweep_chain(&self.vx[a..], &self.vy[a..], n, frame, out);
         }
         for obb in others {
             let d = obb.center - origin;
@@ -463,29 +486,54 @@ impl Lidar {
         }
     }
 
-    /// Whether run `r` cannot change the scan: its bounding circle is beyond
-    /// range, outside the field of view, or behind hits already found on every
-    /// ray it subtends (lists are sorted near to far, so this is common).
+    /// How each of up to [`VLANES`] runs appears from the sensor (a whole lane
+    /// at a time, so it vectorizes; lanes past `runs.len()` repeat the first run).
     #[inline(always)]
-    fn hidden(&self, r: &Run, f: Frame, out: &[f32]) -> bool {
-        let dx = r.cx - f.ox;
-        let dy = r.cy - f.oy;
-        let d2 = dx * dx + dy * dy;
-        let rr = r.r * r.r;
-        if d2 <= rr * 1.0001 {
+    fn run_views(&self, runs: &[Run], f: Frame) -> RunViews {
+        let mut cx = [0.0f32; VLANES];
+        let mut cy = [0.0f32; VLANES];
+        let mut cr = [0.0f32; VLANES];
+        for i in 0..VLANES {
+            let r = runs.get(i).unwrap_or(&runs[0]);
+            (cx[i], cy[i], cr[i]) = (r.cx, r.cy, r.r);
+        }
+        let mut v = RunViews {
+            inside: [false; VLANES],
+            dmin: [0.0; VLANES],
+            a: [0.0; VLANES],
+            b: [0.0; VLANES],
+        };
+        for i in 0..VLANES {
+            let dx = cx[i] - f.ox;
+            let dy = cy[i] - f.oy;
+            let d2 = dx * dx + dy * dy;
+            let rr = cr[i] * cr[i];
+            let x = f.c * dx + f.s * dy;
+            let y = f.c * dy - f.s * dx;
+            let uc = atan2_approx(y, x) * self.inv_step + self.u0;
+            let half = atan2_approx(cr[i], (d2 - rr).sqrt()) * self.inv_step + self.margin_u;
+            v.inside[i] = d2 <= rr * 1.0001;
+            v.dmin[i] = d2.sqrt() - cr[i];
+            v.a[i] = uc - half;
+            v.b[i] = uc + half;
+        }
+        v
+    }
+
+    /// Whether run `i` of the lane seen as `v` cannot change the scan: its bounding
+    /// circle is beyond range, outside the field of view, or behind hits already found
+    /// on every ray it subtends (lists are sorted near to far, so this is common).
+    #[inline(always)]
+    fn hidden(&self, v: &RunViews, i: usize, out: &[f32]) -> bool {
+        if v.inside[i] {
             return false; // the sensor may be inside the circle
         }
-        let d = d2.sqrt();
-        let dmin = d - r.r;
+        let dmin = v.dmin[i];
         if dmin > self.cfg.max_range_m {
             return true;
         }
-        let x = f.c * dx + f.s * dy;
-        let y = f.c * dy - f.s * dx;
-        let uc = atan2_approx(y, x) * self.inv_step + self.u0;
-        let half = atan2_approx(r.r, (d2 - rr).sqrt()) * self.inv_step + self.margin_u;
         let last = (self.cfg.num_rays - 1) as f32;
-        let (a, b) = (uc - half, uc + half);
+        let (a, b) = (v.a[i], v.b[i]);
         for shift in self.shifts(a, b, last) {
             if let Some((k0, k1)) = ray_range(a + shift, b + shift, last) {
                 if any_above(&out[k0..=k1], dmin) {
@@ -557,29 +605,38 @@ impl Lidar {
         let mut wrap = [false; BLOCK];
         for g in 0..groups {
             let o = g * VLANES;
-            for i in o..o + VLANES {
-                let (px, py, qx, qy) = (lx[i], ly[i], lx[i + 1], ly[i + 1]);
-                let cr = px * qy - py * qx;
-                let (ex, ey) = (qx - px, qy - py);
+            // Whole lanes, no bounds checks and selects only, so the pass vectorizes.
+            let px: &[f32; VLANES] = lx[o..o + VLANES].try_into().expect("lane");
+            let py: &[f32; VLANES] = ly[o..o + VLANES].try_into().expect("lane");
+            let pu: &[f32; VLANES] = lu[o..o + VLANES].try_into().expect("lane");
+            let qx: &[f32; VLANES] = lx[o + 1..o + 1 + VLANES].try_into().expect("lane");
+            let qy: &[f32; VLANES] = ly[o + 1..o + 1 + VLANES].try_into().expect("lane");
+            let qu: &[f32; VLANES] = lu[o + 1..o + 1 + VLANES].try_into().expect("lane");
+            let gk0: &mut [i32; VLANES] = (&mut k0[o..o + VLANES]).try_into().expect("lane");
+            let gk1: &mut [i32; VLANES] = (&mut k1[o..o + VLANES]).try_into().expect("lane");
+            let gua: &mut [f32; VLANES] = (&mut ua[o..o + VLANES]).try_into().expect("lane");
+            let gub: &mut [f32; VLANES] = (&mut ub[o..o + VLANES]).try_into().expect("lane");
+            let gwrap: &mut [bool; VLANES] = (&mut wrap[o..o + VLANES]).try_into().expect("lane");
+            for i in 0..VLANES {
+                let cr = px[i] * qy[i] - py[i] * qx[i];
+                let (ex, ey) = (qx[i] - px[i], qy[i] - py[i]);
                 // Distance from the sensor to the segment's line exceeds the range.
                 let far = cr * cr > max_r2 * (ex * ex + ey * ey);
-                // On the segment's line (cr == 0): every ray (rare, exact).
-                let (lo, span) = if cr > 0.0 {
-                    (lu[i], lu[i + 1] - lu[i])
-                } else if cr < 0.0 {
-                    (lu[i + 1], lu[i] - lu[i + 1])
-                } else {
-                    (0.0, period)
-                };
+                // Counter-clockwise from `lo` to `hi`; on the segment's line
+                // (cr == 0): every ray (rare, exact).
+                let (pos, neg) = (cr > 0.0, cr < 0.0);
+                let lo = select(pos, pu[i], select(neg, qu[i], 0.0));
+                let hi = select(pos, qu[i], pu[i]);
+                let span = select(pos | neg, hi - lo, period);
                 let span = if span < 0.0 { span + period } else { span };
                 let a = lo - self.margin_u;
                 let b = lo + span + self.margin_u;
                 let (r0, r1) = ray_range_lane(a, b, last);
-                k0[i] = r0;
-                k1[i] = if far { -1 } else { r1 };
-                ua[i] = a;
-                ub[i] = b;
-                wrap[i] = !far & ((b >= period) | (a + period <= last));
+                gk0[i] = r0;
+                gk1[i] = if far { -1 } else { r1 };
+                gua[i] = a;
+                gub[i] = b;
+                gwrap[i] = !far & ((b >= period) | (a + period <= last));
             }
         }
         for i in 0..m - 1 {
@@ -743,20 +800,20 @@ fn push_runs(mask: &[bool], vx: &[f32], vy: &[f32], runs: &mut Vec<Run>) {
 }
 
 /// Whether any value of `v` exceeds `d`, a lane of 8 at a time (vectorizes,
-/// exits at the first lane that does).
+/// exits at the first lane that does); a ragged tail is read as the last 8 values.
 #[inline(always)]
 fn any_above(v: &[f32], d: f32) -> bool {
+    let lane = |c: &[f32]| c.iter().fold(false, |m, &x| m | (x > d));
+    if v.len() < 8 {
+        return lane(v);
+    }
     let mut chunks = v.chunks_exact(8);
     for c in &mut chunks {
-        let mut m = false;
-        for &x in c {
-            m |= x > d;
-        }
-        if m {
+        if lane(c) {
             return true;
         }
     }
-    chunks.remainder().iter().any(|&x| x > d)
+    !chunks.remainder().is_empty() && lane(&v[v.len() - 8..])
 }
 
 /// [`ray_range`] without branches, for whole lanes: `(k0, k1)`, empty when `k0 > k1`.
@@ -818,6 +875,14 @@ fn hit_rays(seg: [f32; 4], k0: usize, k1: usize, dx: &[f32], dy: &[f32], out: &m
         }
         k = (k + LANES).min(k1 + 1 - LANES).min(n - LANES);
     }
+}
+
+/// `if c { a } else { b }` by bit masks: keeps the choice between two loaded
+/// values a data select, so whole lanes of it vectorize.
+#[inline(always)]
+fn select(c: bool, a: f32, b: f32) -> f32 {
+    let m = (c as u32).wrapping_neg();
+    f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
 }
 
 /// Vertices (and segments) per lane of the sweep's first two passes.
@@ -1140,6 +1205,23 @@ mod tests {
             lidar.scan(o, yaw, &car, &mut a);
             lidar.scan_portable(o, yaw, &car, &mut b);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+    }
+
+    #[test]
+    fn any_above_matches_a_plain_scan_for_every_length() {
+        let v: Vec<f32> = (0..40).map(|i| ((i * 7) % 11) as f32).collect();
+        for len in 1..=v.len() {
+            for start in 0..v.len() - len + 1 {
+                let w = &v[start..start + len];
+                for d in [-1.0, 3.5, 9.5, 10.0] {
+                    assert_eq!(
+                        any_above(w, d),
+                        w.iter().any(|&x| x > d),
+                        "{start} {len} {d}"
+                    );
+                }
+            }
         }
     }
 
