@@ -308,3 +308,21 @@ def test_driver_actions_reject_unknown_drivers():
         env.driver_actions("autopilot")
     with pytest.raises(ValueError, match="follow-the-gap needs a LiDAR"):
         env.driver_actions("follow-the-gap")
+
+
+def test_contact_mode_bumps_instead_of_ending_the_episode():
+    """collision="contact": the car hits the wall, is penalized, stays on the track, goes on."""
+    env = RaceVectorEnv(2, sensors=("state",), collision="contact", seed=5, **FAST)
+    env.reset(seed=5)
+    center = env.track.centerline  # (M, 2)
+    half_width = env.track.widths.max()  # meters from the centerline to a wall
+    hits, penalized = 0, 0
+    for _ in range(300):
+        _, reward, term, trunc, info = env.step(crash_actions(2))
+        assert not term.any(), "contact never terminates"
+        hits += int(info["collision"].sum())
+        penalized += int((reward[info["collision"]] < 0.5).sum())
+        xy = env.car_states()[:, 0, :2]  # (2, 2) rear axles
+        off = np.linalg.norm(xy[:, None, :] - center[None], axis=-1).min(1)  # (2,)
+        assert np.all(off < half_width), "the car stays between the walls"
+    assert hits > 0 and penalized == hits

@@ -70,9 +70,11 @@ class RaceVectorEnv(VectorEnv):
         autoreset_mode: Gymnasium's NEXT_STEP (default), SAME_STEP or DISABLED.
         copy: return copies of the observation arrays (default). With `copy=False` the
             arrays returned are the simulator's own buffers, overwritten by the next step.
-        num_obstacles, opponents, opponent_gap_m, start ("grid"/"random"), collision
-            ("terminate"/"contact"), lidar (dict of num_rays, fov_deg, max_range_m, noise_std_m):
-            scenario and sensor options.
+        num_obstacles, opponents, opponent_gap_m, start ("grid"/"random"), lidar (dict of
+            num_rays, fov_deg, max_range_m, noise_std_m): scenario and sensor options.
+        collision: "terminate" (the paper's rule: an ego collision ends the episode) or
+            "contact" (rapier2d resolves the contact: cars bump off walls, obstacles and each
+            other and lose speed; the collision penalty applies and the episode goes on).
         normalized_actions: expose the action space as Box([-1, -1], [1, 1]) (the symmetric
             space RL libraries and Gymnasium's checker recommend), mapped affinely onto the
             paper's motor range [0.005, 1]; steering is unchanged. Default: the paper's box.

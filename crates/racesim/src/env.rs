@@ -11,6 +11,7 @@ use crate::collision::car_contacts;
 use crate::config::{
     CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, VehicleParams, DT_S,
 };
+use crate::contact::{tolerant_footprint, ContactSlot};
 use crate::drivers::{Driver, DriverInput};
 use crate::error::SimError;
 use crate::geometry::Obb;
@@ -40,9 +41,9 @@ pub struct Sensors {
 pub enum CollisionMode {
     /// The seed paper's rule: an ego collision terminates the episode.
     Terminate,
-    /// Contact: the car is stopped where it was before the colliding physics step
-    /// (it loses its speed instead of passing through); the collision penalty still
-    /// applies and the episode continues.
+    /// Contact: rapier2d resolves the contact (see [`crate::contact`]): the car bumps off the
+    /// wall, obstacle or other car and loses speed instead of passing through; the collision
+    /// penalty still applies and the episode continues.
     Contact,
 }
 
@@ -338,6 +339,7 @@ pub struct Env {
     scratch_bodies: Vec<Obb>,
     scratch_colored: Vec<(Obb, [u8; 3])>,
     scratch_scan: Vec<f32>,
+    contact: ContactSlot,
 }
 
 impl Env {
@@ -367,6 +369,7 @@ impl Env {
             scratch_bodies: Vec::new(),
             scratch_colored: Vec::new(),
             scratch_scan: vec![0.0; world.cfg.lidar.num_rays],
+            contact: ContactSlot::default(),
         };
         env.reset(world, None)?;
         Ok(env)
@@ -408,6 +411,7 @@ impl Env {
         )?;
         self.cars = placement.cars;
         self.obstacles = placement.obstacles;
+        self.contact.reset(&self.obstacles);
         self.crashed = vec![false; self.cars.len()];
         self.progress = self
             .cars
@@ -502,22 +506,20 @@ impl Env {
             for i in 0..n {
                 footprints[i] = self.cars[i].footprint(&cfg.vehicle);
             }
+            let mut touched = [false; 16];
             for i in 0..n {
-                let contact = car_contacts(track, &footprints[..n], i, &self.obstacles);
-                if contact.any() {
+                if car_contacts(track, &footprints[..n], i, &self.obstacles).any() {
+                    touched[i] = true;
                     if i == 0 {
                         self.collided = true;
                     }
-                    match cfg.collision {
-                        CollisionMode::Terminate => self.crashed[i] = true,
-                        CollisionMode::Contact => {
-                            self.cars[i] = CarState {
-                                speed: 0.0,
-                                ..before[i]
-                            };
-                        }
+                    if cfg.collision == CollisionMode::Terminate {
+                        self.crashed[i] = true;
                     }
                 }
+            }
+            if cfg.collision == CollisionMode::Contact && touched[..n].contains(&true) {
+                self.resolve_contacts(world, &before[..n], &touched[..n]);
             }
             for i in 0..n {
                 let car = &self.cars[i];
@@ -552,6 +554,46 @@ impl Env {
         self.prev_steer = ego.steer;
         self.episode_return += out.reward as f64;
         out
+    }
+
+    /// Contact mode: rapier resolves this physics step's moves from `before` (see
+    /// [`crate::contact`]). A car whose resolved pose still overlaps something it was clear of
+    /// before the step falls back to its pose before the step, stopped.
+    fn resolve_contacts(&mut self, world: &World, before: &[CarState], touched: &[bool]) {
+        let n = self.cars.len();
+        let vehicle = &world.cfg.vehicle;
+        let track = &*world.track;
+        self.contact
+            .get(track, vehicle, n, &self.obstacles)
+            .resolve(before, &mut self.cars, touched);
+        let was: Vec<Obb> = before
+            .iter()
+            .map(|c| tolerant_footprint(c, vehicle))
+            .collect();
+        for _ in 0..n {
+            let now: Vec<Obb> = self
+                .cars
+                .iter()
+                .map(|c| tolerant_footprint(c, vehicle))
+                .collect();
+            let mut changed = false;
+            for i in 0..n {
+                let stopped = CarState {
+                    speed: 0.0,
+                    ..before[i]
+                };
+                if self.cars[i] != stopped
+                    && car_contacts(track, &now, i, &self.obstacles).any()
+                    && !car_contacts(track, &was, i, &self.obstacles).any()
+                {
+                    self.cars[i] = stopped;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
     }
 
     /// The command `driver` gives car `i` now (computing that car's LiDAR scan if it needs one);

@@ -11,6 +11,7 @@ pub mod batch;
 pub mod camera;
 pub mod collision;
 pub mod config;
+pub mod contact;
 pub mod drivers;
 pub mod env;
 pub mod error;
