@@ -18,7 +18,7 @@ $(UV):
 # The virtualenv with every Python dependency (uv links them from its cache: fast after the first time).
 $(VENV)/.deps: pyproject.toml | $(UV)
 	test -x $(PY) || $(UV) venv --quiet --python python3 $(VENV)
-	$(UV) pip install --quiet --python $(PY) -r pyproject.toml --extra train --extra dev
+	$(UV) pip install --quiet --python $(PY) -r pyproject.toml --extra train --extra dev --extra sweep
 	touch $@
 
 setup: $(VENV)/.deps
