@@ -19,7 +19,7 @@
 //! skipped when every ray it subtends already hit nearer than its circle, else
 //! swept. The sweep of a run moves each vertex into the sensor frame once with
 //! its ray coordinate `u`, computes every segment's ray interval (endpoints'
-//! rays widened by one, wrapped at +-180 deg, clipped to the field of view), both
+//! rays widened by a provable error bound of ~0.05 ray, wrapped at +-180 deg, clipped to the field of view), both
 //! passes branch-free over whole lanes so they vectorize, then runs the exact
 //! perp-dot test of [`crate::geometry::ray_hit_from_sides`] with a min-update over
 //! each interval, 8 rays at a time. Per-vertex side values are computed once per
@@ -50,6 +50,28 @@ const BLOCK: usize = (PIECE_SEGMENTS + 1).div_ceil(VLANES) * VLANES;
 
 /// Upper bound on the error of [`atan2_approx`], radians (measured ~1e-6 rad).
 const ATAN_ERR_RAD: f32 = 1e-4;
+
+/// Widening of every ray interval (segment or run), in ray units, for `num_rays`
+/// rays `inv_step` rays per radian apart and one turn = `period_u` rays.
+///
+/// Why it never drops a ray the exact test could hit: [`hit_one`] reports a hit
+/// only when the f32 side values `sa`, `sb` of the two endpoints are not of the
+/// same strict sign. A sign computed in f32 differs from the exact sign of the
+/// rounded inputs only when the angle between the ray and the endpoint is below
+/// ~2^-22 rad, and the ray's f32 direction is within ~1e-7 rad of
+/// `ray_angle(k)`, itself within a few f32 ulps of pi (~1e-6 rad) of the exact
+/// `k * step - fov / 2`: together far below `ANGLE_SLACK_RAD`. So a hit ray lies
+/// in the endpoints' exact angular interval widened by that slack on each side.
+/// Each endpoint's ray coordinate `u` is off by at most `ATAN_ERR_RAD` (the fast
+/// `atan2`) times `inv_step`, plus the f32 rounding of a handful of operations on
+/// values below `period_u + num_rays`, each at most 2^-24 of it relative:
+/// `U_SLACK_REL` covers that with two orders of magnitude to spare.
+/// For 1080 rays over 270 deg this is ~0.05 rays (was a full ray).
+fn margin_rays(num_rays: usize, inv_step: f32, period_u: f32) -> f32 {
+    const ANGLE_SLACK_RAD: f32 = 1e-5;
+    const U_SLACK_REL: f32 = 1e-5;
+    (ATAN_ERR_RAD + ANGLE_SLACK_RAD) * inv_step + U_SLACK_REL * (period_u + num_rays as f32)
+}
 
 /// Build options of [`Lidar`]; every choice gives the same exact scan, only speed differs.
 #[derive(Clone, Debug, PartialEq)]
@@ -318,7 +340,7 @@ impl Lidar {
             inv_step,
             u0,
             period_u: TAU * inv_step,
-            margin_u: 1.0 + ATAN_ERR_RAD * inv_step,
+            margin_u: margin_rays(n, inv_step, TAU * inv_step),
             vx,
             vy,
             all_runs,
