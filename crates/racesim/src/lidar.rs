@@ -878,6 +878,8 @@ fn ray_range(a: f32, b: f32, last: f32) -> Option<(usize, usize)> {
 fn hit_rays(seg: [f32; 4], k0: usize, k1: usize, dx: &[f32], dy: &[f32], out: &mut [f32]) {
     let [px, py, qx, qy] = seg;
     let n = out.len();
+    // All three of length `n`, so one bounds check per lane covers them.
+    let (dx, dy) = (&dx[..n], &dy[..n]);
     if n < LANES {
         for k in k0..=k1 {
             out[k] = hit_one(px, py, qx, qy, dx[k], dy[k], out[k]);
@@ -889,14 +891,19 @@ fn hit_rays(seg: [f32; 4], k0: usize, k1: usize, dx: &[f32], dy: &[f32], out: &m
         let x: &[f32; LANES] = dx[k..k + LANES].try_into().expect("lane");
         let y: &[f32; LANES] = dy[k..k + LANES].try_into().expect("lane");
         let o: &mut [f32; LANES] = (&mut out[k..k + LANES]).try_into().expect("lane");
-        for i in 0..LANES {
-            o[i] = hit_one(px, py, qx, qy, x[i], y[i], o[i]);
-        }
+        *o = hit_lane(seg, *x, *y, *o);
         if k + LANES > k1 {
             break;
         }
         k = (k + LANES).min(k1 + 1 - LANES).min(n - LANES);
     }
+}
+
+/// [`hit_one`] over one lane of rays, by value (kept straight-line so it vectorizes).
+#[inline(always)]
+fn hit_lane(seg: [f32; 4], x: [f32; LANES], y: [f32; LANES], o: [f32; LANES]) -> [f32; LANES] {
+    let [px, py, qx, qy] = seg;
+    std::array::from_fn(|i| hit_one(px, py, qx, qy, x[i], y[i], o[i]))
 }
 
 /// `if c { a } else { b }` by bit masks: keeps the choice between two loaded
