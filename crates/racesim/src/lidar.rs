@@ -43,6 +43,11 @@ use std::f32::consts::{FRAC_PI_2, PI, TAU};
 /// Edge of the fine cells that decide where back-face culling is exact, meters.
 pub const FLAG_CELL_M: f32 = 0.1;
 
+thread_local! {
+    /// Per-thread range buffer of [`Lidar::scan`].
+    static SCAN_SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// Vertices processed per block of the sweep (stack scratch, no allocation): a
 /// multiple of [`VLANES`] that holds a whole run piece ([`PIECE_SEGMENTS`] + 1
 /// vertices) or an obstacle (5), so runs are never split.
@@ -388,13 +393,22 @@ impl Lidar {
     /// `cfg.num_rays` ranges (meters, at most `max_range_m`) into `out`.
     /// A non-finite pose reports `max_range_m` on every ray.
     pub fn scan(&self, origin: Vector, yaw: f32, others: &[Obb], out: &mut [f32]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { self.scan_avx2(origin, yaw, others, out) };
-            return;
-        }
-        self.scan_portable(origin, yaw, others, out);
+        // The sweep updates the ranges in angular order segment by segment: it runs on a
+        // per-thread scratch that stays in cache, and `out` (often cold: one of many envs'
+        // rows) is written once, sequentially.
+        SCAN_SCRATCH.with(|scratch| {
+            let mut scratch = scratch.borrow_mut();
+            scratch.resize(out.len(), 0.0);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.scan_avx2(origin, yaw, others, &mut scratch) };
+                out.copy_from_slice(&scratch);
+                return;
+            }
+            self.scan_portable(origin, yaw, others, &mut scratch);
+            out.copy_from_slice(&scratch);
+        });
     }
 
     /// [`Lidar::scan`] compiled for AVX2 (same IEEE operations, no FMA: same results).
