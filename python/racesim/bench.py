@@ -4,7 +4,9 @@ Configs (each for num_envs 1, 16, 64, 256 by default):
 - `lidar`: one car, action_repeat 1, 1080 rays.
 - `multimodal`: action_repeat 4, LiDAR + 64x64 camera, ego + 5 static obstacles.
 - `head_to_head`: action_repeat 4, LiDAR, ego + a waypoint-follower opponent.
-Env-steps/s counts agent steps of all environments (num_envs * steps / seconds).
+Env-steps/s counts agent steps of all environments (num_envs * steps / seconds). Every env
+holds the action the Rust bench (`cargo bench -p racesim --bench sim`) gives it, so the two
+numbers differ only by the Python layer.
 """
 
 from __future__ import annotations
@@ -29,10 +31,11 @@ def measure(config: str, num_envs: int, seconds: float, track: str, copy: bool) 
     """Median env-steps/s over a few timed windows of about `seconds` in total."""
     env = RaceVectorEnv(num_envs, track=track, seed=0, copy=copy, **CONFIGS[config])
     env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = np.stack(
-        [rng.uniform(0.3, 1.0, num_envs), rng.uniform(-0.3, 0.3, num_envs)], axis=1
-    ).astype(np.float32)
+    # The Rust bench's actions (crates/racesim/benches/sim.rs), so the two measure one workload.
+    i = np.arange(num_envs)
+    actions = np.stack([0.4 + 0.5 * ((i * 37) % 11) / 11.0, np.full(num_envs, 0.1)], axis=1).astype(
+        np.float32
+    )
     for _ in range(3):
         env.step(actions)
     rates = []
