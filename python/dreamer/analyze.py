@@ -33,13 +33,14 @@ import json
 import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dreamer.fileio import atomic_write, atomic_write_text
 from dreamer.rollout import DRIVER_SENSORS, DRIVERS, AgentController
 
 LIDAR_RANGE_M = 15.0
@@ -755,27 +756,9 @@ def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> None:
 
 
 # -- output ---------------------------------------------------------------------------------------
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """Create parent dirs, write through `write(tmp)` and move the temp file into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def write_text(path: Path, text: str) -> None:
-    """Atomically write a text file."""
-    _atomic(path, lambda tmp: tmp.write_text(text))
-
-
 def _save_figure(fig, path: Path) -> None:
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
-    _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=FIG_DPI))
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=FIG_DPI))
 
 
 # -- command line ---------------------------------------------------------------------------------
@@ -869,7 +852,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.command == "curves":
         plot_curves(curves, args.out)
         if args.json:
-            write_text(args.json, json.dumps(curves, indent=2) + "\n")
+            atomic_write_text(args.json, json.dumps(curves, indent=2) + "\n")
         for label, v in curves["variants"].items():
             last = next((m for m in reversed(v["mean"]) if m is not None), None)
             print(f"{label}: {len(v['runs'])} run(s), last binned mean {args.metric} {last}")
@@ -882,9 +865,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         table = reconstruction_markdown(result)
         print(table, end="")
         if args.out:
-            write_text(args.out, json.dumps(result, indent=2) + "\n")
+            atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")
         if args.markdown:
-            write_text(args.markdown, table)
+            atomic_write_text(args.markdown, table)
         return result
     name, run = agents[0]
     if args.command == "latent-map":

@@ -28,6 +28,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from dreamer.fileio import atomic_write_text
+
 SCENARIOS = ("single", "obstacles", "head_to_head")
 """Scenarios `--scenario` accepts (racesim's)."""
 
@@ -118,13 +120,6 @@ def parse_named(value: str) -> tuple[str, str]:
         return name, path
     path = Path(value)
     return (path.parent.name if path.suffix == ".pt" else path.name) or value, value
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def make_controllers(args: argparse.Namespace) -> list:
@@ -279,9 +274,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     text = markdown(results)
     print(text)
     if args.out is not None:
-        _atomic_write(args.out, json.dumps(results, indent=2) + "\n")
+        atomic_write_text(args.out, json.dumps(results, indent=2) + "\n")
     if args.markdown is not None:
-        _atomic_write(args.markdown, text)
+        atomic_write_text(args.markdown, text)
     return results
 
 

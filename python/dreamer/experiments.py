@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import subprocess
 import sys
@@ -41,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from dreamer.config import AGENTS
+from dreamer.fileio import atomic_write_text
 
 
 @dataclass(frozen=True)
@@ -266,9 +266,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
     results = json.loads(out.read_text())
     summary = aggregate(results, trials)
     text = results_markdown(results, summary, study.eval_scenario == "head_to_head")
-    tmp = root / f"results.md.tmp{os.getpid()}"
-    tmp.write_text(text)
-    os.replace(tmp, root / "results.md")
+    atomic_write_text(root / "results.md", text)
     print(text)
     return summary
 

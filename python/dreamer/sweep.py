@@ -117,6 +117,7 @@ from dreamer.experiments import (
     train_command,
     trial_steps,
 )
+from dreamer.fileio import atomic_write_text
 from dreamer.rollout import DRIVERS
 
 DEFAULT_DRIVERS = ("waypoint-follower", "follow-the-gap")
@@ -542,13 +543,6 @@ def check_train_flags(sweep: Sweep, trials: list[SweepTrial], device: list[str])
 
 
 # -- files ----------------------------------------------------------------------------------------
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _read_json(path: Path) -> dict[str, Any] | None:
     try:
         return json.loads(path.read_text())
@@ -564,7 +558,7 @@ def write_sweep(sweep_dir: Path, sweep: Sweep, trials: list[SweepTrial]) -> None
         "settings": sweep.to_dict(),
         "trials": [dataclasses.asdict(t) for t in trials],
     }
-    _atomic_write(sweep_dir / "sweep.json", json.dumps(doc, indent=2) + "\n")
+    atomic_write_text(sweep_dir / "sweep.json", json.dumps(doc, indent=2) + "\n")
 
 
 def read_sweep(sweep_dir: Path) -> tuple[Sweep, list[SweepTrial]]:
@@ -620,7 +614,7 @@ def _stop_previous(status: dict[str, Any] | None, logdir: Path) -> None:
 
 
 def _set_status(logdir: Path, **status: Any) -> None:
-    _atomic_write(logdir / STATUS_FILE, json.dumps({**status, "time": time.time()}) + "\n")
+    atomic_write_text(logdir / STATUS_FILE, json.dumps({**status, "time": time.time()}) + "\n")
 
 
 def _spawn(cmd: list[str], log) -> subprocess.Popen:
@@ -967,12 +961,12 @@ def finalize(sweep_dir: Path, sweep: Sweep, trials: list[SweepTrial]) -> dict[st
     if merged is None:
         print("no evaluation to aggregate")
         return None
-    _atomic_write(sweep_dir / "evaluation.json", json.dumps(merged, indent=2) + "\n")
+    atomic_write_text(sweep_dir / "evaluation.json", json.dumps(merged, indent=2) + "\n")
     members = [_Member(t.variant, t.name) for t in trials if t.name in merged["agents"]]
     summary = aggregate(merged, members)
-    _atomic_write(sweep_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(sweep_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     text = results_markdown(merged, summary, sweep.eval_scenario == "head_to_head")
-    _atomic_write(sweep_dir / "results.md", text)
+    atomic_write_text(sweep_dir / "results.md", text)
     print(text)
     print(f"wrote {sweep_dir}/evaluation.json, summary.json, results.md and curves.png")
     return summary

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from dreamer.config import DECODED_TARGETS, ENCODED_SENSORS, Config, parse_config
+from dreamer.fileio import atomic_write_text
 
 
 def configure_threads(cfg: Config) -> None:
@@ -81,12 +82,6 @@ class EpisodeBuilder:
     def finish(self) -> dict[str, np.ndarray]:
         """The episode as stacked arrays."""
         return {k: np.stack(v) for k, v in self.data.items()}
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def lap_time(info: dict[str, Any], i: int) -> float:
@@ -158,7 +153,7 @@ def train(cfg: Config) -> dict[str, Any]:
     if not cfg.resume and (ckpt_path.exists() or any((logdir / "replay").glob("*.npz"))):
         raise ValueError(f"logdir {logdir} already holds a run; pass --resume or pick another")
     device = resolve_device(cfg.device)
-    _atomic_write_text(logdir / "config.json", cfg.to_json())
+    atomic_write_text(logdir / "config.json", cfg.to_json())
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     repeat = cfg.resolved_action_repeat()
