@@ -3,26 +3,56 @@
 #   make test    set up, then run every test (cargo test --workspace + pytest)
 #   make bench   set up, then run the simulator and agent benchmarks
 #   make lint    cargo fmt --check, cargo clippy -D warnings, ruff
+#   make lock    re-resolve uv.lock to the newest versions pyproject.toml allows
+#
+# Nothing here relies on a tool found on PATH except cargo and python3 (>= 3.11): uv is
+# bootstrapped into .tools/ (a venv this Makefile owns, so PEP 668 and `pip --user` never
+# matter), the Python dependencies are installed from the lock (uv.lock) into .venv, and the
+# extension is built by the maturin installed there. Every tool is called by its path.
 SHELL := /bin/bash
+PYTHON ?= python3
 VENV ?= .venv
+TOOLS ?= .tools
+UV_VERSION ?= 0.13.15
 PY := $(VENV)/bin/python
-UV ?= $(shell command -v uv 2>/dev/null || echo "$(HOME)/.local/bin/uv")
-# Extra arguments for the training job, e.g. make train ARGS="--agent lidar --steps 100000".
+UV := $(TOOLS)/bin/uv
+# uv must never fetch an interpreter of its own: the venv uses the python3 this Makefile was given.
+export UV_PYTHON_DOWNLOADS := never
+# Every extra: the tests exercise all of them (see pyproject.toml for what each one is for).
+EXTRAS := --extra train --extra video --extra sb3 --extra sweep --extra dev
+# Extra arguments for the training job, e.g. make train ARGS="--agent lidar --minutes 30".
 ARGS ?=
+# The extension is rebuilt when any of these change (and only then).
+RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml Cargo.lock
 
-.PHONY: setup train test test-rust test-python bench lint clean
+.PHONY: setup train test test-rust test-python bench lint lock clean
 
+# uv, in a venv of our own. Falls back to `pip install --target` for a python3 without ensurepip.
 $(UV):
-	python3 -m pip install --user --quiet --disable-pip-version-check uv
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
+		{ echo "racesim needs Python >= 3.11; $(PYTHON) is $$($(PYTHON) --version)" >&2; exit 1; }
+	@if $(PYTHON) -m venv $(TOOLS) 2>/dev/null; then \
+		$(TOOLS)/bin/python -m pip install --quiet --disable-pip-version-check "uv==$(UV_VERSION)"; \
+	else \
+		rm -rf $(TOOLS); \
+		$(PYTHON) -m pip install --quiet --disable-pip-version-check --target $(TOOLS)/lib "uv==$(UV_VERSION)" && \
+		mkdir -p $(TOOLS)/bin && ln -sf ../lib/bin/uv $(UV); \
+	fi
+	@test -x $(UV) || { echo "could not bootstrap uv into $(TOOLS)" >&2; exit 1; }
 
-# The virtualenv with every Python dependency (uv links them from its cache: fast after the first time).
-$(VENV)/.deps: pyproject.toml | $(UV)
-	test -x $(PY) || $(UV) venv --quiet --python python3 $(VENV)
-	$(UV) pip install --quiet --python $(PY) -r pyproject.toml --extra train --extra dev --extra sweep
+# The locked Python dependencies (uv links them from its cache: fast after the first time).
+$(VENV)/.deps: pyproject.toml uv.lock | $(UV)
+	test -x $(PY) || $(UV) venv --quiet --python $(PYTHON) $(VENV)
+	$(UV) sync --quiet --frozen --no-install-project $(EXTRAS) --python $(PY)
 	touch $@
 
-setup: $(VENV)/.deps
-	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH maturin develop --release --quiet
+# The extension, built in release mode into the venv (maturin installs with uv: --uv).
+$(VENV)/.ext: $(VENV)/.deps $(RUST_SOURCES)
+	PATH=$(abspath $(TOOLS))/bin:$(abspath $(VENV))/bin:$$PATH VIRTUAL_ENV=$(abspath $(VENV)) \
+		$(VENV)/bin/maturin develop --uv --release --quiet
+	touch $@
+
+setup: $(VENV)/.ext
 
 train: setup
 	$(PY) -m dreamer.train $(ARGS)
@@ -46,5 +76,9 @@ lint: $(VENV)/.deps
 	$(VENV)/bin/ruff check python tests
 	$(VENV)/bin/ruff format --check python tests
 
+# Upgrading the lock: re-resolve, then run `make test` and commit uv.lock if it passes.
+lock: | $(UV)
+	$(UV) lock --upgrade --python $(PYTHON)
+
 clean:
-	rm -rf $(VENV) target
+	rm -rf $(VENV) $(TOOLS) target
