@@ -43,7 +43,7 @@ $(UV):
 # The locked Python dependencies (uv links them from its cache: fast after the first time).
 $(VENV)/.deps: pyproject.toml uv.lock | $(UV)
 	test -x $(PY) || $(UV) venv --quiet --python $(PYTHON) $(VENV)
-	$(UV) sync --quiet --frozen --no-install-project $(EXTRAS) --python $(PY)
+	$(UV) sync --quiet --locked --no-install-project $(EXTRAS) --python $(PY)
 	touch $@
 
 # The extension, built in release mode into the venv (maturin installs with uv: --uv).

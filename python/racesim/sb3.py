@@ -19,9 +19,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from racesim._extras import require
 from racesim.vector import RaceVectorEnv
+
+VecEnv = require("stable_baselines3.common.vec_env.base_vec_env", "sb3", "racesim.sb3").VecEnv
 
 
 class SB3VecEnv(VecEnv):

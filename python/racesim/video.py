@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from racesim._extras import require
 from racesim.vector import RaceVectorEnv
 
 
@@ -54,8 +55,7 @@ def write_frames(path: str | os.PathLike, frames: list[np.ndarray], fps: int = 2
 
     Atomic: a temporary file beside `path`, then a rename, so a crash never leaves half a video.
     """
-    import imageio.v2 as imageio
-
+    imageio = require("imageio.v2", "video", "racesim.video")
     path = Path(path)
     if path.suffix.lower() not in (".mp4", ".gif"):
         raise ValueError(f"video path must end in .mp4 or .gif, got {path.name!r}")
@@ -66,6 +66,7 @@ def write_frames(path: str | os.PathLike, frames: list[np.ndarray], fps: int = 2
     if path.suffix.lower() == ".gif":
         imageio.mimsave(tmp, frames, duration=1000.0 / fps, loop=0)  # ms per frame
     else:
+        require("imageio_ffmpeg", "video", "racesim.video (MP4)")
         # Even frame sizes for H.264.
         frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames]
         imageio.mimsave(tmp, frames, fps=fps, macro_block_size=1)
