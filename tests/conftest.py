@@ -5,14 +5,18 @@ import pytest
 
 
 def _dreamer_collect(num_envs: int, steps: int, seed: int):
-    """Random-action episodes from the fake env in a memory-only Replay."""
+    """Random-action episodes of the racesim env on the training track in a memory-only Replay.
+
+    The cars drive slowly, steering at random a little: most reach the 4 s time limit (100 agent
+    steps), some hit a wall first.
+    """
     from dreamer.agent import to_env_action
-    from dreamer.envs import FakeRaceVectorEnv
+    from dreamer.envs import make_env
     from dreamer.replay import Replay
     from dreamer.train import EpisodeBuilder
 
     keys = ("lidar", "camera", "occupancy")
-    env = FakeRaceVectorEnv(num_envs, keys, action_repeat=4, max_episode_steps=400, seed=seed)
+    env = make_env(num_envs, "training", "single", keys, 4, max_episode_steps=400, seed=seed)
     rng = np.random.default_rng(seed)
     replay = Replay(None)
     obs, _ = env.reset(seed=seed)
@@ -20,9 +24,9 @@ def _dreamer_collect(num_envs: int, steps: int, seed: int):
     pending = np.zeros(num_envs, bool)
     low, high = env.single_action_space.low, env.single_action_space.high
     for _ in range(steps):
-        action = rng.uniform(-1, 1, (num_envs, 2)).astype(np.float32)
-        action[:, 0] = rng.uniform(0.0, 0.3, num_envs)  # slow enough to survive a while
-        action[:, 1] = rng.uniform(0.0, 0.6, num_envs)  # mostly turning left, like the track
+        action = np.stack(
+            [rng.uniform(-0.6, -0.2, num_envs), rng.uniform(-0.5, 0.5, num_envs)], -1
+        ).astype(np.float32)  # (N, 2) in [-1, 1]: 1-2 m/s, steering up to half the lock
         obs, reward, term, trunc, _ = env.step(to_env_action(action, low, high))
         for i in range(num_envs):
             o = {k: obs[k][i] for k in keys}
@@ -33,12 +37,13 @@ def _dreamer_collect(num_envs: int, steps: int, seed: int):
             if term[i] or trunc[i]:
                 replay.add(builders[i].finish())
         pending = term | trunc
+    env.close()
     return replay
 
 
 @pytest.fixture(scope="session")
 def dreamer_replay():
-    """A small in-memory replay of fake-env episodes (random actions)."""
+    """A small in-memory replay of racesim episodes (random actions)."""
     return _dreamer_collect(num_envs=4, steps=150, seed=0)
 
 

@@ -19,7 +19,6 @@ def _cfg(tmp_path, **kw):
         **{
             **PRESETS["tiny"],
             "agent": "multimodal",
-            "env": "fake",
             "logdir": str(tmp_path / "run"),
             "eval_every": 0,
             **kw,

@@ -1,56 +1,69 @@
-"""The fake env honors the racesim contract: spaces, reward, NEXT_STEP autoreset, LiDAR."""
+"""The agent's side of the env contract, on the real racesim env: the observations each variant
+asks for, the [-1, 1] <-> action-box map read from the env's space, and the lap-time info."""
 
 import numpy as np
 import pytest
 
-from dreamer.envs import FakeRaceVectorEnv, make_env
+from dreamer.agent import LIDAR_RAYS, from_env_action, to_env_action
+from dreamer.config import AGENTS, PRESETS, Config
+from dreamer.envs import make_env
+from dreamer.train import lap_time, needed_sensors
+
+racesim = pytest.importorskip("racesim")
 
 
-def test_spaces_and_lidar_match_corridor_geometry():
-    env = FakeRaceVectorEnv(1, action_repeat=1, seed=0)
+@pytest.mark.parametrize("agent", AGENTS)
+def test_each_variant_gets_the_observations_it_encodes_and_decodes(agent):
+    cfg = Config(**{**PRESETS["tiny"], "agent": agent})
+    keys = needed_sensors(cfg)
+    env = make_env(2, sensors=keys, action_repeat=4, max_episode_steps=50, seed=0)
     obs, _ = env.reset(seed=0)
-    assert env.observation_space["lidar"].shape == (1, 1080)
-    assert obs["camera"].shape == (1, 64, 64, 3) and obs["camera"].dtype == np.uint8
-    assert obs["occupancy"].shape == (1, 64, 64) and obs["occupancy"].dtype == np.uint8
-    # Put the car at radius 5 heading +y at (5, 0): the mount is 0.27 m ahead at (5, 0.27).
-    env._x[:], env._y[:], env._yaw[:] = 5.0, 0.0, np.pi / 2
-    lidar = env._observe()["lidar"][0]
-    mount = np.array([5.0, 0.27])
-    right = 1080 // 6  # beam at -90 deg: -135 + 180 * (270 / 1079) ~ -90.03 deg
-    angle = np.pi / 2 + env._beams[right]
-    d = np.array([np.cos(angle), np.sin(angle)])
-    b = mount @ d
-    expected = -b + np.sqrt(b * b - (mount @ mount - 36.0))  # outer circle radius 6
-    assert lidar[right] == pytest.approx(expected, abs=1e-4)
-    assert lidar.max() <= 15.0
+    assert set(obs) == set(keys) == set(env.single_observation_space.spaces)
+    shapes = {
+        "lidar": ((2, LIDAR_RAYS), np.float32),
+        "camera": ((2, 64, 64, 3), np.uint8),
+        "occupancy": ((2, 64, 64), np.uint8),
+    }
+    for k in keys:
+        assert (obs[k].shape, obs[k].dtype) == shapes[k], k
+        assert env.observation_space[k].contains(obs[k]), k
+    frame = env.render()  # top-down frames for the evaluation video
+    assert frame is not None and np.asarray(frame).shape[-1] == 3
+    env.close()
 
 
-def test_reward_is_progress_and_autoreset_is_next_step():
-    env = FakeRaceVectorEnv(2, action_repeat=4, max_episode_steps=2000, seed=1)
-    env.reset(seed=1)
-    progress0 = env._progress.copy()
-    actions = np.array([[0.4, 0.157], [1.0, 0.0]], np.float32)  # circle vs straight into a wall
-    total = np.zeros(2)
-    crashed_at = None
-    for i in range(100):
-        _, reward, term, trunc, info = env.step(actions)
-        total += reward
-        if term[1]:
-            crashed_at = i
-            assert info["collision"][1]
-            # Reward = 100 * progress delta - 1 on the collision step.
-            assert total[1] == pytest.approx(
-                100 * (info["progress"][1] - progress0[1]) - 1, abs=1e-3
-            )
+def test_action_map_spans_exactly_the_envs_action_box():
+    env = make_env(3, sensors=("lidar",), action_repeat=1, max_episode_steps=10)
+    space = env.single_action_space
+    low, high = space.low, space.high
+    corners = np.array([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.0]], np.float32)
+    mapped = to_env_action(corners, low, high)
+    np.testing.assert_array_equal(mapped[0], low)
+    np.testing.assert_array_equal(mapped[1], high)
+    np.testing.assert_allclose(mapped[2], 0.5 * (low + high), rtol=1e-6)
+    rng = np.random.default_rng(0)
+    a = rng.uniform(-1.0, 1.0, (64, 2)).astype(np.float32)
+    env_a = to_env_action(a, low, high)
+    assert all(space.contains(x) for x in env_a)
+    np.testing.assert_allclose(from_env_action(env_a, low, high), a, atol=1e-6)
+    # Beyond [-1, 1] the agent's action is clipped onto the box, never outside it.
+    np.testing.assert_array_equal(to_env_action(4.0 * corners[:2], low, high), mapped[:2])
+    env.close()
+
+
+def test_lap_time_is_nan_until_the_first_lap_then_the_best_lap():
+    env = make_env(1, sensors=("lidar",), action_repeat=4, max_episode_steps=4000, seed=0)
+    env.reset(seed=0)
+    info = {}
+    for _ in range(1000):  # the waypoint follower laps the training track in ~20 s
+        _, _, term, trunc, info = env.step(env.driver_actions("waypoint-follower"))
+        assert not term[0] and not trunc[0]
+        if info["laps"][0] == 0:
+            assert np.isnan(lap_time(info, 0))
+        else:
             break
-    assert crashed_at is not None
-    obs, reward, term, trunc, info = env.step(actions)
-    assert reward[1] == 0.0 and not term[1] and not trunc[1]  # the reset step
-    assert info["progress"][1] == 0.0
-    total += reward
-    assert total[0] == pytest.approx(100 * (info["progress"][0] - progress0[0]), abs=1e-3)
-
-
-def test_factory_refuses_unknown_kind():
-    with pytest.raises(ValueError, match="warp"):
-        make_env("warp", 1)
+    assert info["laps"][0] == 1
+    # One lap so far: the best lap is the lap just driven, timed from the start of the episode.
+    assert lap_time(info, 0) == pytest.approx(info["last_lap_time"][0])
+    assert 0.0 < lap_time(info, 0) <= info["time"][0]
+    env.close()

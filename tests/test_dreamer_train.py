@@ -21,8 +21,6 @@ def test_train_every_variant_end_to_end(agent, tmp_path):
         [
             "--preset",
             "tiny",
-            "--env",
-            "fake",
             "--agent",
             agent,
             "--steps",
@@ -31,12 +29,15 @@ def test_train_every_variant_end_to_end(agent, tmp_path):
             str(logdir),
             "--action-repeat",
             "4",
+            "--max-episode-steps",
+            "100",
         ]
     )
     summary = train(cfg)
-    # 2 envs x repeat 4 = 8 steps per env step. The pretrain updates run at the first step past
-    # the prefill (100) with a finished episode (>= 104); then train_steps every 100 steps:
-    # at most 2 phases fit before 400, at least 1 once an episode ends by step 296.
+    # 2 envs x repeat 4 = 8 steps per env step; each env's first episode ends by its 1 s limit
+    # (100 physics steps each: step 200 in all) or sooner on a crash. The pretrain updates run
+    # at the first step past the prefill (100) with a finished episode (104 to 200); then
+    # train_steps every 100 steps: at most 2 phases fit before 400, at least 1.
     assert summary["step"] == 400
     phases, rest = divmod(summary["updates"] - cfg.pretrain, cfg.train_steps)
     assert rest == 0 and 1 <= phases <= 2
@@ -52,7 +53,7 @@ def test_train_every_variant_end_to_end(agent, tmp_path):
     with np.load(episodes[0]) as ep:
         assert set(ep.files) == keys | {"action", "reward", "is_first", "is_terminal"}
         assert ep["is_first"][0] and not ep["is_first"][1:].any()
-        assert ep["is_terminal"][-1] or len(ep["reward"]) == 200 // 4 + 1
+        assert ep["is_terminal"][-1] or len(ep["reward"]) == 100 // 4 + 1
     videos = sorted((logdir / "videos").glob("*.gif"))
     assert videos and iio.imread(videos[-1]).shape[0] == cfg.video_frames
     assert (logdir / "checkpoint.pt").exists()

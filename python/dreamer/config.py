@@ -54,7 +54,6 @@ class Config:
     # run
     agent: str = _f("multimodal", f"agent variant, one of {', '.join(AGENTS)}")
     preset: str = _f("auto", "paper | cpu | tiny | auto (paper with a GPU, cpu without)")
-    env: str = _f("auto", "auto (racesim.RaceVectorEnv) | racesim | fake (tests only)")
     track: str = _f("training", "training track (shipped name or track file)")
     eval_track: str = _f("", "evaluation track (empty: the training track)")
     scenario: str = _f("single", "single | obstacles | head_to_head")
@@ -150,8 +149,6 @@ class Config:
             raise ValueError(f"agent {self.agent!r} is not one of {AGENTS}")
         if self.preset not in (*PRESETS, "auto"):
             raise ValueError(f"preset {self.preset!r} is not one of {(*PRESETS, 'auto')}")
-        if self.env not in ("auto", "racesim", "fake"):
-            raise ValueError(f"env {self.env!r} is not one of ('auto', 'racesim', 'fake')")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"device {self.device!r} is not one of ('auto', 'cpu', 'cuda')")
         if self.act not in ("elu", "silu", "relu"):

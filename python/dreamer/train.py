@@ -85,16 +85,9 @@ class EpisodeBuilder:
 
 
 def lap_time(info: dict[str, Any], i: int) -> float:
-    """Best completed lap time of env `i` this episode (s), NaN before its first lap.
-
-    racesim reports `laps` and `best_lap_time` (0 until a lap is completed); the fake env
-    reports `lap_time` (NaN until then).
-    """
-    if "laps" in info and "best_lap_time" in info:
-        return float(info["best_lap_time"][i]) if info["laps"][i] > 0 else float("nan")
-    if "lap_time" in info:
-        return float(info["lap_time"][i])
-    return float("nan")
+    """Best completed lap time of env `i` this episode (s), NaN before its first lap (racesim
+    reports `best_lap_time` 0 until `laps` > 0)."""
+    return float(info["best_lap_time"][i]) if info["laps"][i] > 0 else float("nan")
 
 
 def evaluate(agent, env, episodes: int, video_frames: int) -> tuple[dict[str, float], list]:
@@ -159,7 +152,6 @@ def train(cfg: Config) -> dict[str, Any]:
     repeat = cfg.resolved_action_repeat()
     sensors = needed_sensors(cfg)
     env = make_env(
-        cfg.env,
         cfg.num_envs,
         cfg.track,
         cfg.scenario,
@@ -308,7 +300,6 @@ def train(cfg: Config) -> dict[str, Any]:
                 next_eval += cfg.eval_every
                 if eval_env is None:
                     eval_env = make_env(
-                        cfg.env,
                         1,
                         cfg.eval_track or cfg.track,
                         cfg.scenario,
