@@ -3,12 +3,18 @@ figures, checked against known progress laws, hand-computed track geometry and i
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
 from conftest import make_tiny_run
 
-from dreamer import analyze
+from dreamer.analyze import cli
+from dreamer.analyze.curves import bin_curves, read_metrics, resolve_runs
+from dreamer.analyze.inputs import lidar_spec, load_track
+from dreamer.analyze.points import nearest_steps, parse_points
+from dreamer.analyze.reconstruction import METRIC_KEYS, point_metrics
+from dreamer.analyze.turns import find_turns
 
 
 def _read_png(path):
@@ -23,18 +29,18 @@ def test_curves_binned_mean_and_band_follow_the_known_progress_law(tmp_path):
     for seed in (0, 1):
         make_tiny_run(tmp_path / f"lidar_s{seed}", "lidar", seed=seed, episodes=12)
     png, js = tmp_path / "out" / "curves.png", tmp_path / "out" / "curves.json"
-    analyze.main(
+    cli.main(
         ["curves", "--run", f"lidar={tmp_path}/lidar_s*", "--bins", "12", "--out", str(png)]
         + ["--json", str(js)]
     )
-    curves = json.loads(js.read_text())
-    v = curves["variants"]["lidar"]
+    binned = json.loads(js.read_text())
+    v = binned["variants"]["lidar"]
     assert len(v["runs"]) == 2
-    edges = np.array(curves["bin_edges"])
+    edges = np.array(binned["bin_edges"])
     width = edges[1] - edges[0]
     assert edges[-1] == 12000 and len(edges) == 13
     assert v["n"][0] == 0 and v["mean"][0] is None  # no episode before step 1000
-    for x, n, mean, lo, hi in zip(curves["x"], v["n"], v["mean"], v["min"], v["max"], strict=True):
+    for x, n, mean, lo, hi in zip(binned["x"], v["n"], v["mean"], v["min"], v["max"], strict=True):
         if n == 0:
             continue
         assert n == 2
@@ -51,14 +57,37 @@ def test_curves_binned_mean_and_band_follow_the_known_progress_law(tmp_path):
 def test_curves_of_different_lengths_count_only_runs_with_data(tmp_path):
     make_tiny_run(tmp_path / "a", "lidar", seed=0, episodes=12)  # steps up to 12000
     make_tiny_run(tmp_path / "b", "lidar", seed=1, episodes=6)  # steps up to 6000
-    curves = analyze.bin_curves(analyze.resolve_runs([], [tmp_path / "a", tmp_path / "b"]), bins=12)
-    v = curves["variants"]["lidar"]  # grouped by config.json "agent"
-    x = np.array(curves["x"])
+    binned = bin_curves(resolve_runs([], [tmp_path / "a", tmp_path / "b"]), bins=12)
+    v = binned["variants"]["lidar"]  # grouped by config.json "agent"
+    x = np.array(binned["x"])
     long_only = x > 7000
     assert all(n == 1 for n in np.array(v["n"])[long_only])
     for xi, mean in zip(x[long_only], np.array(v["mean"])[long_only], strict=True):
         assert abs(mean - xi / 10_000) <= 0.05 + 1e-12  # seed 0 alone
     assert v["n"][3] == 2
+
+
+def test_a_torn_metrics_line_is_skipped_with_a_warning_naming_the_file(tmp_path):
+    run = make_tiny_run(tmp_path / "run", "lidar", episodes=4)  # steps 1000 .. 4000
+    path = run / "metrics.jsonl"
+    with path.open("a") as f:  # dreamer.train killed with SIGKILL in the middle of a write
+        f.write('{"kind": "episode", "step": 5000, "progr')
+    with pytest.warns(UserWarning, match=re.escape(f"{path}: skipping its torn last line")):
+        steps, values = read_metrics(run, "episode", "progress")
+    assert steps.tolist() == [1000, 2000, 3000, 4000]
+    np.testing.assert_allclose(values, steps / 10_000)
+    # The run resumed and appended: its first row is glued to the torn one (that line is
+    # lost, naming its number), the rows after it count again.
+    rows = [{"kind": "episode", "step": s, "progress": s / 10_000} for s in (5000, 6000)]
+    with path.open("a") as f:
+        f.write("".join(json.dumps(r) + "\n" for r in rows))
+    with pytest.warns(UserWarning, match=re.escape(f"{path}:5: skipping a line")):
+        steps, _ = read_metrics(run, "episode", "progress")
+    assert steps.tolist() == [1000, 2000, 3000, 4000, 6000]
+    # The command line draws the curves all the same.
+    with pytest.warns(UserWarning, match="skipping"):
+        cli.main(["curves", str(run), "--out", str(tmp_path / "c.png")])
+    assert (tmp_path / "c.png").stat().st_size > 0
 
 
 # -- turns ----------------------------------------------------------------------------------------
@@ -94,7 +123,7 @@ def test_turns_of_a_stadium_are_the_middles_of_its_semicircles(tmp_path):
     import racesim
 
     length = _stadium(tmp_path / "stadium.toml")
-    turns = analyze.find_turns(racesim.Track.load(str(tmp_path / "stadium.toml")))
+    turns = find_turns(racesim.Track.load(str(tmp_path / "stadium.toml")))
     assert len(turns) == 2
     arc = math.pi * RADIUS_M
     expected = [(STRAIGHT_M + arc / 2) / length, (2 * STRAIGHT_M + 1.5 * arc) / length]
@@ -102,9 +131,7 @@ def test_turns_of_a_stadium_are_the_middles_of_its_semicircles(tmp_path):
         assert turn.fraction == pytest.approx(want, abs=0.05 / length)  # within 5 cm
         assert turn.angle_deg == pytest.approx(180.0, abs=1.0)
         assert turn.min_radius_m == pytest.approx(RADIUS_M, rel=0.05)
-    points, labels = analyze.parse_points(
-        "turns", racesim.Track.load(str(tmp_path / "stadium.toml"))
-    )
+    points, labels = parse_points("turns", racesim.Track.load(str(tmp_path / "stadium.toml")))
     assert points == [round(f, 4) for f in expected] and labels == ["turn 1", "turn 2"]
 
 
@@ -114,7 +141,7 @@ def test_a_turn_across_the_start_line_is_one_turn(tmp_path):
     arc = math.pi * RADIUS_M
     start = 2 * STRAIGHT_M + 1.25 * arc  # a quarter into the second semicircle
     length = _stadium(tmp_path / "shifted.toml", start_m=start)
-    turns = analyze.find_turns(racesim.Track.load(str(tmp_path / "shifted.toml")))
+    turns = find_turns(racesim.Track.load(str(tmp_path / "shifted.toml")))
     assert len(turns) == 2
     # the second semicircle's middle is now 0.25 arc after the start; the first one's follows
     expected = [0.25 * arc / length, (STRAIGHT_M + 0.5 * arc - start) % length / length]
@@ -125,7 +152,7 @@ def test_a_turn_across_the_start_line_is_one_turn(tmp_path):
 
 
 def test_training_track_turns_are_the_sweeper_then_the_hairpin():
-    turns = analyze.find_turns(analyze.load_track("training"))
+    turns = find_turns(load_track("training"))
     # tracks/generate.py: 14 m straight, L R10 90 deg, 4 m straight, L R3 180 deg, ...
     assert [round(t.angle_deg / 90) for t in turns[:2]] == [1, 2]
     assert 8.0 < turns[0].min_radius_m < 11.0 and 2.5 < turns[1].min_radius_m < 3.5
@@ -133,9 +160,19 @@ def test_training_track_turns_are_the_sweeper_then_the_hairpin():
 
 
 # -- reconstruction metrics -----------------------------------------------------------------------
+def _lidar_range_m() -> float:
+    """The LiDAR's maximum range: the upper bound of racesim's observation space."""
+    import racesim
+
+    env = racesim.RaceVectorEnv(1, sensors=("lidar",))
+    high = env.single_observation_space["lidar"].high
+    env.close()
+    return float(high.max())
+
+
 def _observation(rng):
     return {
-        "lidar": rng.uniform(0.5, 15.0, 1080).astype(np.float32),
+        "lidar": rng.uniform(0.5, _lidar_range_m(), 1080).astype(np.float32),
         "camera": rng.integers(0, 256, (64, 64, 3), dtype=np.uint8),
         "occupancy": rng.integers(0, 2, (64, 64), dtype=np.uint8),
     }
@@ -144,9 +181,9 @@ def _observation(rng):
 def test_reconstruction_equal_to_the_truth_scores_one():
     truth = _observation(np.random.default_rng(0))
     recon = {**truth, "occupancy": truth["occupancy"].astype(np.float32)}
-    m = analyze.point_metrics(truth, recon)
-    assert set(m) == set(analyze.METRIC_KEYS)
-    for key in analyze.METRIC_KEYS:
+    m = point_metrics(truth, recon, _lidar_range_m())
+    assert set(m) == set(METRIC_KEYS)
+    for key in METRIC_KEYS:
         assert m[key] == pytest.approx(1.0, abs=1e-12), key
 
 
@@ -156,10 +193,11 @@ def test_point_metrics_match_scikit_image_and_skip_what_is_not_decoded():
     rng = np.random.default_rng(1)
     truth, other = _observation(rng), _observation(rng)
     recon = {"lidar": 2.0 * truth["lidar"], "camera": other["camera"]}
-    m = analyze.point_metrics(truth, recon)
+    range_m = _lidar_range_m()
+    m = point_metrics(truth, recon, range_m)
     kw = dict(gaussian_weights=True, sigma=1.5, use_sample_covariance=True)
     t, r = truth["lidar"].astype(np.float64), recon["lidar"].astype(np.float64)
-    assert m["lidar_ssim"] == pytest.approx(structural_similarity(t, r, data_range=15.0, **kw))
+    assert m["lidar_ssim"] == pytest.approx(structural_similarity(t, r, data_range=range_m, **kw))
     assert m["lidar_cosine"] == pytest.approx(1.0)  # a scaled scan points the same way
     ref = structural_similarity(
         truth["camera"].astype(np.float64),
@@ -177,22 +215,35 @@ def test_occupancy_iou_by_hand():
     truth["occupancy"][:32] = 1  # 2048 drivable cells
     pred = np.zeros((64, 64), np.float32)
     pred[16:48] = 0.9  # 2048 predicted, 1024 of them right
-    m = analyze.point_metrics(truth, {"occupancy": pred})
+    m = point_metrics(truth, {"occupancy": pred}, _lidar_range_m())
     assert m["occupancy_iou"] == pytest.approx(1024 / 3072)
+
+
+def test_lidar_spec_is_the_envs_lidar():
+    import racesim
+
+    angles, range_m = lidar_spec("training")
+    env = racesim.RaceVectorEnv(1, sensors=("lidar",))
+    obs, _ = env.reset(seed=0)
+    assert angles.shape == obs["lidar"].shape[1:] == (1080,)
+    np.testing.assert_allclose(angles[[0, -1]], np.radians([-135.0, 135.0]), atol=1e-6)
+    assert range_m == env.single_observation_space["lidar"].high.max()
+    assert 0.0 < obs["lidar"].max() <= range_m
+    env.close()
 
 
 def test_nearest_steps_need_the_point_to_be_reached():
     # driving from 0.95 across the start line to 0.10 in steps of 0.01
     frac = (0.95 + 0.01 * np.arange(16)) % 1.0
-    assert list(analyze.nearest_steps(frac, 0.02, 3)) == [6, 7, 8]  # 0.01, 0.02, 0.03
-    assert list(analyze.nearest_steps(frac, 0.97, 1)) == [2]
-    assert analyze.nearest_steps(frac, 0.5, 3) is None
-    assert analyze.nearest_steps(frac, 0.2, 3) is None  # crashed before it
+    assert list(nearest_steps(frac, 0.02, 3)) == [6, 7, 8]  # 0.01, 0.02, 0.03
+    assert list(nearest_steps(frac, 0.97, 1)) == [2]
+    assert nearest_steps(frac, 0.5, 3) is None
+    assert nearest_steps(frac, 0.2, 3) is None  # crashed before it
 
 
 def test_reconstruction_on_the_tiny_run(tiny_multimodal_run, tmp_path, capsys):
     js, md = tmp_path / "r" / "recon.json", tmp_path / "r" / "recon.md"
-    result = analyze.main(
+    result = cli.main(
         ["reconstruction", "--agent", f"mm={tiny_multimodal_run}", "--driver", "waypoint-follower"]
         + ["--max-steps", "160", "--points", "0.005,0.01,0.5", "--window", "3"]
         + ["--out", str(js), "--markdown", str(md)]
@@ -213,9 +264,54 @@ def test_reconstruction_on_the_tiny_run(tiny_multimodal_run, tmp_path, capsys):
 
 
 # -- figures --------------------------------------------------------------------------------------
-def test_latent_map_png_with_clamped_perplexity(tiny_multimodal_run, tmp_path, capsys):
+def _pixels_of(img, color, tol: float = 0.05) -> int:
+    """Pixels of an (H, W, 3|4) image within `tol` of a matplotlib color in every channel."""
+    from matplotlib.colors import to_rgb
+
+    return int((np.abs(img[..., :3] - np.array(to_rgb(color))).max(-1) < tol).sum())
+
+
+def _drawn(img) -> float:
+    """Fraction of the pixels that are not white."""
+    return float((img[..., :3].min(-1) < 0.95).mean())
+
+
+def _capture_figures(monkeypatch, module) -> list:
+    """Record every figure `module` saves (it is still saved as usual)."""
+    figures = []
+    save = module.save_figure
+
+    def record(fig, path):
+        figures.append(fig)
+        save(fig, path)
+
+    monkeypatch.setattr(module, "save_figure", record)
+    return figures
+
+
+def test_curves_png_draws_one_colored_line_per_variant(tmp_path):
+    # three variants, two seeds each, whose progress laws are 0.3 laps apart (make_tiny_run)
+    for label, base in (("a", 0), ("b", 30), ("c", 60)):
+        for seed in (base, base + 1):
+            make_tiny_run(tmp_path / f"{label}_s{seed}", "lidar", seed=seed, episodes=12)
+    png = tmp_path / "curves.png"
+    cli.main(["curves", "--bins", "12", "--out", str(png)]
+             + [f"--run={v}={tmp_path}/{v}_s*" for v in "abc"])  # fmt: skip
+    img = _read_png(png)
+    assert img.shape[:2] == (500, 800)  # figsize (8, 5) at 100 dpi
+    assert _drawn(img) > 0.02
+    # each line (and its legend entry) in its own color of the default cycle, no other color
+    cycle = [f"C{k}" for k in range(10) if k != 7]  # C7 is grey, as antialiased text is
+    drawn = {c for c in cycle if _pixels_of(img, c) > 100}
+    assert drawn == {"C0", "C1", "C2"}
+
+
+def test_latent_map_png_with_clamped_perplexity(tiny_multimodal_run, tmp_path, capsys, monkeypatch):
+    from dreamer.analyze import latent_map
+
+    figures = _capture_figures(monkeypatch, latent_map)
     png = tmp_path / "fig" / "latent.png"
-    info = analyze.main(
+    info = cli.main(
         ["latent-map", "--agent", f"mm={tiny_multimodal_run}", "--driver", "waypoint-follower"]
         + ["--max-steps", "120", "--out", str(png)]
     )
@@ -223,18 +319,45 @@ def test_latent_map_png_with_clamped_perplexity(tiny_multimodal_run, tmp_path, c
     assert info["perplexity"] == pytest.approx(29 / 3)
     assert "clamped" in capsys.readouterr().err
     img = _read_png(png)
-    assert img.shape[:2] == (550, 1200) and img[..., :3].std() > 0.01
+    assert img.shape[:2] == (550, 1200)
+    left, right = img[:, :480], img[:, 480:]
+    assert _drawn(left) > 0.01 and _drawn(right) > 0.05  # the points; the track and colorbar
+    (fig,) = figures
+    embedding, track_ax = fig.axes[:2]
+    (points,) = embedding.collections  # one series: the states, colored by track fraction
+    assert points.get_offsets().shape == (30, 2) and np.ptp(points.get_offsets(), 0).min() > 0
+    fractions = points.get_array()
+    assert fractions.shape == (30,) and 0.0 <= fractions.min() and fractions.max() < 0.1
+    (centerline,) = track_ax.collections  # the centerline colored from 0 to 1 along the lap
+    track = load_track("training")
+    assert len(centerline.get_segments()) == len(track.centerline)
+    assert centerline.get_array().min() == 0.0 and centerline.get_array().max() > 0.99
+    # the walls in grey and the driven path
+    assert len(track_ax.lines) == len(track.walls) + 1
 
 
-def test_recon_grid_png(tiny_multimodal_run, tmp_path):
+def test_recon_grid_png(tiny_multimodal_run, tmp_path, monkeypatch):
+    from dreamer.analyze import recon_grid
+
+    figures = _capture_figures(monkeypatch, recon_grid)
     png = tmp_path / "grid.png"
-    info = analyze.main(
+    info = cli.main(
         ["recon-grid", "--agent", f"mm={tiny_multimodal_run}", "--driver", "waypoint-follower"]
         + ["--max-steps", "120", "--points", "0.01,0.5", "--out", str(png)]
     )
     assert info["steps"][1] is None and info["steps"][0] is not None
     img = _read_png(png)
     assert img.shape[:2] == (900, 640)  # 3 rows (camera truth, recon, LiDAR) x 2 points
+    reached, missed = img[60:, :320], img[60:, 330:]
+    assert _drawn(reached) > 0.4 and _drawn(missed) < 0.05  # the second point: text only
+    assert _pixels_of(reached, "tab:red") > 100 and _pixels_of(reached, "k") > 100
+    (fig,) = figures
+    axes = np.array(fig.axes).reshape(3, 2)
+    assert [len(ax.images) for ax in axes[:2, 0]] == [1, 1]  # camera truth, reconstruction
+    truth, recon = axes[2, 0].collections  # two LiDAR series: truth and reconstruction
+    assert truth.get_offsets().shape == recon.get_offsets().shape == (1080, 2)
+    for ax in axes[:, 1]:
+        assert not ax.images and not ax.collections and ax.texts[0].get_text() == "not reached"
 
 
 # -- command-line errors --------------------------------------------------------------------------
@@ -273,7 +396,7 @@ def test_cli_user_errors_exit_2_with_the_value(tiny_multimodal_run, tmp_path, ca
     bare.mkdir()
     make_args, needle = CLI_ERRORS[case]
     with pytest.raises(SystemExit) as exc:
-        analyze.main(make_args(tiny_multimodal_run, bare))
+        cli.main(make_args(tiny_multimodal_run, bare))
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err

@@ -1,0 +1,156 @@
+"""`curves`: learning curves over seeds, the mean and min/max band per variant of a metric of
+the runs' metrics.jsonl rows on a common env-step grid."""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dreamer.analyze.figures import FIG_DPI, save_figure
+from dreamer.analyze.inputs import AnalyzeError, parse_named
+
+
+def read_metrics(run: Path, kind: str, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, values) of the `kind` rows of run/metrics.jsonl that carry `metric`.
+
+    A last line that is not JSON is a row whose write was cut off (dreamer.train killed with
+    SIGKILL): it is skipped with a warning naming the file. Any other line that is not JSON (such
+    a torn row that a resumed run appended to) is skipped with a warning naming its line number.
+    """
+    path = Path(run) / "metrics.jsonl"
+    if not path.is_file():
+        raise AnalyzeError(f"run {str(run)!r} has no metrics.jsonl")
+    lines = path.read_text(errors="replace").split("\n")  # the last is "" after a newline
+    steps, values = [], []
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except ValueError:
+            if number == len(lines):
+                warnings.warn(
+                    f"{path}: skipping its torn last line (a write cut off, e.g. by kill -9): "
+                    f"{line[:40]!r}",
+                    stacklevel=2,
+                )
+            else:
+                warnings.warn(f"{path}:{number}: skipping a line that is not JSON", stacklevel=2)
+            continue
+        if row.get("kind") == kind and row.get(metric) is not None:
+            steps.append(float(row["step"]))
+            values.append(float(row[metric]))
+    return np.asarray(steps), np.asarray(values)
+
+
+def resolve_runs(specs: Sequence[str], dirs: Sequence[str]) -> dict[str, list[Path]]:
+    """Variants -> run directories, from LABEL=GLOB specs and from plain directories grouped by
+    their config.json "agent"."""
+    variants: dict[str, list[Path]] = {}
+    for spec in specs:
+        label, pattern = parse_named(spec, "--run")
+        matches = sorted(Path(p) for p in glob.glob(os.path.expanduser(pattern)))
+        matches = [p for p in matches if p.is_dir()]
+        if not matches:
+            raise AnalyzeError(f"--run {spec!r}: the glob {pattern!r} matches no directory")
+        variants.setdefault(label, []).extend(matches)
+    for d in dirs:
+        cfg = Path(d) / "config.json"
+        if not cfg.is_file():
+            raise AnalyzeError(f"run {d!r} has no config.json (needed to group it by agent)")
+        agent = json.loads(cfg.read_text()).get("agent", "unknown")
+        variants.setdefault(agent, []).append(Path(d))
+    if not variants:
+        raise AnalyzeError("curves needs --run LABEL=GLOB or run directories")
+    return variants
+
+
+def bin_curves(
+    variants: dict[str, list[Path]], metric: str = "progress", kind: str = "episode", bins: int = 50
+) -> dict[str, Any]:
+    """Per run the mean `metric` per bin of a common env-step grid (bins over [0, the largest
+    step of any run]; a row at step x goes to bin floor(x / width), the last bin closed); per
+    variant the mean, min and max over the runs that have data in each bin (others are NaN)."""
+    if bins < 1:
+        raise AnalyzeError(f"--bins must be >= 1, got {bins}")
+    data = {
+        label: [(run, *read_metrics(run, kind, metric)) for run in runs]
+        for label, runs in variants.items()
+    }
+    for runs in data.values():
+        for run, steps, _ in runs:
+            if steps.size == 0:
+                raise AnalyzeError(f"run {str(run)!r} has no {kind!r} rows with {metric!r}")
+    x_max = max(float(steps.max()) for runs in data.values() for _, steps, _ in runs)
+    edges = np.linspace(0.0, x_max, bins + 1)  # (B + 1,)
+    out: dict[str, Any] = {
+        "metric": metric,
+        "kind": kind,
+        "bin_edges": edges.tolist(),
+        "x": (0.5 * (edges[:-1] + edges[1:])).tolist(),
+        "variants": {},
+    }
+    for label, runs in data.items():
+        per_run = np.full((len(runs), bins), np.nan)  # (runs, B)
+        for i, (_, steps, values) in enumerate(runs):
+            idx = np.clip(np.searchsorted(edges, steps, side="right") - 1, 0, bins - 1)  # (rows,)
+            total = np.bincount(idx, weights=values, minlength=bins)  # (B,)
+            count = np.bincount(idx, minlength=bins)  # (B,)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                per_run[i] = np.where(count > 0, total / np.maximum(count, 1), np.nan)
+        n = np.sum(~np.isnan(per_run), axis=0)  # (B,)
+        with np.errstate(invalid="ignore"):
+            safe = np.where(np.isnan(per_run), 0.0, per_run)
+            mean = np.where(n > 0, safe.sum(0) / np.maximum(n, 1), np.nan)
+            lo = np.where(n > 0, np.where(np.isnan(per_run), np.inf, per_run).min(0), np.nan)
+            hi = np.where(n > 0, np.where(np.isnan(per_run), -np.inf, per_run).max(0), np.nan)
+        out["variants"][label] = {
+            "runs": [str(r) for r, _, _ in runs],
+            "mean": _nan_list(mean),
+            "min": _nan_list(lo),
+            "max": _nan_list(hi),
+            "n": n.tolist(),
+            "per_run": [_nan_list(r) for r in per_run],
+        }
+    return out
+
+
+def _nan_list(x: np.ndarray) -> list[float | None]:
+    return [None if not math.isfinite(v) else float(v) for v in x]
+
+
+def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> None:
+    """Mean line and min/max band per variant against env steps (800 x 500 px)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = np.asarray(curves["x"])  # (B,)
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=FIG_DPI)
+    for k, (label, v) in enumerate(curves["variants"].items()):
+        color = f"C{k % 10}"
+        mean, lo, hi = (
+            np.array([np.nan if y is None else y for y in v[key]]) for key in ("mean", "min", "max")
+        )
+        runs = len(v["runs"])
+        ax.plot(x, mean, color=color, lw=1.6, label=f"{label} ({runs} run{'s' * (runs > 1)})")
+        if runs > 1:
+            ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
+    ax.set_xlabel("env steps (physics)")
+    unit = " (laps)" if curves["metric"] == "progress" else ""
+    ax.set_ylabel(f"mean {curves['metric']}{unit}")
+    ax.set_title(title or f"{curves['kind']} {curves['metric']}: mean and min/max over seeds")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    save_figure(fig, out)
+    plt.close(fig)
