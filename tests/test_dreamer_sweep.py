@@ -15,19 +15,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dreamer import sweep as sw
+from dreamer.experiments import trial_steps
+from dreamer.sweep import aggregate, cli, cluster, commands, grid, progress
 
 STEPS = 800
 """Physics steps per trial of the end-to-end sweep: four checkpoints at --checkpoint-every 200."""
 
 
-def _sweep(argv: list[str]) -> sw.Sweep:
-    return sw.resolve(sw.settings_from_args(sw.build_parser().parse_args(argv)))
+def _sweep(argv: list[str]) -> grid.Sweep:
+    return grid.resolve(cli.settings_from_args(cli.build_parser().parse_args(argv)))
 
 
 def _exit_code(argv: list[str], capsys) -> tuple[int, str]:
     with pytest.raises(SystemExit) as exc:
-        sw.main(argv)
+        cli.main(argv)
     return exc.value.code, capsys.readouterr().err
 
 
@@ -37,7 +38,7 @@ def test_grid_is_the_product_of_every_axis_with_names_from_the_values():
         "--agents multimodal,lidar --seeds 0-1 --tracks training,technical "
         "--scenarios single,obstacles --axis horizon=10,15".split()
     )
-    trials = sw.expand(s)
+    trials = grid.expand(s)
     assert len(trials) == 2 * 2 * 2 * 2 * 2
     expected = {
         (a, seed, t, sc, h)
@@ -68,7 +69,7 @@ def test_defaults_come_from_the_study_and_explicit_flags_override_them():
     assert s.agents == ["multimodal", "multi-rssm", "camera", "lidar"]
     assert (s.tracks, s.scenarios) == (["head_to_head"], ["obstacles"])
     assert (s.eval_tracks, s.eval_scenario) == (["head_to_head"], "head_to_head")
-    assert [t.name for t in sw.expand(s)][0] == "multimodal_s3_head-to-head_obstacles"
+    assert [t.name for t in grid.expand(s)][0] == "multimodal_s3_head-to-head_obstacles"
     s = _sweep(["--study", "single-agent", "--agents", "lidar", "--drivers", "none"])
     assert s.agents == ["lidar"] and s.drivers == [] and "technical" in s.eval_tracks
     s = _sweep(["--agents", "lidar", "--tracks", "technical,training", "--scenarios", "obstacles"])
@@ -87,7 +88,7 @@ def test_axis_values_take_the_train_flag_type_and_shared_initials_are_spelled_ou
         "batch_length": ["16"],
         "lambda_": ["0.9"],
     }
-    (t, _) = sw.expand(s)
+    (t, _) = grid.expand(s)
     assert t.name == "lidar_s0_training_single_ml0.0003_pfalse_beta-lidar0.5_batch-length16_l0.9"
     assert t.axis_flags() == [
         "--model-lr", "0.0003", "--no-pcont", "--beta-lidar", "0.5",
@@ -113,7 +114,7 @@ def test_a_sweep_file_equals_the_flag_form(tmp_path):
         ]
     )  # fmt: skip
     assert from_file == from_flags
-    assert [t.name for t in sw.expand(from_file)] == [t.name for t in sw.expand(from_flags)]
+    assert [t.name for t in grid.expand(from_file)] == [t.name for t in grid.expand(from_flags)]
     # flags override the file; an axis flag replaces the file's axis of that name
     over = _sweep(["--file", str(path), "--seeds", "4", "--axis", "horizon=20"])
     assert over.seeds == [4] and over.axes["horizon"] == ["20"] and over.agents == from_file.agents
@@ -161,8 +162,8 @@ def test_resume_refuses_grid_flags(tmp_path, capsys):
 
 def test_missing_ray_says_how_to_install_it(monkeypatch, tmp_path, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
-    with pytest.raises(sw.SweepError, match=r"racesim\[sweep\]"):
-        sw.import_ray()
+    with pytest.raises(grid.SweepError, match=r"racesim\[sweep\]"):
+        cluster.import_ray()
     code, err = _exit_code(["--agents", "lidar", "--seeds", "0", "--dir", str(tmp_path)], capsys)
     assert code == 2 and "pip install 'racesim[sweep]'" in err and "make setup" in err
     assert not (tmp_path / "sweep.json").exists()
@@ -170,30 +171,30 @@ def test_missing_ray_says_how_to_install_it(monkeypatch, tmp_path, capsys):
 
 def test_train_command_resumes_a_started_run_and_sets_the_resource_share(tmp_path):
     s = _sweep(["--agents", "lidar", "--seeds", "2", "--axis", "pcont=off", "--preset", "tiny"])
-    (t,) = sw.expand(s)
-    device = sw.device_flags(gpus_per_trial=0.25, cpus_per_trial=2)
-    cmd = sw.trial_train_command(s, t, tmp_path, device)
+    (t,) = grid.expand(s)
+    device = commands.device_flags(gpus_per_trial=0.25, cpus_per_trial=2)
+    cmd = commands.trial_train_command(s, t, tmp_path, device)
     assert cmd[1:3] == ["-m", "dreamer.train"] and "--resume" not in cmd
     flags = dict(zip(cmd[3::1], cmd[4::1], strict=False))
     assert flags["--agent"] == "lidar" and flags["--seed"] == "2" and flags["--device"] == "cuda"
     assert flags["--threads"] == "2" and flags["--logdir"] == str(tmp_path) and "--no-pcont" in cmd
     (tmp_path / "config.json").write_text("{}")  # killed before its first checkpoint
-    assert "--resume" in sw.trial_train_command(s, t, tmp_path, device)
-    assert sw.device_flags(0, 0.5) == ["--device", "cpu", "--threads", "1"]
+    assert "--resume" in commands.trial_train_command(s, t, tmp_path, device)
+    assert commands.device_flags(0, 0.5) == ["--device", "cpu", "--threads", "1"]
 
 
 def test_gpus_are_counted_from_cuda_visible_devices(monkeypatch):
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "0,1,3")
-    assert sw.detect_gpus() == 3
+    assert cluster.detect_gpus() == 3
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "1,-1,2")  # CUDA stops at the invalid entry
-    assert sw.detect_gpus() == 1
+    assert cluster.detect_gpus() == 1
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "")
-    assert sw.detect_gpus() == 0
+    assert cluster.detect_gpus() == 0
 
 
 def test_metrics_tail_reads_only_new_rows_and_skips_a_cut_line(tmp_path):
     path = tmp_path / "metrics.jsonl"
-    tail = sw.MetricsTail(path)
+    tail = progress.MetricsTail(path)
     tail.update()  # no file yet
     assert tail.step is None
     rows = [
@@ -227,7 +228,7 @@ def _evaluation(names: dict[str, float], track: str = "training") -> dict:
 
 def test_finalize_merges_the_drivers_and_aggregates_over_seeds(tmp_path, capsys):
     s = _sweep(["--agents", "lidar,camera", "--seeds", "0-1", "--drivers", "follow-the-gap"])
-    trials = sw.expand(s)
+    trials = grid.expand(s)
     progress = {t.name: 10.0 * (i + 1) for i, t in enumerate(trials)}  # 10, 20, 30, 40
     for t in trials[:3]:  # camera_s1 failed: no evaluation, no metrics
         run = tmp_path / t.name
@@ -236,7 +237,7 @@ def test_finalize_merges_the_drivers_and_aggregates_over_seeds(tmp_path, capsys)
         rows = [{"kind": "episode", "step": 100 * k, "progress": 0.1 * k} for k in range(1, 6)]
         (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     (tmp_path / "drivers.json").write_text(json.dumps(_evaluation({"follow-the-gap": 55.0})))
-    summary = sw.finalize(tmp_path, s, trials)
+    summary = aggregate.finalize(tmp_path, s, trials)
     merged = json.loads((tmp_path / "evaluation.json").read_text())
     assert list(merged["agents"]) == [t.name for t in trials[:3]] + ["follow-the-gap"]
     lidar = summary["lidar_training_single"]["training"]
@@ -294,7 +295,7 @@ def killed_sweep(ray_local, tmp_path_factory):
 
     def run():
         with contextlib.redirect_stdout(out):
-            result["rc"] = sw.main(argv)
+            result["rc"] = cli.main(argv)
 
     thread = threading.Thread(target=run)
     t0 = time.time()
@@ -305,7 +306,7 @@ def killed_sweep(ray_local, tmp_path_factory):
         pids = _train_pids(victim)
         if pids and (victim / "checkpoint.pt").exists():
             os.kill(pids[0], signal.SIGKILL)
-            killed = {"pid": pids[0], "checkpoint_step": sw.trial_steps(victim)}  # as it died
+            killed = {"pid": pids[0], "checkpoint_step": trial_steps(victim)}  # as it died
         time.sleep(0.02)
     thread.join(timeout=240)
     assert not thread.is_alive(), "the sweep did not finish"
@@ -321,7 +322,7 @@ def test_sweep_trains_evaluates_and_aggregates_every_trial(killed_sweep):
     for name in names:
         run = root / name
         assert (run / "metrics.jsonl").stat().st_size > 0
-        assert sw.trial_steps(run) >= STEPS
+        assert trial_steps(run) >= STEPS
         own = json.loads((run / "evaluation.json").read_text())
         assert list(own["agents"]) == [name] and own["settings"]["tracks"] == ["training"]
         assert "=== attempt 1 of 4" in (run / "train.log").read_text()
@@ -362,7 +363,7 @@ def test_a_killed_trial_is_retried_and_resumes_from_its_checkpoint(killed_sweep)
     first, second = rows[:restart], rows[restart:]
     assert first[0]["step"] < 200  # the first attempt started from zero
     assert min(r["step"] for r in second) > resumed_at
-    assert second[-1]["updates"] > 0 and sw.trial_steps(run) >= STEPS
+    assert second[-1]["updates"] > 0 and trial_steps(run) >= STEPS
 
 
 def test_resume_of_a_finished_sweep_runs_no_trial(killed_sweep, monkeypatch, capsys):
@@ -375,8 +376,8 @@ def test_resume_of_a_finished_sweep_runs_no_trial(killed_sweep, monkeypatch, cap
     def no_ray():
         raise AssertionError("a finished sweep must not need Ray")
 
-    monkeypatch.setattr(sw, "import_ray", no_ray)
-    assert sw.main(["--resume", str(root)]) == 0
+    monkeypatch.setattr(cluster, "import_ray", no_ray)
+    assert cli.main(["--resume", str(root)]) == 0
     out = capsys.readouterr().out
     assert "4 trials, 4 finished" in out and "no trial to run" in out
     assert {p: p.stat().st_mtime_ns for p in watched} == before
