@@ -1,18 +1,76 @@
-"""Config: --help lists every option with its default; presets and flags compose in order."""
-
-import dataclasses
+"""Config: the command line has exactly the documented flags, each setting its field; --help
+shows the defaults; presets and flags compose in order; bad values raise errors naming them."""
 
 import pytest
 
 from dreamer.config import PRESETS, Config, build_parser, load_config, parse_config
 
+# Every flag of `python -m dreamer.train` and the Config field it sets, by value type (written
+# out: a renamed or dropped flag breaks scripts and sweep files, so it must fail here).
+STR_FLAGS = {
+    "--agent": "agent", "--preset": "preset", "--track": "track", "--eval-track": "eval_track",
+    "--scenario": "scenario", "--logdir": "logdir", "--device": "device", "--act": "act",
+}  # fmt: skip
+INT_FLAGS = {
+    "--steps": "steps", "--num-envs": "num_envs", "--seed": "seed", "--threads": "threads",
+    "--action-repeat": "action_repeat", "--max-episode-steps": "max_episode_steps",
+    "--eval-max-episode-steps": "eval_max_episode_steps", "--deter": "deter",
+    "--stoch": "stoch", "--hidden": "hidden", "--units": "units", "--cnn-depth": "cnn_depth",
+    "--lidar-layers": "lidar_layers", "--lidar-embed": "lidar_embed",
+    "--occ-depth": "occ_depth", "--z-pi": "z_pi", "--fusion-units": "fusion_units",
+    "--reward-layers": "reward_layers", "--value-layers": "value_layers",
+    "--actor-layers": "actor_layers", "--batch-size": "batch_size",
+    "--batch-length": "batch_length", "--prefill": "prefill",
+    "--replay-capacity": "replay_capacity", "--pretrain": "pretrain",
+    "--train-every": "train_every", "--train-steps": "train_steps", "--horizon": "horizon",
+    "--log-every": "log_every", "--eval-every": "eval_every",
+    "--eval-episodes": "eval_episodes", "--video-frames": "video_frames",
+    "--checkpoint-every": "checkpoint_every",
+}  # fmt: skip
+FLOAT_FLAGS = {
+    "--min-std": "min_std", "--free-nats": "free_nats", "--kl-scale": "kl_scale",
+    "--beta-lidar": "beta_lidar", "--beta-camera": "beta_camera",
+    "--beta-occupancy": "beta_occupancy", "--pcont-scale": "pcont_scale",
+    "--model-lr": "model_lr", "--actor-lr": "actor_lr", "--value-lr": "value_lr",
+    "--grad-clip": "grad_clip", "--adam-eps": "adam_eps", "--gamma": "gamma",
+    "--lambda": "lambda_", "--actor-init-std": "actor_init_std",
+    "--actor-entropy": "actor_entropy", "--expl-noise": "expl_noise",
+}  # fmt: skip
+BOOL_FLAGS = {
+    "--resume": "resume", "--omp-passive": "omp_passive", "--compile": "compile",
+    "--pcont": "pcont", "--mvae": "mvae",
+}  # fmt: skip
+LIST_FLAGS = {"--lidar-dec-units": "lidar_dec_units"}
 
-def test_help_lists_every_option_and_default():
-    text = build_parser().format_help()
-    for f in dataclasses.fields(Config):
-        flag = "--" + f.name.rstrip("_").replace("_", "-")
+
+def test_the_command_line_has_exactly_the_documented_flags():
+    parser = build_parser()
+    options = {s for a in parser._actions for s in a.option_strings} - {"-h", "--help"}
+    negations = {"--no-" + flag[2:] for flag in BOOL_FLAGS}
+    documented = {**STR_FLAGS, **INT_FLAGS, **FLOAT_FLAGS, **BOOL_FLAGS, **LIST_FLAGS}
+    assert options == set(documented) | negations
+    fields = set(Config.__dataclass_fields__)
+    assert set(documented.values()) == fields  # one flag per field, no field without a flag
+    text = parser.format_help()
+    for flag in sorted(options):
         assert flag in text, flag
     assert "(default: 6e-04)" in text or "(default: 0.0006)" in text
+
+
+def test_every_flag_sets_its_own_field():
+    parser = build_parser()
+    for flag, name in STR_FLAGS.items():
+        assert getattr(parser.parse_args([flag, "x"]), name) == "x", flag
+    for flag, name in INT_FLAGS.items():
+        assert getattr(parser.parse_args([flag, "7"]), name) == 7, flag
+    for flag, name in FLOAT_FLAGS.items():
+        assert getattr(parser.parse_args([flag, "0.25"]), name) == 0.25, flag
+    for flag, name in BOOL_FLAGS.items():
+        assert getattr(parser.parse_args([flag]), name) is True, flag
+        assert getattr(parser.parse_args(["--no-" + flag[2:]]), name) is False, flag
+        assert getattr(parser.parse_args([]), name) is None, flag  # unset: the preset decides
+    for flag, name in LIST_FLAGS.items():
+        assert getattr(parser.parse_args([flag, "3", "4"]), name) == [3, 4], flag
 
 
 def test_preset_then_explicit_flags_override_defaults(tmp_path):

@@ -222,8 +222,9 @@ def test_agent_checkpoint_with_dropout_planning_and_video(tiny_multimodal_run, t
          "--video", str(video)]
     )  # fmt: skip
     row = results["agents"]["mm"]
-    assert row["episodes"] == 2 and 0.0 <= row["collisions_pct"] <= 100.0
+    assert row["episodes"] == 2  # what the flags change: test_plan_samples_change_the_actions
     assert results["settings"]["sensor_dropout"] == "camera"
+    assert results["settings"]["plan_samples"] == 4
     frames = results["video"]["frames"]
     reader = imageio_ffmpeg.read_frames(str(video))
     meta = next(reader)
@@ -254,3 +255,96 @@ def test_sensor_dropout_needs_a_multimodal_agent(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--agent", f"l={run}", "--sensor-dropout", "camera"])
     assert "needs a multimodal agent" in capsys.readouterr().err
+
+
+# -- planning and sensor dropout change what the agent does ---------------------------------------
+def _controller(run, *flags):
+    """The AgentController `python -m dreamer.evaluate --agent mm=RUN FLAGS` builds."""
+    from dreamer.evaluate import build_parser, make_controllers
+
+    (controller,) = make_controllers(build_parser().parse_args(["--agent", f"mm={run}", *flags]))
+    return controller
+
+
+def _first_actions(controller, env, seed=0, steps=3):
+    """(steps, N, 2) actions of `controller` from the env's reset, torch reseeded before each
+    step (the PoE sample and planning's draws then match between controllers)."""
+    import torch
+
+    obs, _ = env.reset(seed=0)
+    controller.reset(env.num_envs)
+    actions, first = [], np.ones(env.num_envs, bool)
+    for t in range(steps):
+        torch.manual_seed(seed + t)
+        action = controller.act(env, obs, first)
+        actions.append(action)
+        obs, *_ = env.step(action)
+        first = np.zeros(env.num_envs, bool)
+    return np.stack(actions)
+
+
+@pytest.fixture(scope="module")
+def four_envs():
+    env = racesim.RaceVectorEnv(4, sensors=("lidar", "camera"), action_repeat=4, seed=0)
+    yield env
+    env.close()
+
+
+def test_plan_samples_change_the_actions(tiny_multimodal_run, four_envs):
+    direct = _first_actions(_controller(tiny_multimodal_run), four_envs)
+    # One sample is the actor's mode alone: planning then takes exactly the direct action.
+    one = _first_actions(_controller(tiny_multimodal_run, "--plan-samples", "1"), four_envs)
+    np.testing.assert_allclose(one, direct, atol=1e-6)
+    # With 8 imagined sequences the best-scored first action is mostly not the mode's.
+    planned = _first_actions(
+        _controller(tiny_multimodal_run, "--plan-samples", "8", "--horizon", "3"), four_envs
+    )
+    differs = np.abs(planned - direct).max(-1) > 1e-3  # (steps, N)
+    assert differs.sum() >= differs.size // 2, differs
+
+
+def test_sensor_dropout_changes_the_actions(tiny_multimodal_run, four_envs):
+    direct = _first_actions(_controller(tiny_multimodal_run), four_envs)
+    for sensor in ("camera", "lidar"):
+        dropped = _controller(tiny_multimodal_run, "--sensor-dropout", sensor)
+        assert dropped.drop == (sensor,)
+        actions = _first_actions(dropped, four_envs)
+        assert np.abs(actions - direct).max() > 1e-3, sensor
+
+
+@pytest.mark.parametrize("variant", ["multimodal", "multimodal-map", "multi-rssm"])
+@pytest.mark.parametrize("sensor", ["camera", "lidar"])
+def test_a_dropped_sensor_has_no_influence_on_the_posterior(variant, sensor, dreamer_replay):
+    """Perturbing the dropped sensor's input leaves the posterior bit for bit the same (the
+    same torch seed draws the same PoE sample); without dropout the same perturbation moves it."""
+    import torch
+
+    from dreamer.agent import Agent
+    from dreamer.config import PRESETS, Config
+
+    torch.manual_seed(0)
+    agent = Agent(Config(**{**PRESETS["tiny"], "agent": variant}))
+    episode = dreamer_replay.episodes[0]
+    steps = [{k: episode[k][t : t + 3] for k in agent.wm.sensors} for t in range(3)]  # N = 3
+    env = racesim.RaceVectorEnv(3, sensors=(sensor,))
+    space = env.observation_space[sensor]  # (3, ...): random readings the sensor could give
+    env.close()
+    space.seed(1)
+
+    def perturbed(obs):
+        return {**obs, sensor: space.sample()}
+
+    def posterior(observations, drop):
+        torch.manual_seed(7)
+        state, first = None, np.ones(3, bool)
+        for obs in observations:
+            _, state = agent.policy(obs, state, first, explore=False, drop=drop)
+            first = np.zeros(3, bool)
+        return state[0]  # {"mean", "std", "stoch", "deter"} of the posterior
+
+    other = [perturbed(obs) for obs in steps]
+    same = posterior(steps, (sensor,)), posterior(other, (sensor,))
+    for key in same[0]:
+        assert torch.equal(same[0][key], same[1][key]), key
+    moved = posterior(steps, ()), posterior(other, ())
+    assert not torch.allclose(moved[0]["mean"], moved[1]["mean"])
