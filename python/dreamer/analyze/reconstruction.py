@@ -40,11 +40,10 @@ def point_metrics(
 ) -> dict[str, Any]:
     """Reconstruction quality of one step: METRIC_KEYS, None for modalities not in `recon`.
 
-    lidar: 1D SSIM of the (R,) scans in meters (data range `lidar_range_m`, the
-    LiDAR's maximum range) and cosine similarity; camera:
-    SSIM over RGB of the (64, 64, 3) uint8 images (data range 255) and cosine of the flattened
-    pixels; occupancy: IoU of drivable cells (prediction >= 0.5 vs truth 1) and SSIM of the
-    probability against the 0/1 truth (data range 1).
+    lidar: 1D SSIM of the (R,) scans in meters (data range `lidar_range_m`, the LiDAR's maximum
+    range) and cosine similarity; camera: SSIM over RGB of the (64, 64, 3) uint8 images (data
+    range 255) and cosine of the flattened pixels; occupancy: IoU of drivable cells (prediction
+    >= 0.5 vs truth 1) and SSIM of the probability against the 0/1 truth (data range 1).
     """
     from dreamer.metrics import ssim
 
