@@ -18,7 +18,7 @@ use crate::geometry::Obb;
 use crate::lidar::Lidar;
 use crate::occupancy::OccupancyMap;
 use crate::progress::ProgressTracker;
-use crate::render::{render_topdown, CarView, LidarView};
+use crate::render::{render_topdown, CarView, LidarView, Overlay};
 use crate::reward::step_reward;
 use crate::rng::Rng;
 use crate::scenario::{place, ScenarioConfig, ScenarioKind};
@@ -319,6 +319,10 @@ pub struct ObsSlot<'a> {
     pub state: &'a mut [f32],
 }
 
+/// Most cars in one environment: the ego plus the at most 15 opponents
+/// [`ScenarioConfig::validate`] allows (per-step scratch lives on the stack).
+const MAX_CARS: usize = 16;
+
 /// The mutable state of one environment.
 #[derive(Clone, Debug)]
 pub struct Env {
@@ -464,96 +468,137 @@ impl Env {
         &self.crashed
     }
 
-    /// One agent step with the ego's `action` (clipped into the action box).
+    /// One agent step with the ego's `action` (clipped into the action box): `action_repeat`
+    /// physics steps, each through the phases below in order, then the step's reward.
     pub fn step(&mut self, world: &World, action: Control) -> StepOutcome {
-        let cfg = &world.cfg;
-        let track = &*world.track;
-        let dt = DT_S;
-        let ego = action.clipped(&cfg.vehicle);
-
-        let progress_before = self.progress[0].progress_laps(track);
+        let ego = action.clipped(&world.cfg.vehicle);
+        let progress_before = self.progress[0].progress_laps(&world.track);
         let mut out = StepOutcome::default();
         self.collided = false;
-        let mut footprints = [Obb::new(Default::default(), 0.0, 0.0, 0.0); 16];
-        let n = self.cars.len();
-        let mut controls = [Control::default(); 16];
-        controls[0] = ego;
-        for _ in 0..cfg.action_repeat {
-            // Opponents decide at their own rate (every driver_period_steps physics steps).
-            if !self.drivers.is_empty() && self.physics_steps % cfg.driver_period_steps == 0 {
-                let period_s = (DT_S * cfg.driver_period_steps as f64) as f32;
-                let mut drivers = std::mem::take(&mut self.drivers);
-                for (k, d) in drivers.iter_mut().enumerate() {
-                    self.driver_controls[k] = self.decide(world, k + 1, d, period_s);
-                }
-                self.drivers = drivers;
-            }
-            controls[1..n].copy_from_slice(&self.driver_controls);
-            let before: [CarState; 16] = std::array::from_fn(|i| {
-                if i < n {
-                    self.cars[i]
-                } else {
-                    CarState::default()
-                }
-            });
-            for i in 0..n {
-                if !(self.crashed[i] && cfg.collision == CollisionMode::Terminate) {
-                    self.cars[i].step(controls[i], &cfg.vehicle, dt);
-                }
-            }
-            self.physics_steps += 1;
-            let time_s = self.physics_steps as f64 * dt;
-            for i in 0..n {
-                footprints[i] = self.cars[i].footprint(&cfg.vehicle);
-            }
-            let mut touched = [false; 16];
-            for i in 0..n {
-                if car_contacts(track, &footprints[..n], i, &self.obstacles).any() {
-                    touched[i] = true;
-                    if i == 0 {
-                        self.collided = true;
-                    }
-                    if cfg.collision == CollisionMode::Terminate {
-                        self.crashed[i] = true;
-                    }
-                }
-            }
-            if cfg.collision == CollisionMode::Contact && touched[..n].contains(&true) {
-                self.resolve_contacts(world, &before[..n], &touched[..n]);
-            }
-            for i in 0..n {
-                let car = &self.cars[i];
-                self.progress[i].update(track, car.position(), car.heading(), time_s);
-            }
-            if n > 1 && self.race == RaceResult::Undecided {
-                // Decide only after every car has moved, so a dead heat is a loss.
-                let done = |i: usize| self.progress[i].driven_m() >= self.race_distance_m[i];
-                if (1..n).any(done) {
-                    self.race = RaceResult::Lost;
-                } else if done(0) {
-                    self.race = RaceResult::Won;
-                }
-            }
-            if self.collided && cfg.collision == CollisionMode::Terminate {
-                out.terminated = true;
-                break;
-            }
-            if self.physics_steps >= cfg.max_episode_steps {
-                out.truncated = true;
+        for _ in 0..world.cfg.action_repeat {
+            let controls = self.drive(world, ego);
+            let before = self.integrate(world, &controls);
+            self.collide(world, &before);
+            self.advance_progress(world);
+            (out.terminated, out.truncated) = self.episode_end(world);
+            if out.terminated || out.truncated {
                 break;
             }
         }
+        out.reward = self.reward(world, ego, progress_before);
+        out
+    }
+
+    /// Drivers: the controls of this physics step, the ego's `ego` first, then the
+    /// opponents', whose drivers decide at their own rate (every `driver_period_steps`).
+    fn drive(&mut self, world: &World, ego: Control) -> [Control; MAX_CARS] {
+        let cfg = &world.cfg;
+        if !self.drivers.is_empty() && self.physics_steps % cfg.driver_period_steps == 0 {
+            let period_s = (DT_S * cfg.driver_period_steps as f64) as f32;
+            let mut drivers = std::mem::take(&mut self.drivers);
+            for (k, d) in drivers.iter_mut().enumerate() {
+                self.driver_controls[k] = self.decide(world, k + 1, d, period_s);
+            }
+            self.drivers = drivers;
+        }
+        let mut controls = [Control::default(); MAX_CARS];
+        controls[0] = ego;
+        controls[1..self.cars.len()].copy_from_slice(&self.driver_controls);
+        controls
+    }
+
+    /// Integration: every car moves one physics step under its control (a car crashed in
+    /// terminate mode stays where it is). Returns the cars before the move.
+    fn integrate(&mut self, world: &World, controls: &[Control]) -> [CarState; MAX_CARS] {
+        let cfg = &world.cfg;
+        let n = self.cars.len();
+        let before = std::array::from_fn(|i| {
+            if i < n {
+                self.cars[i]
+            } else {
+                CarState::default()
+            }
+        });
+        for i in 0..n {
+            if !(self.crashed[i] && cfg.collision == CollisionMode::Terminate) {
+                self.cars[i].step(controls[i], &cfg.vehicle, DT_S);
+            }
+        }
+        self.physics_steps += 1;
+        before
+    }
+
+    /// Collisions and contact: flags every car whose footprint touches a wall, an obstacle
+    /// or another car (the ego's touch is this step's collision; in terminate mode the car
+    /// is crashed); in contact mode the touching moves from `before` are resolved.
+    fn collide(&mut self, world: &World, before: &[CarState]) {
+        let cfg = &world.cfg;
+        let n = self.cars.len();
+        let mut footprints = [Obb::new(Default::default(), 0.0, 0.0, 0.0); MAX_CARS];
+        for i in 0..n {
+            footprints[i] = self.cars[i].footprint(&cfg.vehicle);
+        }
+        let mut touched = [false; MAX_CARS];
+        for i in 0..n {
+            if car_contacts(&world.track, &footprints[..n], i, &self.obstacles).any() {
+                touched[i] = true;
+                if i == 0 {
+                    self.collided = true;
+                }
+                if cfg.collision == CollisionMode::Terminate {
+                    self.crashed[i] = true;
+                }
+            }
+        }
+        if cfg.collision == CollisionMode::Contact && touched[..n].contains(&true) {
+            self.resolve_contacts(world, &before[..n], &touched[..n]);
+        }
+    }
+
+    /// Progress and race result: every car's progress tracker sees its new pose, then the
+    /// race is decided once someone finishes (after every car has moved, so a dead heat
+    /// is a loss).
+    fn advance_progress(&mut self, world: &World) {
+        let track = &*world.track;
+        let time_s = self.physics_steps as f64 * DT_S;
+        for (p, car) in self.progress.iter_mut().zip(&self.cars) {
+            p.update(track, car.position(), car.heading(), time_s);
+        }
+        if self.cars.len() > 1 && self.race == RaceResult::Undecided {
+            let done = |i: usize| self.progress[i].driven_m() >= self.race_distance_m[i];
+            if (1..self.cars.len()).any(done) {
+                self.race = RaceResult::Lost;
+            } else if done(0) {
+                self.race = RaceResult::Won;
+            }
+        }
+    }
+
+    /// Whether the episode ends after this physics step: `(terminated, truncated)`, the
+    /// ego's collision in terminate mode first, then the time limit.
+    fn episode_end(&self, world: &World) -> (bool, bool) {
+        let cfg = &world.cfg;
+        if self.collided && cfg.collision == CollisionMode::Terminate {
+            (true, false)
+        } else {
+            (false, self.physics_steps >= cfg.max_episode_steps)
+        }
+    }
+
+    /// Reward: the agent step's score from the ego's progress since `progress_before`
+    /// (laps), its collision and its steering change; counts the agent step.
+    fn reward(&mut self, world: &World, ego: Control, progress_before: f64) -> f32 {
         self.agent_steps += 1;
-        let delta = self.progress[0].progress_laps(track) - progress_before;
-        out.reward = step_reward(
-            &cfg.reward,
+        let delta = self.progress[0].progress_laps(&world.track) - progress_before;
+        let reward = step_reward(
+            &world.cfg.reward,
             delta,
             self.collided,
             ego.steer - self.prev_steer,
         );
         self.prev_steer = ego.steer;
-        self.episode_return += out.reward as f64;
-        out
+        self.episode_return += reward as f64;
+        reward
     }
 
     /// Contact mode: rapier resolves this physics step's moves from `before` (see
@@ -746,32 +791,20 @@ impl Env {
             ));
         }
         let info = self.info(world);
-        let fmt_lap = |t: f64| {
-            if t.is_nan() {
-                "-".to_string()
-            } else {
-                format!("{t:.2}")
-            }
-        };
-        let mut text = vec![
-            format!(
-                "{} t {:.2} s lap {} progress {:.1}%",
-                world.track.name,
-                info.time_s,
-                info.laps,
-                100.0 * info.progress
-            ),
-            format!(
-                "last {} best {}",
-                fmt_lap(info.last_lap_time_s),
-                fmt_lap(info.best_lap_time_s)
-            ),
-        ];
-        match info.race {
-            RaceResult::Won => text.push("race won".into()),
-            RaceResult::Lost => text.push("race lost".into()),
-            RaceResult::Undecided => {}
+        let text = Overlay {
+            track_name: &world.track.name,
+            time_s: info.time_s,
+            laps: info.laps,
+            progress_laps: info.progress,
+            last_lap_time_s: info.last_lap_time_s,
+            best_lap_time_s: info.best_lap_time_s,
+            race_won: match info.race {
+                RaceResult::Won => Some(true),
+                RaceResult::Lost => Some(false),
+                RaceResult::Undecided => None,
+            },
         }
+        .lines();
         let view = lidar_view.map(|(origin, yaw)| LidarView {
             origin,
             yaw,

@@ -1,5 +1,6 @@
 //! Top-down debug rendering of a whole track: floor, walls, cars with heading
-//! marks, the ego's LiDAR rays and a few lines of text (tiny embedded 3x5 font).
+//! marks, the ego's LiDAR rays and a few lines of text (tiny embedded 3x5 font;
+//! [`Overlay`] writes an environment's status as those lines).
 //! Also [`write_png`], for saving any RGB image.
 
 use crate::config::RenderConfig;
@@ -29,6 +30,58 @@ pub struct LidarView<'a> {
     pub ranges: &'a [f32],
     /// Ray angles relative to `yaw`, radians (same length as `ranges`).
     pub angles: &'a [f32],
+}
+
+/// The status drawn at the top left of an environment's top-down frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Overlay<'a> {
+    /// The track's name.
+    pub track_name: &'a str,
+    /// Simulated time since the episode's start, seconds.
+    pub time_s: f64,
+    /// Completed laps.
+    pub laps: u32,
+    /// Cumulative progress, laps (shown in percent).
+    pub progress_laps: f64,
+    /// Last completed lap's time, seconds (NaN before the first, shown as `-`).
+    pub last_lap_time_s: f64,
+    /// Best lap time, seconds (NaN before the first, shown as `-`).
+    pub best_lap_time_s: f64,
+    /// A head-to-head race's result: `Some(true)` won, `Some(false)` lost, `None` undecided.
+    pub race_won: Option<bool>,
+}
+
+impl Overlay<'_> {
+    /// The text lines, top first (the `text` of [`render_topdown`]).
+    pub fn lines(&self) -> Vec<String> {
+        let fmt_lap = |t: f64| {
+            if t.is_nan() {
+                "-".to_string()
+            } else {
+                format!("{t:.2}")
+            }
+        };
+        let mut text = vec![
+            format!(
+                "{} t {:.2} s lap {} progress {:.1}%",
+                self.track_name,
+                self.time_s,
+                self.laps,
+                100.0 * self.progress_laps
+            ),
+            format!(
+                "last {} best {}",
+                fmt_lap(self.last_lap_time_s),
+                fmt_lap(self.best_lap_time_s)
+            ),
+        ];
+        match self.race_won {
+            Some(true) => text.push("race won".into()),
+            Some(false) => text.push("race lost".into()),
+            None => {}
+        }
+        text
+    }
 }
 
 /// An RGB image buffer with its size, for drawing.
@@ -349,4 +402,43 @@ pub fn upscale_nearest(rgb: &[u8], w: usize, h: usize, factor: usize) -> Vec<u8>
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overlay_lines_show_time_laps_progress_lap_times_and_the_race() {
+        let overlay = Overlay {
+            track_name: "oval",
+            time_s: 61.236,
+            laps: 2,
+            progress_laps: 2.5,
+            last_lap_time_s: 30.0,
+            best_lap_time_s: 29.994,
+            race_won: Some(false),
+        };
+        assert_eq!(
+            overlay.lines(),
+            [
+                "oval t 61.24 s lap 2 progress 250.0%",
+                "last 30.00 best 29.99",
+                "race lost"
+            ]
+        );
+        let start = Overlay {
+            time_s: 0.0,
+            laps: 0,
+            progress_laps: 0.0,
+            last_lap_time_s: f64::NAN,
+            best_lap_time_s: f64::NAN,
+            race_won: None,
+            ..overlay
+        };
+        assert_eq!(
+            start.lines(),
+            ["oval t 0.00 s lap 0 progress 0.0%", "last - best -"]
+        );
+    }
 }
