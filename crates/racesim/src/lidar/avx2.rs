@@ -1,6 +1,6 @@
 //! The scan's inner loops written with AVX2 intrinsics.
 //!
-//! Same algorithm as the portable sweep in the parent module, and the same IEEE
+//! Same algorithm as the portable sweep in `sweep.rs`, and the same IEEE
 //! operations in the same order (multiplies and adds, never fused), so both give
 //! bit-identical scans (`dispatched_scan_equals_portable_scan_bitwise`). What this
 //! version saves is the bookkeeping around the arithmetic, which the compiler
@@ -13,7 +13,9 @@
 //! - the collinear case of the ray test (a ray along a segment's line) is left to
 //!   a rare path taken only when a lane contains one.
 
-use super::{hit_one, Frame, Lidar, Run, BLOCK, VLANES};
+use super::runs::Run;
+use super::sweep::{hit_one, Frame, BLOCK, VLANES};
+use super::Lidar;
 use std::arch::x86_64::*;
 use std::f32::consts::{FRAC_PI_2, PI};
 
@@ -57,7 +59,7 @@ fn sel(c: __m256, a: __m256, b: __m256) -> __m256 {
     _mm256_blendv_ps(b, a, c)
 }
 
-/// Vector [`super::atan2_approx`]: the same operations lane by lane (`max`/`min`
+/// Vector [`atan2_approx`](super::sweep::atan2_approx): the same operations lane by lane (`max`/`min`
 /// agree with Rust's for the finite `y` given here, and for NaN in `x`).
 #[inline]
 #[target_feature(enable = "avx2")]
@@ -95,7 +97,7 @@ fn atan2(y: __m256, x: __m256) -> __m256 {
     )
 }
 
-/// Vector [`super::ray_range_lane`]: rays `k0..=k1` of `[a, b]`, empty when `k0 > k1`.
+/// Vector [`ray_range_lane`](super::sweep::ray_range_lane): rays `k0..=k1` of `[a, b]`, empty when `k0 > k1`.
 #[inline]
 #[target_feature(enable = "avx2")]
 fn ray_range(a: __m256, b: __m256, last: f32) -> (__m256i, __m256i) {
@@ -370,7 +372,7 @@ fn hit_rays(seg: [f32; 4], k0: usize, k1: usize, dx: &[f32], dy: &[f32], out: &m
     }
 }
 
-/// Vector [`super::hit_one`] for one lane of rays `(x, y)` with current ranges `cur`.
+/// Vector [`hit_one`] for one lane of rays `(x, y)` with current ranges `cur`.
 #[inline]
 #[target_feature(enable = "avx2")]
 fn hit_lane(seg: [__m256; 4], x: __m256, y: __m256, cur: __m256) -> __m256 {
@@ -426,8 +428,8 @@ fn hit_lane(seg: [__m256; 4], x: __m256, y: __m256, cur: __m256) -> __m256 {
 mod tests {
     //! Each vector piece against its scalar original in the parent module, bit for bit,
     //! on random inputs and on the edge cases each one has to get right.
-    use super::super::{atan2_approx, ray_range_lane};
     use super::*;
+    use crate::lidar::sweep::{atan2_approx, ray_range_lane};
     use crate::rng::Rng;
 
     fn have_avx2() -> bool {

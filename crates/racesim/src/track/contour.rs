@@ -1,7 +1,7 @@
 //! Wall contours of an occupancy grid: marching squares on the occupied/free boundary,
 //! then Douglas-Peucker simplification.
 
-use super::offset::P64;
+use crate::geometry::p64::{point_segment_distance, P64};
 use std::collections::HashMap;
 
 /// Closed contours around the occupied cells of a `width x height` grid (`occupied[row *
@@ -85,17 +85,6 @@ pub fn closed_perimeter(pts: &[P64]) -> f64 {
             (b[0] - a[0]).hypot(b[1] - a[1])
         })
         .sum()
-}
-
-fn point_segment_distance(p: P64, a: P64, b: P64) -> f64 {
-    let e = [b[0] - a[0], b[1] - a[1]];
-    let len2 = e[0] * e[0] + e[1] * e[1];
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1]) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - a[0] - t * e[0]).hypot(p[1] - a[1] - t * e[1])
 }
 
 /// Douglas-Peucker keep-flags for the open polyline `pts` (ends kept) at tolerance `eps`.

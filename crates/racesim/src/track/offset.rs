@@ -3,10 +3,8 @@
 
 use super::{Track, Wall};
 use crate::error::TrackError;
-use parry2d::math::Vector;
-
-/// A point in f64, meters.
-pub type P64 = [f64; 2];
+use crate::geometry::p64::{segment_crossing, sub};
+pub use crate::geometry::p64::{to_f32, P64};
 
 /// A closing gap larger than this many median spacings means the points do not form a loop.
 pub const MAX_CLOSING_GAP_SPACINGS: f64 = 5.0;
@@ -134,19 +132,6 @@ impl Centerline {
     }
 }
 
-/// f64 point to the crate's f32 vector.
-pub fn to_f32(p: P64) -> Vector {
-    Vector::new(p[0] as f32, p[1] as f32)
-}
-
-fn sub(a: P64, b: P64) -> P64 {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-fn cross(a: P64, b: P64) -> f64 {
-    a[0] * b[1] - a[1] * b[0]
-}
-
 /// Raw offset of the closed polyline `points` by `widths` on `side`, along each vertex's
 /// normal (perpendicular to the central difference `p[i+1] - p[i-1]`). The right curve keeps
 /// the driving order, the left one is reversed, so the track lies on the left of both.
@@ -172,21 +157,6 @@ pub fn offset_curve(points: &[P64], widths: &[f64], side: Side) -> Vec<P64> {
         out.reverse();
     }
     out
-}
-
-/// Parameters `(t, u)` where segments `a-b` and `c-d` cross (`a + t (b - a) = c + u (d - c)`,
-/// both in `[0, 1]`), if they do; parallel segments count as not crossing.
-pub fn segment_crossing(a: P64, b: P64, c: P64, d: P64) -> Option<(f64, f64)> {
-    let e = sub(b, a);
-    let f = sub(d, c);
-    let denom = cross(e, f);
-    if denom == 0.0 {
-        return None;
-    }
-    let ac = sub(c, a);
-    let t = cross(ac, f) / denom;
-    let u = cross(ac, e) / denom;
-    ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u)).then_some((t, u))
 }
 
 fn arc_len(pts: &[P64]) -> f64 {
