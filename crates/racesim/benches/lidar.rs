@@ -4,44 +4,16 @@
 //! the sweep over every segment, and per-ray brute force.
 //!
 //! Run: `cargo bench -p racesim --bench lidar -- --warm-up-time 1 --measurement-time 3`
+use common::{poses, wavy_track, Spacing};
 use criterion::{criterion_group, criterion_main, Criterion};
 use racesim::config::LidarConfig;
 use racesim::geometry::Obb;
 use racesim::lidar::{Lidar, LidarOptions};
-use racesim::rng::Rng;
-use racesim::track::offset::Centerline;
 use racesim::track::Track;
 use racesim::Vector;
-use std::f64::consts::TAU;
 use std::hint::black_box;
 
-/// Wavy circuit r = 12 + 2 sin(3 theta) (~80 m), 2 m wide, `n` points per wall
-/// (walls offset by the track module, as for a centerline file).
-fn wavy_track(n: usize) -> Track {
-    let rows: Vec<[f64; 4]> = (0..n)
-        .map(|i| {
-            let th = TAU * i as f64 / n as f64;
-            let r = 12.0 + 2.0 * (3.0 * th).sin();
-            [r * th.cos(), r * th.sin(), 1.0, 1.0]
-        })
-        .collect();
-    Centerline::from_rows(&rows, "bench")
-        .and_then(|c| c.into_track("bench", "wavy bench track", true, Vec::new()))
-        .expect("valid bench track")
-}
-
-fn poses(track: &Track) -> Vec<(Vector, f32)> {
-    let mut rng = Rng::new(3, 0);
-    (0..64)
-        .map(|_| {
-            let s = rng.range(0.0, track.length_m());
-            let (p, heading) = track.pose_at(s);
-            let lat = rng.range(-0.7, 0.7) as f32;
-            let yaw = heading + rng.range(-0.3, 0.3) as f32;
-            (p + Vector::new(-heading.sin(), heading.cos()) * lat, yaw)
-        })
-        .collect()
-}
+mod common;
 
 fn bench_variant(
     c: &mut Criterion,
@@ -52,7 +24,11 @@ fn bench_variant(
     brute: bool,
 ) {
     let lidar = Lidar::with_options(track, LidarConfig::default(), opts).unwrap();
-    let poses = poses(track);
+    // 64 poses inside the track: up to 0.7 m off the centerline, turned by up to 0.3 rad.
+    let poses: Vec<(Vector, f32)> = poses(track, 64, 3, Spacing::Random, 0.7, 0.3)
+        .iter()
+        .map(|p| (p.position, p.yaw))
+        .collect();
     let mut out = vec![0.0f32; 1080];
     let mut k = 0;
     c.bench_function(name, |b| {

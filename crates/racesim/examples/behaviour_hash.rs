@@ -98,6 +98,13 @@ fn sensors(track: &Track) -> [u64; 3] {
             height_px: 90,
             ..CameraConfig::default()
         },
+        // Bodies taller than the walls: seen above a wall behind them.
+        CameraConfig {
+            width_px: 96,
+            height_px: 40,
+            car_height_m: 0.8,
+            ..CameraConfig::default()
+        },
     ] {
         let cam = Camera::new(track, cfg.clone()).expect("camera");
         let mut out = vec![0u8; cfg.width_px * cfg.height_px * 3];

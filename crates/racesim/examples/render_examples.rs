@@ -7,24 +7,10 @@ use racesim::config::{CameraConfig, OccupancyConfig, RenderConfig, VehicleParams
 use racesim::geometry::{ray_segment, Obb};
 use racesim::occupancy::OccupancyMap;
 use racesim::render::{render_topdown, upscale_nearest, write_png, CarView, LidarView};
-use racesim::track::offset::Centerline;
-use racesim::track::Track;
 use racesim::Vector;
 
-/// A closed wavy loop with walls offset +-1.1 m (by the track module).
-fn wavy_track() -> Track {
-    let n = 240;
-    let rows: Vec<[f64; 4]> = (0..n)
-        .map(|i| {
-            let th = std::f64::consts::TAU * i as f64 / n as f64;
-            let r = 12.0 + 2.0 * (3.0 * th).sin() + (5.0 * th + 0.7).cos();
-            [1.3 * r * th.cos(), r * th.sin(), 1.1, 1.1]
-        })
-        .collect();
-    Centerline::from_rows(&rows, "example")
-        .and_then(|c| c.into_track("wavy", "example", true, Vec::new()))
-        .expect("valid example track")
-}
+#[path = "../benches/common/mod.rs"]
+mod common;
 
 /// This thread's on-CPU time, nanoseconds (Linux), if available.
 fn cpu_ns() -> Option<u64> {
@@ -41,7 +27,7 @@ fn time_per_call(n: usize, mut f: impl FnMut(usize)) -> Option<f64> {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let track = wavy_track();
+    let track = common::lopsided_track(1.1);
     let vp = VehicleParams::default();
     let cam_cfg = CameraConfig::default();
     let cam = Camera::new(&track, cam_cfg.clone())?;

@@ -6,119 +6,11 @@ use racesim::config::{CameraConfig, OccupancyConfig, RenderConfig};
 use racesim::geometry::Obb;
 use racesim::occupancy::OccupancyMap;
 use racesim::render::{render_topdown, write_png, CarView, LidarView};
-use racesim::track::{Track, Wall};
+use racesim::track::Track;
 use racesim::Vector;
 
-/// Square ring: outer walls on `|x|, |y| = outer`, inner on `|x|, |y| = inner`,
-/// counter-clockwise driving; outer wall counter-clockwise, inner clockwise (drivable on the left).
-fn square_ring(outer: f32, inner: f32) -> Track {
-    let mid = 0.5 * (outer + inner);
-    let half_w = 0.5 * (outer - inner);
-    let centerline = vec![
-        Vector::new(mid, -mid),
-        Vector::new(mid, mid),
-        Vector::new(-mid, mid),
-        Vector::new(-mid, -mid),
-    ];
-    let sq = |r: f32| {
-        vec![
-            Vector::new(r, -r),
-            Vector::new(r, r),
-            Vector::new(-r, r),
-            Vector::new(-r, -r),
-        ]
-    };
-    let outer_w = Wall {
-        points: sq(outer),
-        closed: true,
-    };
-    let mut inner_pts = sq(inner);
-    inner_pts.reverse();
-    let inner_w = Wall {
-        points: inner_pts,
-        closed: true,
-    };
-    Track::from_parts(
-        "square",
-        "square ring",
-        centerline,
-        vec![half_w; 4],
-        vec![half_w; 4],
-        vec![outer_w, inner_w],
-    )
-    .unwrap()
-}
-
-/// Track from a closed centerline with constant half width: right wall in centerline
-/// order, left wall reversed, so the drivable area is on each wall's left.
-fn offset_track(centerline: Vec<Vector>, half_w: f32) -> Track {
-    let n = centerline.len();
-    let mut right = Vec::with_capacity(n);
-    let mut left = Vec::with_capacity(n);
-    for i in 0..n {
-        let t = (centerline[(i + 1) % n] - centerline[(i + n - 1) % n]).normalize();
-        let nrm = Vector::new(-t.y, t.x);
-        right.push(centerline[i] - nrm * half_w);
-        left.push(centerline[i] + nrm * half_w);
-    }
-    left.reverse();
-    Track::from_parts(
-        "wavy",
-        "test track",
-        centerline,
-        vec![half_w; n],
-        vec![half_w; n],
-        vec![
-            Wall {
-                points: right,
-                closed: true,
-            },
-            Wall {
-                points: left,
-                closed: true,
-            },
-        ],
-    )
-    .unwrap()
-}
-
-/// A closed wavy loop without any mirror symmetry.
-fn wavy_centerline() -> Vec<Vector> {
-    (0..240)
-        .map(|i| {
-            let th = std::f32::consts::TAU * i as f32 / 240.0;
-            let r = 12.0 + 2.0 * (3.0 * th).sin() + 1.0 * (5.0 * th + 0.7).cos();
-            Vector::new(1.3 * r * th.cos() + 3.0, r * th.sin() - 2.0)
-        })
-        .collect()
-}
-
-/// The same track mirrored about the x axis (y -> -y), walls re-reversed so the
-/// drivable area stays on their left.
-fn mirror_track(t: &Track) -> Track {
-    let m = |p: &Vector| Vector::new(p.x, -p.y);
-    let walls = t
-        .walls
-        .iter()
-        .map(|w| {
-            let mut points: Vec<Vector> = w.points.iter().map(m).collect();
-            points.reverse();
-            Wall {
-                points,
-                closed: w.closed,
-            }
-        })
-        .collect();
-    Track::from_parts(
-        "mirrored",
-        "mirrored",
-        t.centerline.iter().map(m).collect(),
-        t.width_left.clone(),
-        t.width_right.clone(),
-        walls,
-    )
-    .unwrap()
-}
+mod common;
+use common::{f1tenth_track, lopsided_track, mirror_track, square_ring};
 
 /// Colors chosen so each pixel's class can be read back whatever the distance shading.
 fn probe_config() -> CameraConfig {
@@ -292,7 +184,7 @@ fn poses(track: &Track, n: usize) -> Vec<(Vector, f32)> {
 fn mirrored_pose_on_mirrored_track_renders_the_mirror_image() {
     // Patterns are kept on: floor tiles and wall stripes are functions of |x| and |y|
     // of the hit point, so they are invariant under the mirror y -> -y.
-    let track = offset_track(wavy_centerline(), 1.0);
+    let track = lopsided_track(1.0);
     let mirror = mirror_track(&track);
     let cfg = CameraConfig::default();
     let cam = Camera::new(&track, cfg.clone()).unwrap();
@@ -376,56 +268,12 @@ fn check_against_brute_force(track: &Track, n_poses: usize) {
 
 #[test]
 fn wall_distances_match_f64_brute_force_on_a_wavy_track() {
-    check_against_brute_force(&offset_track(wavy_centerline(), 1.0), 400);
-}
-
-/// Spielberg from the real F1TENTH data (centerline + widths), when present.
-fn spielberg() -> Option<Track> {
-    let dir = std::env::var("RACESIM_F1TENTH_DATA").unwrap_or_else(|_| {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/data/f1tenth_racetracks"
-        )
-        .into()
-    });
-    let text = std::fs::read_to_string(format!("{dir}/Spielberg/Spielberg_centerline.csv")).ok()?;
-    let mut center = Vec::new();
-    let (mut wr, mut wl) = (Vec::new(), Vec::new());
-    for line in text
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-    {
-        let v: Vec<f32> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
-        center.push(Vector::new(v[0], v[1]));
-        wr.push(v[2]);
-        wl.push(v[3]);
-    }
-    let n = center.len();
-    let (mut right, mut left) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        let t = (center[(i + 1) % n] - center[(i + n - 1) % n]).normalize();
-        let nrm = Vector::new(-t.y, t.x);
-        right.push(center[i] - nrm * wr[i]);
-        left.push(center[i] + nrm * wl[i]);
-    }
-    left.reverse();
-    let walls = vec![
-        Wall {
-            points: right,
-            closed: true,
-        },
-        Wall {
-            points: left,
-            closed: true,
-        },
-    ];
-    Some(Track::from_parts("Spielberg", "F1TENTH Spielberg", center, wr, wl, walls).unwrap())
+    check_against_brute_force(&lopsided_track(1.0), 400);
 }
 
 #[test]
 fn wall_distances_match_f64_brute_force_on_spielberg() {
-    let Some(track) = spielberg() else {
-        eprintln!("F1TENTH data not found; skipping");
+    let Some(track) = f1tenth_track("Spielberg") else {
         return;
     };
     check_against_brute_force(&track, 300);

@@ -9,6 +9,9 @@ use racesim::track::{format::parse_toml, list_shipped, Track};
 use racesim::{TrackError, Vector};
 use std::path::{Path, PathBuf};
 
+mod common;
+use common::f1tenth_data_dir;
+
 // ---------- independent f64 helpers ----------
 
 fn v64(p: Vector) -> P64 {
@@ -128,26 +131,6 @@ fn signed_area(pts: &[P64]) -> f64 {
         .map(|(a, b)| a[0] * b[1] - b[0] * a[1])
         .sum::<f64>()
         / 2.0
-}
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var("RACESIM_F1TENTH_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| {
-            PathBuf::from(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../../shared/data/f1tenth_racetracks"
-            ))
-        });
-    if dir.join("Spielberg").is_dir() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "note: F1TENTH racetracks not found at {} (set RACESIM_F1TENTH_DATA); skipping",
-            dir.display()
-        );
-        None
-    }
 }
 
 fn temp_dir(tag: &str) -> PathBuf {
@@ -985,7 +968,9 @@ fn bad_map_inputs_are_errors() {
 
 #[test]
 fn f1tenth_centerline_csv_loads_with_simple_walls() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = f1tenth_data_dir() else {
+        return;
+    };
     for name in ["Spielberg", "Catalunya"] {
         let path = dir.join(name).join(format!("{name}_centerline.csv"));
         let text = std::fs::read_to_string(&path).unwrap();
@@ -1013,7 +998,9 @@ fn f1tenth_centerline_csv_loads_with_simple_walls() {
 
 #[test]
 fn f1tenth_maps_load_with_plausible_walls_and_the_centerline_in_free_space() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = f1tenth_data_dir() else {
+        return;
+    };
     for name in ["Spielberg", "Catalunya"] {
         let yaml = dir.join(name).join(format!("{name}_map.yaml"));
         let meta = parse_map_yaml(&std::fs::read_to_string(&yaml).unwrap(), "y").unwrap();
