@@ -1,0 +1,169 @@
+//! The phases of one physics step of [`Env::step`], in the order it runs them: drivers,
+//! integration, collisions and contact, progress and race result, the episode's end;
+//! then the agent step's reward.
+
+use super::{CollisionMode, Env, RaceResult, World, MAX_CARS};
+use crate::collision::car_contacts;
+use crate::config::DT_S;
+use crate::contact::tolerant_footprint;
+use crate::geometry::Obb;
+use crate::reward::step_reward;
+use crate::vehicle::{CarState, Control};
+
+impl Env {
+    /// Drivers: the controls of this physics step, the ego's `ego` first, then the
+    /// opponents', whose drivers decide at their own rate (every `driver_period_steps`).
+    pub(super) fn drive(&mut self, world: &World, ego: Control) -> [Control; MAX_CARS] {
+        let cfg = &world.cfg;
+        if !self.drivers.is_empty() && self.physics_steps % cfg.driver_period_steps == 0 {
+            let period_s = (DT_S * cfg.driver_period_steps as f64) as f32;
+            let mut drivers = std::mem::take(&mut self.drivers);
+            for (k, d) in drivers.iter_mut().enumerate() {
+                self.driver_controls[k] = self.decide(world, k + 1, d, period_s);
+            }
+            self.drivers = drivers;
+        }
+        let mut controls = [Control::default(); MAX_CARS];
+        controls[0] = ego;
+        controls[1..self.cars.len()].copy_from_slice(&self.driver_controls);
+        controls
+    }
+
+    /// Integration: every car moves one physics step under its control (a car crashed in
+    /// terminate mode stays where it is). Returns the cars before the move.
+    pub(super) fn integrate(
+        &mut self,
+        world: &World,
+        controls: &[Control],
+    ) -> [CarState; MAX_CARS] {
+        let cfg = &world.cfg;
+        let n = self.cars.len();
+        let before = std::array::from_fn(|i| {
+            if i < n {
+                self.cars[i]
+            } else {
+                CarState::default()
+            }
+        });
+        for i in 0..n {
+            if !(self.crashed[i] && cfg.collision == CollisionMode::Terminate) {
+                self.cars[i].step(controls[i], &cfg.vehicle, DT_S);
+            }
+        }
+        self.physics_steps += 1;
+        before
+    }
+
+    /// Collisions and contact: flags every car whose footprint touches a wall, an obstacle
+    /// or another car (the ego's touch is this step's collision; in terminate mode the car
+    /// is crashed); in contact mode the touching moves from `before` are resolved.
+    pub(super) fn collide(&mut self, world: &World, before: &[CarState]) {
+        let cfg = &world.cfg;
+        let n = self.cars.len();
+        let mut footprints = [Obb::new(Default::default(), 0.0, 0.0, 0.0); MAX_CARS];
+        for i in 0..n {
+            footprints[i] = self.cars[i].footprint(&cfg.vehicle);
+        }
+        let mut touched = [false; MAX_CARS];
+        for i in 0..n {
+            if car_contacts(&world.track, &footprints[..n], i, &self.obstacles).any() {
+                touched[i] = true;
+                if i == 0 {
+                    self.collided = true;
+                }
+                if cfg.collision == CollisionMode::Terminate {
+                    self.crashed[i] = true;
+                }
+            }
+        }
+        if cfg.collision == CollisionMode::Contact && touched[..n].contains(&true) {
+            self.resolve_contacts(world, &before[..n], &touched[..n]);
+        }
+    }
+
+    /// Progress and race result: every car's progress tracker sees its new pose, then the
+    /// race is decided once someone finishes (after every car has moved, so a dead heat
+    /// is a loss).
+    pub(super) fn advance_progress(&mut self, world: &World) {
+        let track = &*world.track;
+        let time_s = self.physics_steps as f64 * DT_S;
+        for (p, car) in self.progress.iter_mut().zip(&self.cars) {
+            p.update(track, car.position(), car.heading(), time_s);
+        }
+        if self.cars.len() > 1 && self.race == RaceResult::Undecided {
+            let done = |i: usize| self.progress[i].driven_m() >= self.race_distance_m[i];
+            if (1..self.cars.len()).any(done) {
+                self.race = RaceResult::Lost;
+            } else if done(0) {
+                self.race = RaceResult::Won;
+            }
+        }
+    }
+
+    /// Whether the episode ends after this physics step: `(terminated, truncated)`, the
+    /// ego's collision in terminate mode first, then the time limit.
+    pub(super) fn episode_end(&self, world: &World) -> (bool, bool) {
+        let cfg = &world.cfg;
+        if self.collided && cfg.collision == CollisionMode::Terminate {
+            (true, false)
+        } else {
+            (false, self.physics_steps >= cfg.max_episode_steps)
+        }
+    }
+
+    /// Reward: the agent step's score from the ego's progress since `progress_before`
+    /// (laps), its collision and its steering change; counts the agent step.
+    pub(super) fn reward(&mut self, world: &World, ego: Control, progress_before: f64) -> f32 {
+        self.agent_steps += 1;
+        let delta = self.progress[0].progress_laps(&world.track) - progress_before;
+        let reward = step_reward(
+            &world.cfg.reward,
+            delta,
+            self.collided,
+            ego.steer - self.prev_steer,
+        );
+        self.prev_steer = ego.steer;
+        self.episode_return += reward as f64;
+        reward
+    }
+
+    /// Contact mode: rapier resolves this physics step's moves from `before` (see
+    /// [`crate::contact`]). A car whose resolved pose still overlaps something it was clear of
+    /// before the step falls back to its pose before the step, stopped.
+    fn resolve_contacts(&mut self, world: &World, before: &[CarState], touched: &[bool]) {
+        let n = self.cars.len();
+        let vehicle = &world.cfg.vehicle;
+        let track = &*world.track;
+        self.contact
+            .get(track, vehicle, n, &self.obstacles)
+            .resolve(before, &mut self.cars, touched);
+        let was: Vec<Obb> = before
+            .iter()
+            .map(|c| tolerant_footprint(c, vehicle))
+            .collect();
+        for _ in 0..n {
+            let now: Vec<Obb> = self
+                .cars
+                .iter()
+                .map(|c| tolerant_footprint(c, vehicle))
+                .collect();
+            let mut changed = false;
+            for i in 0..n {
+                let stopped = CarState {
+                    speed: 0.0,
+                    ..before[i]
+                };
+                if self.cars[i] != stopped
+                    && car_contacts(track, &now, i, &self.obstacles).any()
+                    && !car_contacts(track, &was, i, &self.obstacles).any()
+                {
+                    self.cars[i] = stopped;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+    }
+}
