@@ -7,6 +7,8 @@ use racesim::{TrackError, Vector};
 use std::f64::consts::{PI, TAU};
 use std::path::PathBuf;
 
+pub mod walls;
+
 /// A circular track: centerline radius `r` m driven counter-clockwise, `half_width` m each side.
 pub fn ring(r: f32, half_width: f32, n: usize) -> Track {
     let pts = |rad: f32| -> Vec<Vector> {
