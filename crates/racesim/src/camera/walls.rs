@@ -11,8 +11,8 @@ use parry2d::math::Vector;
 impl Camera {
     /// Nearest wall per column: distance along the column's unit ray (infinite when none)
     /// and the segment hit. Writes the first `width_px` entries of `t` and `seg`.
-    #[inline(always)]
     /// `N >= width_px` sizes the stack scratch (small images do not clear 512 entries).
+    #[inline(always)]
     pub(super) fn wall_hits<const N: usize>(
         &self,
         eye: Vector,
