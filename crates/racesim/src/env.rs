@@ -7,23 +7,23 @@
 use std::sync::Arc;
 
 use crate::camera::Camera;
-use crate::collision::car_contacts;
 use crate::config::{
     CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, VehicleParams, DT_S,
 };
-use crate::contact::{tolerant_footprint, ContactSlot};
+use crate::contact::ContactSlot;
 use crate::drivers::{Driver, DriverInput};
 use crate::error::SimError;
 use crate::geometry::Obb;
 use crate::lidar::Lidar;
 use crate::occupancy::OccupancyMap;
 use crate::progress::ProgressTracker;
-use crate::render::{render_topdown, CarView, LidarView};
-use crate::reward::step_reward;
+use crate::render::{render_topdown, CarView, LidarView, Overlay};
 use crate::rng::Rng;
 use crate::scenario::{place, ScenarioConfig, ScenarioKind};
 use crate::track::Track;
 use crate::vehicle::{CarState, Control};
+
+mod step;
 
 /// Which sensors are computed (only observed sensors cost time).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -319,6 +319,10 @@ pub struct ObsSlot<'a> {
     pub state: &'a mut [f32],
 }
 
+/// Most cars in one environment: the ego plus the at most 15 opponents
+/// [`ScenarioConfig::validate`] allows (per-step scratch lives on the stack).
+const MAX_CARS: usize = 16;
+
 /// The mutable state of one environment.
 #[derive(Clone, Debug)]
 pub struct Env {
@@ -464,136 +468,26 @@ impl Env {
         &self.crashed
     }
 
-    /// One agent step with the ego's `action` (clipped into the action box).
+    /// One agent step with the ego's `action` (clipped into the action box): `action_repeat`
+    /// physics steps, each through the phases in order (see `env/step.rs`), then the
+    /// agent step's reward.
     pub fn step(&mut self, world: &World, action: Control) -> StepOutcome {
-        let cfg = &world.cfg;
-        let track = &*world.track;
-        let dt = DT_S;
-        let ego = action.clipped(&cfg.vehicle);
-
-        let progress_before = self.progress[0].progress_laps(track);
+        let ego = action.clipped(&world.cfg.vehicle);
+        let progress_before = self.progress[0].progress_laps(&world.track);
         let mut out = StepOutcome::default();
         self.collided = false;
-        let mut footprints = [Obb::new(Default::default(), 0.0, 0.0, 0.0); 16];
-        let n = self.cars.len();
-        let mut controls = [Control::default(); 16];
-        controls[0] = ego;
-        for _ in 0..cfg.action_repeat {
-            // Opponents decide at their own rate (every driver_period_steps physics steps).
-            if !self.drivers.is_empty() && self.physics_steps % cfg.driver_period_steps == 0 {
-                let period_s = (DT_S * cfg.driver_period_steps as f64) as f32;
-                let mut drivers = std::mem::take(&mut self.drivers);
-                for (k, d) in drivers.iter_mut().enumerate() {
-                    self.driver_controls[k] = self.decide(world, k + 1, d, period_s);
-                }
-                self.drivers = drivers;
-            }
-            controls[1..n].copy_from_slice(&self.driver_controls);
-            let before: [CarState; 16] = std::array::from_fn(|i| {
-                if i < n {
-                    self.cars[i]
-                } else {
-                    CarState::default()
-                }
-            });
-            for i in 0..n {
-                if !(self.crashed[i] && cfg.collision == CollisionMode::Terminate) {
-                    self.cars[i].step(controls[i], &cfg.vehicle, dt);
-                }
-            }
-            self.physics_steps += 1;
-            let time_s = self.physics_steps as f64 * dt;
-            for i in 0..n {
-                footprints[i] = self.cars[i].footprint(&cfg.vehicle);
-            }
-            let mut touched = [false; 16];
-            for i in 0..n {
-                if car_contacts(track, &footprints[..n], i, &self.obstacles).any() {
-                    touched[i] = true;
-                    if i == 0 {
-                        self.collided = true;
-                    }
-                    if cfg.collision == CollisionMode::Terminate {
-                        self.crashed[i] = true;
-                    }
-                }
-            }
-            if cfg.collision == CollisionMode::Contact && touched[..n].contains(&true) {
-                self.resolve_contacts(world, &before[..n], &touched[..n]);
-            }
-            for i in 0..n {
-                let car = &self.cars[i];
-                self.progress[i].update(track, car.position(), car.heading(), time_s);
-            }
-            if n > 1 && self.race == RaceResult::Undecided {
-                // Decide only after every car has moved, so a dead heat is a loss.
-                let done = |i: usize| self.progress[i].driven_m() >= self.race_distance_m[i];
-                if (1..n).any(done) {
-                    self.race = RaceResult::Lost;
-                } else if done(0) {
-                    self.race = RaceResult::Won;
-                }
-            }
-            if self.collided && cfg.collision == CollisionMode::Terminate {
-                out.terminated = true;
-                break;
-            }
-            if self.physics_steps >= cfg.max_episode_steps {
-                out.truncated = true;
+        for _ in 0..world.cfg.action_repeat {
+            let controls = self.drive(world, ego);
+            let before = self.integrate(world, &controls);
+            self.collide(world, &before);
+            self.advance_progress(world);
+            (out.terminated, out.truncated) = self.episode_end(world);
+            if out.terminated || out.truncated {
                 break;
             }
         }
-        self.agent_steps += 1;
-        let delta = self.progress[0].progress_laps(track) - progress_before;
-        out.reward = step_reward(
-            &cfg.reward,
-            delta,
-            self.collided,
-            ego.steer - self.prev_steer,
-        );
-        self.prev_steer = ego.steer;
-        self.episode_return += out.reward as f64;
+        out.reward = self.reward(world, ego, progress_before);
         out
-    }
-
-    /// Contact mode: rapier resolves this physics step's moves from `before` (see
-    /// [`crate::contact`]). A car whose resolved pose still overlaps something it was clear of
-    /// before the step falls back to its pose before the step, stopped.
-    fn resolve_contacts(&mut self, world: &World, before: &[CarState], touched: &[bool]) {
-        let n = self.cars.len();
-        let vehicle = &world.cfg.vehicle;
-        let track = &*world.track;
-        self.contact
-            .get(track, vehicle, n, &self.obstacles)
-            .resolve(before, &mut self.cars, touched);
-        let was: Vec<Obb> = before
-            .iter()
-            .map(|c| tolerant_footprint(c, vehicle))
-            .collect();
-        for _ in 0..n {
-            let now: Vec<Obb> = self
-                .cars
-                .iter()
-                .map(|c| tolerant_footprint(c, vehicle))
-                .collect();
-            let mut changed = false;
-            for i in 0..n {
-                let stopped = CarState {
-                    speed: 0.0,
-                    ..before[i]
-                };
-                if self.cars[i] != stopped
-                    && car_contacts(track, &now, i, &self.obstacles).any()
-                    && !car_contacts(track, &was, i, &self.obstacles).any()
-                {
-                    self.cars[i] = stopped;
-                    changed = true;
-                }
-            }
-            if !changed {
-                break;
-            }
-        }
     }
 
     /// The command `driver` gives car `i` now (computing that car's LiDAR scan if it needs one);
@@ -746,32 +640,20 @@ impl Env {
             ));
         }
         let info = self.info(world);
-        let fmt_lap = |t: f64| {
-            if t.is_nan() {
-                "-".to_string()
-            } else {
-                format!("{t:.2}")
-            }
-        };
-        let mut text = vec![
-            format!(
-                "{} t {:.2} s lap {} progress {:.1}%",
-                world.track.name,
-                info.time_s,
-                info.laps,
-                100.0 * info.progress
-            ),
-            format!(
-                "last {} best {}",
-                fmt_lap(info.last_lap_time_s),
-                fmt_lap(info.best_lap_time_s)
-            ),
-        ];
-        match info.race {
-            RaceResult::Won => text.push("race won".into()),
-            RaceResult::Lost => text.push("race lost".into()),
-            RaceResult::Undecided => {}
+        let text = Overlay {
+            track_name: &world.track.name,
+            time_s: info.time_s,
+            laps: info.laps,
+            progress_laps: info.progress,
+            last_lap_time_s: info.last_lap_time_s,
+            best_lap_time_s: info.best_lap_time_s,
+            race_won: match info.race {
+                RaceResult::Won => Some(true),
+                RaceResult::Lost => Some(false),
+                RaceResult::Undecided => None,
+            },
         }
+        .lines();
         let view = lidar_view.map(|(origin, yaw)| LidarView {
             origin,
             yaw,
