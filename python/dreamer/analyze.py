@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from dreamer.fileio import atomic_write, atomic_write_text
+from dreamer.fileio import atomic_write, atomic_write_text, read_jsonl
 from dreamer.rollout import DRIVER_SENSORS, DRIVERS, AgentController
 
 LIDAR_RANGE_M = 15.0
@@ -639,14 +639,10 @@ def read_metrics(run: Path, kind: str, metric: str) -> tuple[np.ndarray, np.ndar
     if not path.is_file():
         raise AnalyzeError(f"run {str(run)!r} has no metrics.jsonl")
     steps, values = [], []
-    with path.open() as f:
-        for line in f:
-            if not line.strip():
-                continue
-            row = json.loads(line)
-            if row.get("kind") == kind and row.get(metric) is not None:
-                steps.append(float(row["step"]))
-                values.append(float(row[metric]))
+    for row in read_jsonl(path):  # a torn last line (a killed run) is dropped with a warning
+        if row.get("kind") == kind and row.get(metric) is not None:
+            steps.append(float(row["step"]))
+            values.append(float(row[metric]))
     return np.asarray(steps), np.asarray(values)
 
 

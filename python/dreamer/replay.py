@@ -5,9 +5,13 @@ from __future__ import annotations
 import io
 import os
 import re
+import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from dreamer.fileio import UnreadableFileError, reading
 
 _NAME = re.compile(r"\d{7,}-\d+\.npz")
 """Stored episode files: `{index:07d}-{length}.npz`."""
@@ -36,6 +40,10 @@ class Replay:
         self.names: list[str] = []
         self.next_index = 0
         self._steps = 0
+        self.skipped: list[tuple[str, str]] = []
+        """Episode files `load` skipped, as (name, problem)."""
+        self.stored = 0
+        """Episode files on disk (loaded, added, or found intact past the capacity)."""
 
     @property
     def steps(self) -> int:
@@ -57,6 +65,7 @@ class Replay:
             tmp = self.directory / (name + ".tmp")
             tmp.write_bytes(buffer.getvalue())
             os.replace(tmp, self.directory / name)
+            self.stored += 1
         self.next_index += 1
         self.episodes.append(episode)
         self.names.append(name)
@@ -68,26 +77,52 @@ class Replay:
             self._steps -= len(self.episodes.pop(0)["reward"])
             self.names.pop(0)
 
-    def load(self) -> int:
+    def load(self, keys: tuple[str, ...] | None = None) -> int:
         """Read the stored episodes from the directory (for --resume), the newest that fit
-        within `capacity`; returns how many were loaded."""
+        within `capacity`; returns how many were loaded.
+
+        A file that cannot be read (truncated, corrupt) or does not hold a consistent episode
+        (a key of `keys` missing, keys of unequal lengths, a length other than its name's) is
+        skipped: it stays on disk untouched, is listed in `skipped` as (name, problem) and
+        reported in one warning. `stored` counts the episode files on disk that are not
+        known to be damaged: the loaded ones, and the older ones past the capacity whose zip
+        directory reads (a truncated file fails that check).
+        """
+        self.skipped, self.stored = [], 0
         if self.directory is None:
             return 0
         self.episodes, self.names, self._steps = [], [], 0
         paths = sorted(p for p in self.directory.glob("*.npz") if _NAME.fullmatch(p.name))
         self.next_index = 1 + max((int(p.name.split("-")[0]) for p in paths), default=-1)
-        keep, steps = [], 0
-        for path in reversed(paths):  # newest first, by the length in the name
-            if keep and self.capacity is not None and steps >= self.capacity:
-                break
-            keep.append(path)
-            steps += int(path.stem.split("-")[1])
-        for path in reversed(keep):
-            with np.load(path) as data:
-                self.episodes.append({k: data[k] for k in data.files})
-            self.names.append(path.name)
-            self._steps += len(self.episodes[-1]["reward"])
+        loaded: list[tuple[str, Episode]] = []
+        steps = 0
+        for path in reversed(paths):  # newest first, until the capacity is filled
+            full = loaded and self.capacity is not None and steps >= self.capacity
+            try:
+                if full:
+                    with reading(path, "replay episode"), zipfile.ZipFile(path) as archive:
+                        archive.namelist()
+                else:
+                    episode = _read_episode(path, keys)
+                    loaded.append((path.name, episode))
+                    steps += len(episode["reward"])
+            except UnreadableFileError as err:
+                self.skipped.append((path.name, str(err)))
+                continue
+            self.stored += 1
+        for name, episode in reversed(loaded):
+            self.episodes.append(episode)
+            self.names.append(name)
+            self._steps += len(episode["reward"])
         self._evict()
+        if self.skipped:
+            listed = "; ".join(problem for _, problem in self.skipped[:5])
+            more = f" (and {len(self.skipped) - 5} more)" if len(self.skipped) > 5 else ""
+            warnings.warn(
+                f"replay {self.directory}: skipped {len(self.skipped)} unreadable episode "
+                f"file(s), left on disk: {listed}{more}",
+                stacklevel=2,
+            )
         return len(self.episodes)
 
     def sample(self, batch: int, length: int, rng: np.random.Generator) -> Episode:
@@ -117,3 +152,22 @@ class Replay:
             for k in keys:
                 out[k].append(np.concatenate(pieces[k]))
         return {k: np.stack(v) for k, v in out.items()}  # (B, T, ...)
+
+
+def _read_episode(path: Path, keys: tuple[str, ...] | None) -> Episode:
+    """One stored episode, checked: every key of `keys`, equal lengths, the length in its name.
+
+    Raises UnreadableFileError naming the file and the problem.
+    """
+    with reading(path, "replay episode"), path.open("rb") as file, np.load(file) as data:
+        episode = {k: data[k] for k in data.files}  # (np.load(path) leaks a bad file's handle)
+    missing = [k for k in (*(keys or ()), "reward") if k not in episode]
+    if missing:
+        raise UnreadableFileError(f"replay episode {path} lacks {missing} (has {sorted(episode)})")
+    length = int(path.stem.split("-")[1])
+    wrong = {k: v.shape for k, v in episode.items() if v.ndim == 0 or len(v) != length}
+    if wrong:
+        raise UnreadableFileError(
+            f"replay episode {path} is named for {length} steps but holds {wrong}"
+        )
+    return episode
