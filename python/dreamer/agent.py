@@ -52,7 +52,7 @@ class WorldModel(nn.Module):
             )
             embed += out
         if "camera" in self.sensors:
-            self.encoders["camera"] = CameraEncoder(cfg.cnn_depth, cfg.act)
+            self.encoders["camera"] = CameraEncoder(cfg.cnn_depth, cfg.cnn_act)
             if self.poe:
                 self.experts["camera"] = nn.Linear(self.encoders["camera"].out_dim, 2 * z)
             embed += self.encoders["camera"].out_dim
@@ -74,9 +74,9 @@ class WorldModel(nn.Module):
                 feat, list(cfg.lidar_dec_units), LIDAR_RAYS, cfg.act
             )
         if "camera" in self.targets:
-            self.decoders["camera"] = camera_decoder(feat, cfg.cnn_depth, cfg.act)
+            self.decoders["camera"] = camera_decoder(feat, cfg.cnn_depth, cfg.cnn_act)
         if "occupancy" in self.targets:
-            self.decoders["occupancy"] = occupancy_decoder(feat, cfg.occ_depth, cfg.act)
+            self.decoders["occupancy"] = occupancy_decoder(feat, cfg.occ_depth, cfg.cnn_act)
         self.reward_head = DenseHead(feat, cfg.units, cfg.reward_layers, cfg.act)
         self.cont_head = (
             DenseHead(feat, cfg.units, cfg.reward_layers, cfg.act) if cfg.pcont else None
