@@ -5,20 +5,37 @@ torch is imported only after the config is parsed so that OMP_WAIT_POLICY takes 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import shutil
 import signal
 import sys
 import threading
 import time
+import warnings
 from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dreamer.config import DECODED_TARGETS, ENCODED_SENSORS, Config, parse_config
-from dreamer.fileio import atomic_write_text
+from dreamer.config import (
+    DECODED_TARGETS,
+    ENCODED_SENSORS,
+    Config,
+    load_config,
+    parse_config,
+    resume_conflicts,
+    run_files,
+)
+from dreamer.fileio import atomic_write, atomic_write_text, check_archive, read_jsonl, reading
+
+SELECT_SEED_OFFSET = 20_000
+"""The selection env's seed is the run's plus this (the side evaluation's is plus 10,000)."""
 
 
 def configure_threads(cfg: Config) -> None:
@@ -97,6 +114,22 @@ def lap_time(info: dict[str, Any], i: int) -> float:
     return float("nan")
 
 
+@contextmanager
+def isolated_rng(device: str, seed: int) -> Iterator[None]:
+    """Run the block on torch's random streams seeded with `seed`, then restore them.
+
+    The evaluations sample (the PoE posterior) but must not move the training's streams: with
+    them isolated, training is the same whatever the evaluation schedule, and an evaluation of
+    the same parameters gives the same result.
+    """
+    import torch
+
+    devices = [torch.device(device).index or 0] if torch.device(device).type == "cuda" else []
+    with torch.random.fork_rng(devices=devices):
+        torch.manual_seed(seed)
+        yield
+
+
 def evaluate(agent, env, episodes: int, video_frames: int) -> tuple[dict[str, float], list]:
     """Deterministic-policy episodes on `env` (1 env); returns mean metrics and video frames."""
     from dreamer.agent import to_env_action
@@ -137,52 +170,262 @@ def evaluate(agent, env, episodes: int, video_frames: int) -> tuple[dict[str, fl
     return mean, frames
 
 
-def train(cfg: Config) -> dict[str, Any]:
-    """Run training as configured; returns a summary (steps, updates, episodes, last metrics)."""
-    import torch
-    from torch.utils.tensorboard import SummaryWriter
-    from tqdm import tqdm
+def selection_poses(env) -> np.ndarray | None:
+    """Start poses of the selection episodes: env i's ego at arc length i L / N of the lap
+    (N = num_envs), heading along the centerline, the other cars at their scenario offsets.
 
-    from dreamer.agent import Agent, load_checkpoint, save_checkpoint, to_env_action
+    (num_envs, num_cars, 3) of (x, y, yaw) for `reset(options={"poses": ...})`; None for an
+    env without a track (the test-only fake), which keeps its own starts.
+    """
+    track = getattr(env, "track", None)
+    if track is None or not hasattr(track, "pose_at"):
+        return None
+    cars = env.car_states()[0]  # (num_cars, 5): the scenario's start, for the cars' offsets
+    lap = track.length_m
+    offsets = [
+        ((track.progress(c[0], c[1]) - track.progress(cars[0, 0], cars[0, 1])) % 1.0) * lap
+        for c in cars
+    ]
+    return np.array(
+        [[track.pose_at(i * lap / env.num_envs + d) for d in offsets] for i in range(env.num_envs)],
+        np.float64,
+    )
+
+
+def select_evaluate(agent, env, seed: int) -> dict[str, float]:
+    """The best-model selection: one deterministic episode (the actor's mode, no exploration
+    noise) per env of `env`, from starts spread evenly along the track (selection_poses), on
+    the training track and scenario. Returns the mean, min and max progress (laps), the
+    collision rate and the mean return. Played on isolated random streams seeded by `seed`
+    (obstacles and the posterior's samples alike), so the same parameters score the same.
+    """
+    from dreamer.agent import to_env_action
+
+    low, high = env.single_action_space.low, env.single_action_space.high
+    n = env.num_envs
+    with isolated_rng(str(agent.device), seed):
+        env.reset(seed=seed)  # the scenario's start: where the other cars sit
+        poses = selection_poses(env)
+        options = None if poses is None else {"poses": poses}
+        obs, info = env.reset(seed=seed, options=options)
+        state, first = None, np.ones(n, bool)
+        live = np.ones(n, bool)
+        progress, collided, returns = np.zeros(n), np.zeros(n), np.zeros(n)
+        while live.any():
+            obs_in = {k: obs[k] for k in agent.wm.sensors}
+            action, state = agent.policy(obs_in, state, first, explore=False)
+            obs, reward, term, trunc, info = env.step(to_env_action(action, low, high))
+            first = np.zeros(n, bool)
+            returns += np.where(live, reward, 0.0)
+            done = live & (term | trunc)
+            progress[done] = np.asarray(info["progress"])[done]
+            collided[done] = term[done]
+            live &= ~done
+    return {
+        "progress": float(progress.mean()),
+        "progress_min": float(progress.min()),
+        "progress_max": float(progress.max()),
+        "collision": float(collided.mean()),
+        "return": float(returns.mean()),
+    }
+
+
+REWOUND_FILE = "metrics.rewound.jsonl"
+"""Where a resume moves the metrics rows logged after the checkpoint it continues from."""
+
+
+def rewind_metrics(logdir: Path, step: int) -> int:
+    """Make metrics.jsonl continue from the checkpoint at `step`: the rows logged after it (a
+    run killed between checkpoints) are moved to metrics.rewound.jsonl, each marked with
+    `rewound_at`, and a torn last line is dropped (with a warning); returns the rows moved.
+
+    The resumed run then logs those steps again, so metrics.jsonl never holds duplicated or
+    out-of-order rows. Both files are rewritten atomically.
+    """
+    path = logdir / "metrics.jsonl"
+    if not path.exists():
+        return 0
+    rows = read_jsonl(path, skip_bad=True)
+    keep = [r for r in rows if r.get("step", 0) <= step]
+    moved = [{**r, "rewound_at": step} for r in rows if r.get("step", 0) > step]
+    if moved:
+        old = (logdir / REWOUND_FILE).read_text() if (logdir / REWOUND_FILE).exists() else ""
+        text = "".join(json.dumps(r) + "\n" for r in moved)
+        atomic_write_text(logdir / REWOUND_FILE, old + text)
+    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in keep))
+    return len(moved)
+
+
+@dataclass
+class Run:
+    """A run opened by `open_run`: everything checked and loaded, ready to step."""
+
+    cfg: Config
+    logdir: Path
+    device: str
+    env: Any
+    agent: Any
+    replay: Any
+    rng: np.random.Generator
+    sensors: tuple[str, ...]
+    step: int = 0
+    last_train: int = 0
+    best_select: float = float("-inf")
+    best_select_step: int = -1
+    resumed: dict[str, Any] = field(default_factory=dict)
+
+
+def _checked_resume(cfg: Config, logdir: Path) -> bool:
+    """Whether `cfg` continues a run in `logdir`; raises ValueError, before anything is
+    written, when a new run would mix with a stored one or a resume would change it."""
+    saved = [p for p in run_files(logdir) if p.name != "config.json"]
+    if not cfg.resume:
+        if saved:
+            raise ValueError(
+                f"logdir {logdir} already holds a run ({saved[0].name}...); pass --resume to "
+                "continue it or pick another --logdir"
+            )
+        return False
+    stored_path = logdir / "config.json"
+    if not stored_path.exists():
+        if saved:
+            raise ValueError(
+                f"--resume: {logdir} holds a run ({saved[0].name}...) but no config.json, so "
+                "its options are unknown"
+            )
+        return False  # nothing to continue: the run starts here
+    conflicts = resume_conflicts(load_config(stored_path), dataclasses.asdict(cfg))
+    if conflicts:
+        raise ValueError(
+            f"--resume: the run in {logdir} was configured differently: {'; '.join(conflicts)}"
+        )
+    return bool(saved)
+
+
+def open_run(cfg: Config) -> Run:
+    """Check the configuration and the run directory, build the env and agent, load a resumed
+    run (checkpoint, replay, best-model record), and only then write: config.json, the rewound
+    metrics, a best.pt left behind by a kill. Raises ValueError (UnreadableFileError for a
+    damaged file, naming it) with nothing written when a check fails."""
+    cfg.validate()
+    logdir = Path(cfg.logdir)
+    resuming = _checked_resume(cfg, logdir)
+    ckpt_path, best_path = logdir / "checkpoint.pt", logdir / "best.pt"
+    if resuming and ckpt_path.exists():
+        check_archive(ckpt_path, "checkpoint")  # fails fast, before torch is even imported
+    import torch
+
+    from dreamer.agent import Agent, load_checkpoint
     from dreamer.envs import make_env
     from dreamer.replay import Replay
 
-    logdir = Path(cfg.logdir)
-    logdir.mkdir(parents=True, exist_ok=True)
-    ckpt_path = logdir / "checkpoint.pt"
-    if not cfg.resume and (ckpt_path.exists() or any((logdir / "replay").glob("*.npz"))):
-        raise ValueError(f"logdir {logdir} already holds a run; pass --resume or pick another")
     device = resolve_device(cfg.device)
-    atomic_write_text(logdir / "config.json", cfg.to_json())
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    repeat = cfg.resolved_action_repeat()
     sensors = needed_sensors(cfg)
-    env = make_env(
+    agent = Agent(cfg, device)
+    run = Run(cfg, logdir, device, None, agent, None, rng, sensors)
+    extra: dict[str, Any] = {}
+    if resuming and ckpt_path.exists():
+        with reading(ckpt_path, "checkpoint"):
+            extra = load_checkpoint(ckpt_path, agent)
+            run.step, run.last_train = int(extra["step"]), int(extra["last_train"])
+            rng.bit_generator.state = json.loads(extra["np_rng"])
+        run.best_select = float(extra.get("best_select", float("-inf")))
+        run.best_select_step = int(extra.get("best_select_step", -1))
+    replay_dir = logdir / "replay"
+    if resuming and replay_dir.is_dir():
+        replay = Replay(replay_dir, capacity=cfg.replay_capacity or None)
+        replay.load(keys=(*sensors, "action", "reward", "is_first", "is_terminal"))
+    else:
+        replay = None
+    run.env = make_env(  # last of the checks: building the env is the slowest
         cfg.env,
         cfg.num_envs,
         cfg.track,
         cfg.scenario,
         sensors,
-        repeat,
+        cfg.resolved_action_repeat(),
         cfg.max_episode_steps,
         cfg.seed,
     )
+    # The checks passed: from here on the run directory is written.
+    logdir.mkdir(parents=True, exist_ok=True)
+    if replay is None:
+        replay = Replay(replay_dir, capacity=cfg.replay_capacity or None)
+    run.replay = replay
+    atomic_write_text(logdir / "config.json", cfg.to_json())
+    if resuming:
+        best_repaired = _repair_best(run, ckpt_path, best_path)
+        run.resumed = {
+            "checkpoint_episodes": float(extra.get("episodes", 0)),
+            "episodes_on_disk": float(run.replay.stored),
+            "skipped_episodes": float(len(run.replay.skipped)),
+            "rewound_rows": float(rewind_metrics(logdir, run.step)),
+            "best_repaired": float(best_repaired),
+        }
+    return run
+
+
+def _repair_best(run: Run, ckpt_path: Path, best_path: Path) -> bool:
+    """Make best.pt the checkpoint the record names after a kill; returns whether it changed.
+
+    A new best writes checkpoint.pt (recording it) and then copies it to best.pt, so a kill in
+    between leaves best.pt one selection behind: copy again. A best.pt that is gone or damaged
+    while an older best is recorded cannot be rebuilt: the record is reset with a warning, so
+    the next selection writes a new best.pt.
+    """
+    import torch
+
+    if run.best_select_step < 0:
+        return False
+    try:
+        with reading(best_path, "best model"):
+            best = torch.load(best_path, map_location="cpu", weights_only=True)
+            problem = f"it is the model of step {int(best['step'])}"
+            if int(best["step"]) == run.best_select_step:
+                return False
+    except (OSError, ValueError) as err:
+        problem = str(err)
+    if run.best_select_step == run.step:  # the checkpoint is the best model itself
+        atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp))
+        return True
+    warnings.warn(
+        f"{best_path} is not the best model the checkpoint records (step "
+        f"{run.best_select_step}): {problem}; the best-model record starts again",
+        stacklevel=2,
+    )
+    run.best_select, run.best_select_step = float("-inf"), -1
+    return False
+
+
+def train(cfg: Config) -> dict[str, Any]:
+    """Run training as configured; returns a summary (steps, updates, episodes, last metrics)."""
+    return run_loop(open_run(cfg))
+
+
+def run_loop(run: Run) -> dict[str, Any]:
+    """Collect, train, evaluate, select and checkpoint until `cfg.steps`; returns a summary."""
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+
+    from dreamer.agent import save_checkpoint, to_env_action
+    from dreamer.envs import make_env
+
+    cfg, logdir, env, agent, replay, rng = (
+        run.cfg, run.logdir, run.env, run.agent, run.replay, run.rng
+    )  # fmt: skip
+    ckpt_path, best_path = logdir / "checkpoint.pt", logdir / "best.pt"
+    step, last_train, sensors = run.step, run.last_train, run.sensors
+    best_select, best_select_step = run.best_select, run.best_select_step
+    repeat = cfg.resolved_action_repeat()
     low, high = env.single_action_space.low, env.single_action_space.high
-    agent = Agent(cfg, device)
-    replay = Replay(logdir / "replay", capacity=cfg.replay_capacity or None)
-    step, last_train, episodes = 0, 0, 0
-    if cfg.resume and ckpt_path.exists():
-        extra = load_checkpoint(ckpt_path, agent)
-        step, last_train = int(extra["step"]), int(extra["last_train"])
-        episodes = int(extra["episodes"])
-        rng.bit_generator.state = json.loads(extra["np_rng"])
-    if cfg.resume:
-        replay.load()
-    writer = SummaryWriter(str(logdir / "tb"))
+    # A resumed run hides the tensorboard events of the rewound steps (purge_step).
+    writer = SummaryWriter(str(logdir / "tb"), purge_step=step + 1 if run.resumed else None)
     metrics_file = (logdir / "metrics.jsonl").open("a")
     start_time, start_step, start_updates = time.time(), step, agent.updates
     eval_env = None
+    select_env = None
 
     def log(kind: str, scalars: dict[str, float]) -> None:
         for k, v in scalars.items():
@@ -204,11 +447,15 @@ def train(cfg: Config) -> dict[str, Any]:
             {
                 "step": step,
                 "last_train": last_train,
-                "episodes": episodes,
+                "episodes": replay.stored,
                 "np_rng": json.dumps(rng.bit_generator.state),
+                "best_select": best_select,
+                "best_select_step": best_select_step,
             },
         )
 
+    if run.resumed:
+        log("resume", run.resumed)
     keys = sensors
     obs, _ = env.reset(seed=cfg.seed + step)
     builders = [EpisodeBuilder({k: obs[k][i] for k in keys}, keys) for i in range(cfg.num_envs)]
@@ -218,7 +465,7 @@ def train(cfg: Config) -> dict[str, Any]:
     recent = deque(maxlen=20)
     best_progress, train_metrics = float("-inf"), []
     next_log, next_eval = step + cfg.log_every, step + cfg.eval_every
-    next_ckpt = step + cfg.checkpoint_every
+    next_ckpt, next_select = step + cfg.checkpoint_every, step + cfg.select_every
     bar = tqdm(
         total=cfg.steps,
         initial=step,
@@ -252,7 +499,6 @@ def train(cfg: Config) -> dict[str, Any]:
                 builders[i].add(o, action[i], float(reward[i]), False, bool(term[i]))
                 if term[i] or trunc[i]:
                     replay.add(builders[i].finish())
-                    episodes += 1
                     progress = float(info["progress"][i]) if "progress" in info else float("nan")
                     stats = {
                         "return": builders[i].ret,
@@ -317,10 +563,37 @@ def train(cfg: Config) -> dict[str, Any]:
                         cfg.eval_max_episode_steps,
                         cfg.seed + 10_000,
                     )
-                scalars, frames = evaluate(agent, eval_env, cfg.eval_episodes, cfg.video_frames)
+                with isolated_rng(run.device, cfg.seed + 10_000 + step):
+                    scalars, frames = evaluate(agent, eval_env, cfg.eval_episodes, cfg.video_frames)
                 log("eval", scalars)
                 if frames:
                     write_video(logdir / "videos" / f"eval_{step:09d}.gif", frames)
+            if cfg.select_every > 0 and step >= next_select:
+                next_select += cfg.select_every
+                if select_env is None:  # the training track and scenario, never eval_track
+                    select_env = make_env(
+                        cfg.env,
+                        cfg.select_episodes,
+                        cfg.track,
+                        cfg.scenario,
+                        sensors,
+                        repeat,
+                        cfg.eval_max_episode_steps,
+                        cfg.seed + SELECT_SEED_OFFSET,
+                    )
+                scalars = select_evaluate(agent, select_env, cfg.seed + SELECT_SEED_OFFSET)
+                improved = scalars["progress"] > best_select
+                if improved:
+                    best_select, best_select_step = scalars["progress"], step
+                log(
+                    "select",
+                    {**scalars, "best_progress": best_select, "best_step": best_select_step},
+                )
+                # The record and the model it names are written together: checkpoint.pt
+                # first, then best.pt as its copy (open_run repairs a kill in between).
+                checkpoint()
+                if improved:
+                    atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp))
             if step >= next_ckpt:
                 next_ckpt += cfg.checkpoint_every
                 checkpoint()
@@ -332,14 +605,17 @@ def train(cfg: Config) -> dict[str, Any]:
         writer.close()
         metrics_file.close()
         env.close()
-        if eval_env is not None:
-            eval_env.close()
+        for extra_env in (eval_env, select_env):
+            if extra_env is not None:
+                extra_env.close()
     return {
         "step": step,
         "updates": agent.updates,
-        "episodes": episodes,
+        "episodes": replay.stored,
         "recent": list(recent),
         "best_progress": best_progress,
+        "best_select_progress": best_select,
+        "best_select_step": best_select_step,
     }
 
 
@@ -354,10 +630,16 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int = 25) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point."""
-    cfg = parse_config(argv)
-    configure_threads(cfg)
-    summary = train(cfg)
+    """Command-line entry point: a bad option, a refused resume or a damaged run file ends
+    with `error: ...` naming it (exit status 2) before anything is written."""
+    try:
+        cfg = parse_config(argv)
+        configure_threads(cfg)
+        run = open_run(cfg)
+    except ValueError as err:
+        print(f"python -m dreamer.train: error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
+    summary = run_loop(run)
     print(json.dumps({k: v for k, v in summary.items() if k != "recent"}))
 
 
