@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -32,6 +33,8 @@ from dreamer.fileio import atomic_write_text
 
 SCENARIOS = ("single", "obstacles", "head_to_head")
 """Scenarios `--scenario` accepts (racesim's)."""
+CHECKPOINTS = ("best", "last")
+"""Which model of a run `--checkpoint` picks: best.pt or checkpoint.pt."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,7 +51,16 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME=PATH",
-        help="a trained agent: run directory (config.json + checkpoint.pt) or checkpoint file",
+        help="a trained agent: run directory (config.json + best.pt / checkpoint.pt) or a "
+        "checkpoint file",
+    )
+    p.add_argument(
+        "--checkpoint",
+        default="best",
+        choices=CHECKPOINTS,
+        help="which model of a run directory: best (best.pt, the best selection evaluation's "
+        "by mean progress; checkpoint.pt with a warning when the run has none yet) or last "
+        "(checkpoint.pt)",
     )
     p.add_argument(
         "--policy",
@@ -122,16 +134,75 @@ def parse_named(value: str) -> tuple[str, str]:
     return (path.parent.name if path.suffix == ".pt" else path.name) or value, value
 
 
-def make_controllers(args: argparse.Namespace) -> list:
-    """The agents and drivers to evaluate, in command-line order (agents first)."""
-    from dreamer.rollout import AgentController, DriverController, load_agent
+ARG_BOUNDS = {
+    "episodes": 1,
+    "max_episode_steps": 1,
+    "race_laps": 0,
+    "num_obstacles": 0,
+    "opponent_gap": 0.0,
+    "lidar_noise": 0.0,
+    "horizon": 1,
+    "plan_samples": 0,
+    "driver_action_repeat": 1,
+    "seed": 0,
+    "threads": 0,
+}
+"""The smallest value each numeric option allows (None, where an option has it, means unset)."""
+
+
+def check_args(args: argparse.Namespace) -> str | None:
+    """The first numeric option outside its allowed range, as a message naming it (or None)."""
+    for name, lowest in ARG_BOUNDS.items():
+        value = getattr(args, name)
+        if value is None:
+            continue
+        flag = "--" + name.replace("_", "-")
+        if not math.isfinite(value):
+            return f"{flag} must be finite, got {value}"
+        if value < lowest:
+            return f"{flag} must be >= {lowest}, got {value}"
+    return None
+
+
+def resolve_checkpoint(path: str | Path, which: str = "best") -> Path:
+    """The checkpoint file of `--agent PATH`: a file as given; in a run directory best.pt
+    (`which` = best; checkpoint.pt, with a warning on stderr, while the run has no best.pt)
+    or checkpoint.pt (`which` = last)."""
+    if which not in CHECKPOINTS:
+        raise ValueError(f"checkpoint {which!r} is not one of {CHECKPOINTS}")
+    path = Path(path)
+    if not path.is_dir():
+        return path
+    if which == "best":
+        if (path / "best.pt").is_file():
+            return path / "best.pt"
+        if (path / "checkpoint.pt").is_file():
+            print(
+                f"warning: run {path} has no best.pt (no selection evaluation yet, or "
+                "--select-every 0): evaluating its last checkpoint.pt",
+                file=sys.stderr,
+            )
+    return path / "checkpoint.pt"
+
+
+def make_controllers(args: argparse.Namespace) -> tuple[list, dict[str, str]]:
+    """The agents and drivers to evaluate, in command-line order (agents first), and the
+    checkpoint file each agent was loaded from."""
+    from dreamer.config import load_config
+    from dreamer.fileio import check_archive, reading
+    from dreamer.rollout import AgentController, DriverController, find_checkpoint, load_agent
     from dreamer.train import resolve_device
 
-    controllers, names = [], set()
+    controllers, names, files = [], set(), {}
     overrides = {} if args.horizon is None else {"horizon": args.horizon}
     for value in args.agent:
         name, path = parse_named(value)
-        agent, cfg = load_agent(path, resolve_device(args.device), overrides)
+        ckpt, config = find_checkpoint(resolve_checkpoint(path, args.checkpoint))
+        load_config(config)  # its errors name config.json, the checkpoint's name the .pt
+        check_archive(ckpt, "checkpoint")
+        with reading(ckpt, "checkpoint"):
+            agent, cfg = load_agent(ckpt, resolve_device(args.device), overrides)
+        files[name] = str(ckpt)
         drop = ()
         if args.sensor_dropout:
             if args.sensor_dropout not in agent.wm.sensors or len(agent.wm.sensors) < 2:
@@ -149,7 +220,7 @@ def make_controllers(args: argparse.Namespace) -> list:
         names.add(c.name)
     if not controllers:
         raise ValueError("nothing to evaluate: give at least one --agent or --policy")
-    return controllers
+    return controllers, files
 
 
 def evaluate(controllers: list, tracks: list[str], spec) -> dict[str, Any]:
@@ -223,10 +294,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Command-line entry point; returns the results."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.episodes < 1:
-        parser.error(f"--episodes must be >= 1, got {args.episodes}")
-    if args.max_episode_steps < 1:
-        parser.error(f"--max-episode-steps must be >= 1, got {args.max_episode_steps}")
+    problem = check_args(args)
+    if problem:
+        parser.error(problem)
     if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
         parser.error(f"--video must end in .mp4 or .gif, got {args.video.name!r}")
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
@@ -242,7 +312,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if race_laps is None:
         race_laps = 1 if args.scenario == "head_to_head" else 0
     try:
-        controllers = make_controllers(args)
+        controllers, checkpoint_files = make_controllers(args)
         spec = EvalSpec(
             track=tracks[0],
             scenario=args.scenario,
@@ -261,6 +331,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             sensor_dropout=args.sensor_dropout,
             plan_samples=args.plan_samples,
             horizon=args.horizon,
+            checkpoint=args.checkpoint,
+            checkpoint_files=checkpoint_files,
         )
         if args.video is not None:
             by_name = {c.name: c for c in controllers}

@@ -11,10 +11,13 @@ evaluated in one-lap races against a waypoint follower starting 3 m ahead.
 
 Each (variant, seed) trains with `python -m dreamer.train` in `ROOT/<variant>_s<seed>` (a run
 that has already reached `--steps` is skipped; an unfinished one is resumed from its checkpoint
-and replay). Then every run and the drivers are evaluated with `dreamer.evaluate` (30 episodes
-each), the learning curves over seeds are drawn with `dreamer.analyze curves`, and ROOT gets
-`evaluation.json`, `results.md` (one row per run, plus each variant's mean over seeds and best
-seed, as in the paper) and `curves.png`. The trials run one after another here; `dreamer.sweep`
+and replay). Then every run's best model (`best.pt`, selected during training by the mean
+progress of deterministic episodes on the training track and scenario, never on an evaluation
+track or race; `--checkpoint last` takes the final checkpoint instead) and the drivers are
+evaluated with `dreamer.evaluate` (30 episodes each), the learning curves over seeds are
+drawn with `dreamer.analyze curves`, and ROOT gets `evaluation.json`, `results.md` (one row
+per run, plus each variant's mean over seeds and best seed, as in the paper) and
+`curves.png`. The trials run one after another here; `dreamer.sweep`
 runs the same grid in parallel and across machines.
 
 Compute, honestly (2M physics steps per run, the paper's budget): racing_dreamer reported about
@@ -40,7 +43,8 @@ from typing import Any
 import numpy as np
 
 from dreamer.config import AGENTS
-from dreamer.fileio import atomic_write_text
+from dreamer.evaluate import CHECKPOINTS
+from dreamer.fileio import atomic_write_text, reading
 
 
 @dataclass(frozen=True)
@@ -125,13 +129,17 @@ def parse_agents(text: str | None, study: Study) -> tuple[str, ...]:
 
 
 def trial_steps(logdir: Path) -> int:
-    """Physics steps a run has reached (its checkpoint's step counter), 0 if none."""
+    """Physics steps a run has reached (its checkpoint's step counter), 0 if none.
+
+    Raises UnreadableFileError naming a damaged checkpoint.
+    """
     ckpt = logdir / "checkpoint.pt"
     if not ckpt.exists():
         return 0
     import torch
 
-    return int(torch.load(ckpt, map_location="cpu", weights_only=True).get("step", 0))
+    with reading(ckpt, "checkpoint"):
+        return int(torch.load(ckpt, map_location="cpu", weights_only=True)["step"])
 
 
 def train_command(study: Study, trial: Trial, steps: int, preset: str, extra: list[str]) -> list:
@@ -148,10 +156,18 @@ def train_command(study: Study, trial: Trial, steps: int, preset: str, extra: li
 
 
 def evaluate_command(
-    study: Study, trials: list[Trial], out: Path, episodes: int, max_steps: int, seed: int
+    study: Study,
+    trials: list[Trial],
+    out: Path,
+    episodes: int,
+    max_steps: int,
+    seed: int,
+    checkpoint: str = "best",
 ) -> list:
-    """One `dreamer.evaluate` call for every trial and the study's drivers."""
+    """One `dreamer.evaluate` call for every trial (its `checkpoint` model: best or last) and
+    the study's drivers."""
     cmd = [sys.executable, "-m", "dreamer.evaluate", "--scenario", study.eval_scenario]
+    cmd += ["--checkpoint", checkpoint]
     for t in trials:
         cmd += ["--agent", f"{t.name}={t.logdir}"]
     for d in study.drivers:
@@ -224,6 +240,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=30, help="evaluation episodes")
     p.add_argument("--max-episode-steps", type=int, default=4000, help="evaluation, physics")
     p.add_argument("--eval-seed", type=int, default=0)
+    p.add_argument(
+        "--checkpoint",
+        default="best",
+        choices=CHECKPOINTS,
+        help="which model of each run is evaluated: best (best.pt, chosen during training by "
+        "the mean progress of deterministic episodes on the training track and scenario) or "
+        "last (checkpoint.pt)",
+    )
     p.add_argument("--skip-train", action="store_true", help="only evaluate existing runs")
     p.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
     p.add_argument("--train-args", default="", help='more dreamer.train flags, e.g. "--num-envs 8"')
@@ -239,22 +263,32 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
     try:
         agents = parse_agents(args.agents, study)
         seeds = parse_seeds(args.seeds)
-        if args.steps < 1 or args.episodes < 1:
-            raise ValueError(f"--steps {args.steps} and --episodes {args.episodes} must be >= 1")
+        for flag, value in (
+            ("--steps", args.steps),
+            ("--episodes", args.episodes),
+            ("--max-episode-steps", args.max_episode_steps),
+        ):
+            if value < 1:
+                raise ValueError(f"{flag} must be >= 1, got {value}")
+        if args.eval_seed < 0:
+            raise ValueError(f"--eval-seed must be >= 0, got {args.eval_seed}")
     except ValueError as err:
         parser.error(str(err))
     root = args.root or Path("runs") / args.study
     trials = [Trial(a, s, root / f"{a}_s{s}") for a in agents for s in seeds]
     if not args.skip_train:
         for t in trials:
-            done = 0 if args.dry_run else trial_steps(t.logdir)
+            try:
+                done = 0 if args.dry_run else trial_steps(t.logdir)
+            except ValueError as err:
+                parser.error(str(err))
             if done >= args.steps:
                 print(f"# {t.name}: finished ({done} steps), skipped", flush=True)
                 continue
             _run(train_command(study, t, args.steps, args.preset, extra), args.dry_run)
     out = root / "evaluation.json"
     cmd = evaluate_command(
-        study, trials, out, args.episodes, args.max_episode_steps, args.eval_seed
+        study, trials, out, args.episodes, args.max_episode_steps, args.eval_seed, args.checkpoint
     )
     _run(cmd, args.dry_run)
     curves_cmd = [sys.executable, "-m", "dreamer.analyze", "curves", "--out", root / "curves.png"]
