@@ -273,6 +273,10 @@ class Run:
     best_select: float = float("-inf")
     best_select_step: int = -1
     resumed: dict[str, Any] = field(default_factory=dict)
+    eval_env: Any = None
+    """The side evaluation's env on eval_track (None with eval_every 0)."""
+    select_env: Any = None
+    """The best-model selection's env: select_episodes envs on the training track."""
 
 
 def _checked_resume(cfg: Config, logdir: Path) -> bool:
@@ -339,16 +343,46 @@ def open_run(cfg: Config) -> Run:
         replay.load(keys=(*sensors, "action", "reward", "is_first", "is_terminal"))
     else:
         replay = None
-    run.env = make_env(  # last of the checks: building the env is the slowest
-        cfg.env,
-        cfg.num_envs,
-        cfg.track,
-        cfg.scenario,
-        sensors,
-        cfg.resolved_action_repeat(),
-        cfg.max_episode_steps,
-        cfg.seed,
-    )
+    # Last of the checks, the slowest: every env the run will use, so none fails mid-run.
+    repeat = cfg.resolved_action_repeat()
+    try:
+        run.env = make_env(
+            cfg.env,
+            cfg.num_envs,
+            cfg.track,
+            cfg.scenario,
+            sensors,
+            repeat,
+            cfg.max_episode_steps,
+            cfg.seed,
+        )
+        if cfg.eval_every > 0:
+            run.eval_env = make_env(
+                cfg.env,
+                1,
+                cfg.eval_track or cfg.track,
+                cfg.scenario,
+                sensors,
+                repeat,
+                cfg.eval_max_episode_steps,
+                cfg.seed + 10_000,
+            )
+        if cfg.select_every > 0:  # the training track and scenario, never eval_track
+            run.select_env = make_env(
+                cfg.env,
+                cfg.select_episodes,
+                cfg.track,
+                cfg.scenario,
+                sensors,
+                repeat,
+                cfg.eval_max_episode_steps,
+                cfg.seed + SELECT_SEED_OFFSET,
+            )
+    except BaseException:
+        for built in (run.env, run.eval_env, run.select_env):
+            if built is not None:
+                built.close()
+        raise
     # The checks passed: from here on the run directory is written.
     logdir.mkdir(parents=True, exist_ok=True)
     if replay is None:
@@ -410,7 +444,6 @@ def run_loop(run: Run) -> dict[str, Any]:
     from tqdm import tqdm
 
     from dreamer.agent import save_checkpoint, to_env_action
-    from dreamer.envs import make_env
 
     cfg, logdir, env, agent, replay, rng = (
         run.cfg, run.logdir, run.env, run.agent, run.replay, run.rng
@@ -424,8 +457,7 @@ def run_loop(run: Run) -> dict[str, Any]:
     writer = SummaryWriter(str(logdir / "tb"), purge_step=step + 1 if run.resumed else None)
     metrics_file = (logdir / "metrics.jsonl").open("a")
     start_time, start_step, start_updates = time.time(), step, agent.updates
-    eval_env = None
-    select_env = None
+    eval_env, select_env = run.eval_env, run.select_env
 
     def log(kind: str, scalars: dict[str, float]) -> None:
         for k, v in scalars.items():
@@ -552,17 +584,6 @@ def run_loop(run: Run) -> dict[str, Any]:
                     )
             if cfg.eval_every > 0 and step >= next_eval:
                 next_eval += cfg.eval_every
-                if eval_env is None:
-                    eval_env = make_env(
-                        cfg.env,
-                        1,
-                        cfg.eval_track or cfg.track,
-                        cfg.scenario,
-                        sensors,
-                        repeat,
-                        cfg.eval_max_episode_steps,
-                        cfg.seed + 10_000,
-                    )
                 with isolated_rng(run.device, cfg.seed + 10_000 + step):
                     scalars, frames = evaluate(agent, eval_env, cfg.eval_episodes, cfg.video_frames)
                 log("eval", scalars)
@@ -570,17 +591,6 @@ def run_loop(run: Run) -> dict[str, Any]:
                     write_video(logdir / "videos" / f"eval_{step:09d}.gif", frames)
             if cfg.select_every > 0 and step >= next_select:
                 next_select += cfg.select_every
-                if select_env is None:  # the training track and scenario, never eval_track
-                    select_env = make_env(
-                        cfg.env,
-                        cfg.select_episodes,
-                        cfg.track,
-                        cfg.scenario,
-                        sensors,
-                        repeat,
-                        cfg.eval_max_episode_steps,
-                        cfg.seed + SELECT_SEED_OFFSET,
-                    )
                 scalars = select_evaluate(agent, select_env, cfg.seed + SELECT_SEED_OFFSET)
                 improved = scalars["progress"] > best_select
                 if improved:
@@ -630,13 +640,13 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int = 25) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point: a bad option, a refused resume or a damaged run file ends
-    with `error: ...` naming it (exit status 2) before anything is written."""
+    """Command-line entry point: a bad option, a refused resume, a damaged or missing run file
+    ends with `error: ...` naming it (exit status 2) before anything is written."""
     try:
         cfg = parse_config(argv)
         configure_threads(cfg)
         run = open_run(cfg)
-    except ValueError as err:
+    except (ValueError, OSError) as err:
         print(f"python -m dreamer.train: error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
     summary = run_loop(run)
