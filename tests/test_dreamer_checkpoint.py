@@ -8,6 +8,7 @@ import torch
 
 from dreamer.agent import Agent, load_checkpoint, save_checkpoint
 from dreamer.config import PRESETS, Config
+from dreamer.fileio import read_jsonl
 from dreamer.replay import Replay
 from dreamer.train import train
 
@@ -136,5 +137,154 @@ def test_resume_continues_with_identical_parameters_and_replay(tmp_path):
     files_after = sorted(p.name for p in (logdir / "replay").glob("*.npz"))
     assert files_after[: len(files_before)] == files_before
     assert resumed["episodes"] == len(files_after)
-    steps = [json.loads(line)["step"] for line in (logdir / "metrics.jsonl").open()]
+    steps = [row["step"] for row in read_jsonl(logdir / "metrics.jsonl")]
     assert steps == sorted(steps)  # the resumed run appends after the first one
+
+
+# -- damage and kills (issue 16): a resume skips what it cannot read and rewinds the logs ----------
+def _episode_files(logdir):
+    return sorted(p.name for p in (logdir / "replay").glob("*.npz"))
+
+
+def _real_cfg(tmp_path, **kw):
+    """The tiny LiDAR agent on the real simulator."""
+    return Config(
+        **{
+            **PRESETS["tiny"],
+            "agent": "lidar",
+            "logdir": str(tmp_path / "run"),
+            "eval_every": 0,
+            "select_every": 0,
+            **kw,
+        }
+    )
+
+
+def test_resume_skips_and_reports_unreadable_episodes_and_keeps_them(tmp_path):
+    cfg = _real_cfg(tmp_path, steps=600)
+    first = train(cfg)
+    logdir = tmp_path / "run"
+    files = _episode_files(logdir)
+    assert len(files) == first["episodes"] >= 3
+    torn, empty = logdir / "replay" / files[0], logdir / "replay" / files[1]
+    torn.write_bytes(torn.read_bytes()[:100])
+    empty.write_bytes(b"")
+    torn_bytes = torn.read_bytes()
+    with pytest.warns(UserWarning, match="skipped 2 unreadable episode") as caught:
+        resumed = train(Config(**{**cfg.__dict__, "steps": 900, "resume": True}))
+    (message,) = [str(w.message) for w in caught if "skipped" in str(w.message)]
+    assert files[0] in message and "truncated or corrupt" in message
+    assert files[1] in message and "empty (0 bytes)" in message
+    assert torn.read_bytes() == torn_bytes and empty.exists()  # left as they were
+    after = _episode_files(logdir)
+    assert after[: len(files)] == files  # nothing overwritten or renamed
+    assert resumed["episodes"] == len(after) - 2  # the counter counts the readable files
+    row = next(r for r in read_jsonl(logdir / "metrics.jsonl") if r["kind"] == "resume")
+    assert row["skipped_episodes"] == 2 and row["episodes_on_disk"] == len(files) - 2
+
+
+def test_rewind_moves_the_rows_after_the_checkpoint_and_drops_a_torn_line(tmp_path):
+    from dreamer.train import REWOUND_FILE, rewind_metrics
+
+    rows = [{"kind": "perf", "step": s, "updates": s // 10} for s in (8, 16, 24, 32)]
+    text = "".join(json.dumps(r) + "\n" for r in rows)
+    (tmp_path / "metrics.jsonl").write_text(text + '{"kind": "perf", "st')
+    with pytest.warns(UserWarning, match="line 5 is incomplete"):
+        assert rewind_metrics(tmp_path, 16) == 2
+    assert read_jsonl(tmp_path / "metrics.jsonl") == rows[:2]
+    moved = read_jsonl(tmp_path / REWOUND_FILE)
+    assert moved == [{**r, "rewound_at": 16} for r in rows[2:]]
+    assert rewind_metrics(tmp_path, 16) == 0  # idempotent
+    assert read_jsonl(tmp_path / REWOUND_FILE) == moved
+
+
+def test_a_best_pt_left_one_selection_behind_by_a_kill_is_repaired(tmp_path):
+    """A new best writes checkpoint.pt, then copies it to best.pt: a kill in between leaves
+    an older best.pt, which the resume replaces by the checkpoint (the best model itself)."""
+    cfg = _real_cfg(tmp_path, steps=400, select_every=200, select_episodes=2)
+    train(cfg)
+    logdir = tmp_path / "run"
+    ckpt = torch.load(logdir / "checkpoint.pt", weights_only=True)
+    assert ckpt["best_select_step"] == ckpt["step"] == 400  # rising scores: the last is best
+    stale = {**ckpt, "step": 208}  # what best.pt held before the copy
+    torch.save(stale, logdir / "best.pt")
+    resumed = train(Config(**{**cfg.__dict__, "steps": 400, "resume": True}))
+    best = torch.load(logdir / "best.pt", weights_only=True)
+    assert best["step"] == 400 == resumed["best_select_step"]
+    assert all(torch.equal(best["agent"][k], v) for k, v in ckpt["agent"].items())
+    row = next(r for r in read_jsonl(logdir / "metrics.jsonl") if r["kind"] == "resume")
+    assert row["best_repaired"] == 1.0
+
+
+def test_kill_9_then_resume_logs_without_duplicates_and_counts_the_files(tmp_path):
+    """SIGKILL between checkpoints, a torn metrics line, then `--resume`: metrics.jsonl
+    continues from the checkpoint (the rewound rows moved aside, marked), the tensorboard and
+    episode counters are rebuilt from disk, no replay file is lost."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    import warnings
+
+    logdir = tmp_path / "run"
+    train_cmd = [sys.executable, "-m", "dreamer.train", "--logdir", str(logdir)]
+    first = subprocess.Popen(
+        [*train_cmd, "--preset", "tiny", "--agent", "lidar", "--steps", "1000000",
+         "--checkpoint-every", "400", "--select-every", "0", "--eval-every", "0"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 240
+        while True:  # until the run has logged rows and stored episodes past a checkpoint
+            assert first.poll() is None, "training ended before it was killed"
+            assert time.monotonic() < deadline, "no checkpoint with later rows in time"
+            if (logdir / "checkpoint.pt").exists():
+                ckpt = torch.load(logdir / "checkpoint.pt", weights_only=True)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # a line being written reads as torn
+                    rows = read_jsonl(logdir / "metrics.jsonl")
+                later = [r for r in rows if r["step"] > ckpt["step"] + 64]
+                if later and len(_episode_files(logdir)) > ckpt["episodes"]:
+                    break
+            time.sleep(0.05)
+        first.send_signal(signal.SIGKILL)
+        first.wait(30)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    ckpt = torch.load(logdir / "checkpoint.pt", weights_only=True)
+    step = ckpt["step"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        before = read_jsonl(logdir / "metrics.jsonl")
+    with (logdir / "metrics.jsonl").open("a") as f:
+        f.write('{"kind": "episode", "step": 99999, "ret')  # the write a kill cuts off
+    files_before = _episode_files(logdir)
+    assert len(files_before) > ckpt["episodes"]  # episodes stored after the checkpoint
+    second = subprocess.run(
+        [*train_cmd, "--resume", "--steps", str(step + 400)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert second.returncode == 0, second.stderr[-3000:]
+    summary = json.loads(second.stdout.strip().splitlines()[-1])
+    rows = read_jsonl(logdir / "metrics.jsonl")  # no warning: the torn line is gone
+    steps = [r["step"] for r in rows]
+    assert steps == sorted(steps)
+    perf = [r["step"] for r in rows if r["kind"] == "perf"]
+    assert len(perf) == len(set(perf))  # no duplicated rows
+    resume_at = next(i for i, r in enumerate(rows) if r["kind"] == "resume")
+    assert rows[:resume_at] == [r for r in before if r["step"] <= step]
+    assert rows[resume_at]["step"] == step and all(r["step"] > step for r in rows[resume_at + 1 :])
+    moved = read_jsonl(logdir / "metrics.rewound.jsonl")
+    assert moved == [{**r, "rewound_at": step} for r in before if r["step"] > step]
+    assert rows[resume_at]["rewound_rows"] == len(moved) > 0
+    files_after = _episode_files(logdir)
+    assert files_after[: len(files_before)] == files_before
+    assert rows[resume_at]["episodes_on_disk"] == len(files_before)
+    assert rows[resume_at]["checkpoint_episodes"] == ckpt["episodes"]
+    final = torch.load(logdir / "checkpoint.pt", weights_only=True)
+    assert summary["episodes"] == final["episodes"] == len(files_after)
+    assert summary["step"] == final["step"] >= step + 400

@@ -361,7 +361,8 @@ def test_a_killed_trial_is_retried_and_resumes_from_its_checkpoint(killed_sweep)
     restart = next(i for i in range(1, len(rows)) if rows[i]["time_s"] < rows[i - 1]["time_s"])
     first, second = rows[:restart], rows[restart:]
     assert first[0]["step"] < 200  # the first attempt started from zero
-    assert min(r["step"] for r in second) > resumed_at
+    assert second[0]["kind"] == "resume" and second[0]["step"] == resumed_at  # then it goes on
+    assert min(r["step"] for r in second[1:]) > resumed_at
     assert second[-1]["updates"] > 0 and sw.trial_steps(run) >= STEPS
 
 

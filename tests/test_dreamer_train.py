@@ -1,13 +1,12 @@
 """End-to-end `dreamer.train` of every variant for a few hundred env steps on the tiny preset."""
 
-import json
-
 import imageio.v3 as iio
 import numpy as np
 import pytest
 import torch
 
 from dreamer.config import AGENTS, DECODED_TARGETS, ENCODED_SENSORS, load_config, parse_config
+from dreamer.fileio import read_jsonl
 from dreamer.train import train
 
 torch.set_num_threads(1)
@@ -34,14 +33,16 @@ def test_train_every_variant_end_to_end(agent, tmp_path):
         ]
     )
     summary = train(cfg)
-    # 2 envs x repeat 4 = 8 steps per env step. The pretrain updates run at the first step past
-    # the prefill (100) with a finished episode (>= 104); then train_steps every 100 steps:
-    # at most 2 phases fit before 400, at least 1 once an episode ends by step 296.
+    # 2 envs x repeat 4 = 8 steps per env step. The pretrain updates run at the first step E
+    # past the prefill (100) with a finished episode; from E on, train_steps every 100 steps
+    # (the phases caught up at each step): floor((400 - E) / 100) phases by the end.
     assert summary["step"] == 400
-    phases, rest = divmod(summary["updates"] - cfg.pretrain, cfg.train_steps)
-    assert rest == 0 and 1 <= phases <= 2
     assert load_config(logdir / "config.json") == cfg
-    rows = [json.loads(line) for line in (logdir / "metrics.jsonl").open()]
+    rows = read_jsonl(logdir / "metrics.jsonl")
+    first_episode = min(r["step"] for r in rows if r["kind"] == "episode")
+    pretrained_at = max(first_episode, 104)
+    phases = (400 - pretrained_at) // cfg.train_every
+    assert summary["updates"] == cfg.pretrain + phases * cfg.train_steps
     kinds = {r["kind"] for r in rows}
     assert {"train", "perf", "eval"} <= kinds
     train_rows = [r for r in rows if r["kind"] == "train"]
