@@ -109,15 +109,17 @@ class Config:
         4000, "physics steps per evaluation and selection episode (40 s)", ge=1
     )
     progress_scale: float | None = _f(
-        None, "reward per lap of progress (None: the scenario's, 100)", gt=0.0, kind=float
+        None,
+        "reward per lap of progress (None: the scenario's own, set in racesim)",
+        gt=0.0,
+        kind=float,
     )
     collision_penalty: float | None = _f(
-        None, "reward added on a collision, <= 0 (None: the scenario's, -1)", le=0.0, kind=float
+        None, "reward added on a collision, <= 0 (None: the scenario's own)", le=0.0, kind=float
     )
     steer_penalty: float | None = _f(
         None,
-        "reward weight of -|steer_t - steer_(t-1)| (None: the scenario's, 0.1 in "
-        "head_to_head, 0 otherwise)",
+        "weight of the reward term -|steer_t - steer_(t-1)| (None: the scenario's own)",
         ge=0.0,
         kind=float,
     )

@@ -317,6 +317,11 @@ def open_run(cfg: Config) -> Run:
     ckpt_path, best_path = logdir / "checkpoint.pt", logdir / "best.pt"
     if resuming and ckpt_path.exists():
         check_archive(ckpt_path, "checkpoint")  # fails fast, before torch is even imported
+    tracks = {cfg.track: cfg.track, cfg.eval_track: cfg.eval_track}
+    if cfg.env != "fake":  # loaded once here (a bad name or file fails before torch), shared
+        import racesim
+
+        tracks = {name: racesim.Track.load(name) for name in tracks if name}
     import torch
 
     from dreamer.agent import Agent, load_checkpoint
@@ -349,7 +354,7 @@ def open_run(cfg: Config) -> Run:
         run.env = make_env(
             cfg.env,
             cfg.num_envs,
-            cfg.track,
+            tracks[cfg.track],
             cfg.scenario,
             sensors,
             repeat,
@@ -360,7 +365,7 @@ def open_run(cfg: Config) -> Run:
             run.eval_env = make_env(
                 cfg.env,
                 1,
-                cfg.eval_track or cfg.track,
+                tracks[cfg.eval_track or cfg.track],
                 cfg.scenario,
                 sensors,
                 repeat,
@@ -371,7 +376,7 @@ def open_run(cfg: Config) -> Run:
             run.select_env = make_env(
                 cfg.env,
                 cfg.select_episodes,
-                cfg.track,
+                tracks[cfg.track],
                 cfg.scenario,
                 sensors,
                 repeat,
