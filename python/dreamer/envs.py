@@ -11,7 +11,7 @@ from gymnasium.vector import VectorEnv
 
 def make_env(
     num_envs: int,
-    track: str = "training",
+    track: str | racesim.Track = "training",
     scenario: str = "single",
     sensors: tuple[str, ...] = ("lidar", "camera", "occupancy", "state"),
     action_repeat: int = 4,

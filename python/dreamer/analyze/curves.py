@@ -7,7 +7,6 @@ import glob
 import json
 import math
 import os
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -16,35 +15,20 @@ import numpy as np
 
 from dreamer.analyze.figures import FIG_DPI, save_figure
 from dreamer.analyze.inputs import AnalyzeError, parse_named
+from dreamer.fileio import read_jsonl
 
 
 def read_metrics(run: Path, kind: str, metric: str) -> tuple[np.ndarray, np.ndarray]:
     """(steps, values) of the `kind` rows of run/metrics.jsonl that carry `metric`.
 
-    A last line that is not JSON is a row whose write was cut off (dreamer.train killed with
-    SIGKILL): it is skipped with a warning naming the file. Any other line that is not JSON (such
-    a torn row that a resumed run appended to) is skipped with a warning naming its line number.
+    A torn last line (dreamer.train killed with SIGKILL) and any other line that is not JSON
+    are skipped with a warning naming the file and the line (dreamer.fileio.read_jsonl).
     """
     path = Path(run) / "metrics.jsonl"
     if not path.is_file():
         raise AnalyzeError(f"run {str(run)!r} has no metrics.jsonl")
-    lines = path.read_text(errors="replace").split("\n")  # the last is "" after a newline
     steps, values = [], []
-    for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-        except ValueError:
-            if number == len(lines):
-                warnings.warn(
-                    f"{path}: skipping its torn last line (a write cut off, e.g. by kill -9): "
-                    f"{line[:40]!r}",
-                    stacklevel=2,
-                )
-            else:
-                warnings.warn(f"{path}:{number}: skipping a line that is not JSON", stacklevel=2)
-            continue
+    for row in read_jsonl(path, skip_bad=True):
         if row.get("kind") == kind and row.get(metric) is not None:
             steps.append(float(row["step"]))
             values.append(float(row[metric]))
