@@ -72,7 +72,7 @@ def test_a_torn_metrics_line_is_skipped_with_a_warning_naming_the_file(tmp_path)
     path = run / "metrics.jsonl"
     with path.open("a") as f:  # dreamer.train killed with SIGKILL in the middle of a write
         f.write('{"kind": "episode", "step": 5000, "progr')
-    with pytest.warns(UserWarning, match=re.escape(f"{path}: skipping its torn last line")):
+    with pytest.warns(UserWarning, match=re.escape(f"{path}: line 5 is incomplete")):
         steps, values = read_metrics(run, "episode", "progress")
     assert steps.tolist() == [1000, 2000, 3000, 4000]
     np.testing.assert_allclose(values, steps / 10_000)
@@ -81,11 +81,11 @@ def test_a_torn_metrics_line_is_skipped_with_a_warning_naming_the_file(tmp_path)
     rows = [{"kind": "episode", "step": s, "progress": s / 10_000} for s in (5000, 6000)]
     with path.open("a") as f:
         f.write("".join(json.dumps(r) + "\n" for r in rows))
-    with pytest.warns(UserWarning, match=re.escape(f"{path}:5: skipping a line")):
+    with pytest.warns(UserWarning, match=re.escape(f"{path}: line 5 is not a JSON object")):
         steps, _ = read_metrics(run, "episode", "progress")
     assert steps.tolist() == [1000, 2000, 3000, 4000, 6000]
     # The command line draws the curves all the same.
-    with pytest.warns(UserWarning, match="skipping"):
+    with pytest.warns(UserWarning, match="ignored"):
         cli.main(["curves", str(run), "--out", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").stat().st_size > 0
 

@@ -91,6 +91,13 @@ class Config:
     eval_track: str = _f("", "evaluation track (empty: the training track)")
     scenario: str = _f("single", "single | obstacles | head_to_head")
     steps: int = _f(2_000_000, "total physics steps to collect (action repeat counted)", ge=1)
+    minutes: float = _f(
+        0.0,
+        "wall-clock budget of this invocation, minutes (0: none): when it is spent the run "
+        "checkpoints and stops, to be continued with --resume; an explicit --steps without "
+        "--minutes means no budget",
+        ge=0.0,
+    )
     num_envs: int = _f(4, "parallel environments for collection", ge=1)
     seed: int = _f(0, "random seed", ge=0, le=SEED_MAX)
     logdir: str = _f("runs/dreamer", "log directory: config, replay, checkpoint, metrics, videos")
@@ -316,6 +323,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     # Sized for a 2-core CPU: small MLPs, batch 16 x 32, frequent short training phases.
     "cpu": {
+        "minutes": 60.0,  # `make train` on a CPU: a one-hour run that laps the training track
         "deter": 128,
         "stoch": 24,
         "hidden": 128,
@@ -388,6 +396,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 RESUME_MUTABLE = (
     "steps",
+    "minutes",
     "resume",
     "logdir",
     "device",
@@ -503,6 +512,8 @@ def parse_config(argv: list[str] | None = None, cuda_available: bool | None = No
         raise ValueError(f"preset {preset!r} is not one of {(*PRESETS, 'auto')}")
     if "preset" in explicit:
         explicit["preset"] = concrete
+    if "steps" in explicit and "minutes" not in explicit:
+        explicit["minutes"] = 0.0  # a step budget asked for is the budget
     if explicit.get("resume"):
         logdir = Path(explicit.get("logdir", Config.logdir))
         stored_path = logdir / "config.json"

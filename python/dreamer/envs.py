@@ -6,7 +6,12 @@ ranges) it reads from the env's spaces; nothing about the simulator is re-declar
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from gymnasium.vector import VectorEnv
+
+if TYPE_CHECKING:
+    import racesim
 
 
 def make_env(

@@ -102,9 +102,10 @@ def synthetic_batch(cfg: Config, obs_space, rng: np.random.Generator) -> dict[st
 
 
 def measure(
-    cfg: Config, device: str, obs_space, start_step: int, repeat: int, updates: int = 3
+    cfg: Config, device: str, obs_space, start_step: int, repeat: int, budget_s: float = 5.0
 ) -> Plan:
-    """Time `updates` updates and a few policy calls of a throwaway agent; return the plan."""
+    """Time a few updates (up to 3, fewer past `budget_s`) and policy calls of a throwaway
+    agent; return the plan."""
     import torch
 
     from dreamer.agent import Agent
@@ -116,9 +117,10 @@ def measure(
         keys = agent.wm.sensors
         batch = synthetic_batch(cfg, obs_space, rng)
         agent.train_step(batch)  # warm-up (allocations, lazy init)
-        t0 = time.perf_counter()
-        for _ in range(updates):
+        t0, updates = time.perf_counter(), 0
+        while updates < 3 and (updates == 0 or time.perf_counter() - t0 < budget_s):
             agent.train_step(batch)
+            updates += 1
         update_s = (time.perf_counter() - t0) / updates
         obs = {k: batch[k][: cfg.num_envs, 0] for k in keys}  # (N, ...)
         first = np.ones(cfg.num_envs, bool)

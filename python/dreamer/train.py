@@ -503,8 +503,9 @@ def run_loop(run: Run) -> dict[str, Any]:
     previous_handler = None
     if threading.current_thread() is threading.main_thread():
         previous_handler = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    deadline = start_time + cfg.minutes * 60.0 if cfg.minutes > 0 else float("inf")
     try:
-        while step < cfg.steps:
+        while step < cfg.steps and time.time() < deadline:
             if step < cfg.prefill:
                 action = rng.uniform(-1.0, 1.0, (cfg.num_envs, 2)).astype(np.float32)
             else:
@@ -611,6 +612,12 @@ def run_loop(run: Run) -> dict[str, Any]:
         for extra_env in (eval_env, select_env):
             if extra_env is not None:
                 extra_env.close()
+    if step < cfg.steps:
+        print(
+            f"stopped at step {step:,} of {cfg.steps:,}; continue with: python -m dreamer.train "
+            f"--logdir {logdir} --resume",
+            file=sys.stderr,
+        )
     return {
         "step": step,
         "updates": agent.updates,
@@ -642,6 +649,11 @@ def main(argv: list[str] | None = None) -> None:
     except (ValueError, OSError) as err:
         print(f"python -m dreamer.train: error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
+    from dreamer.plan import measure
+
+    obs_space = run.env.single_observation_space
+    repeat = cfg.resolved_action_repeat()
+    print(measure(cfg, run.device, obs_space, run.step, repeat).describe(), flush=True)
     summary = run_loop(run)
     print(json.dumps({k: v for k, v in summary.items() if k != "recent"}))
 
