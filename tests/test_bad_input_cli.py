@@ -336,7 +336,7 @@ def test_analyze_curves_read_a_killed_runs_metrics(saved_run):
         f.write('{"kind": "episode", "step": 99000, "prog')  # the write a kill cut off
     out = run_python(
         f"""
-        from dreamer.analyze import read_metrics
+        from dreamer.analyze.curves import read_metrics
         report(lambda: read_metrics({str(saved_run)!r}, "episode", "progress")[0].tolist())
         """
     )

@@ -10,6 +10,7 @@ from dreamer.config import PRESETS, Config, build_parser, load_config, parse_con
 STR_FLAGS = {
     "--agent": "agent", "--preset": "preset", "--track": "track", "--eval-track": "eval_track",
     "--scenario": "scenario", "--logdir": "logdir", "--device": "device", "--act": "act",
+    "--cnn-act": "cnn_act",
 }  # fmt: skip
 INT_FLAGS = {
     "--steps": "steps", "--num-envs": "num_envs", "--seed": "seed", "--threads": "threads",
@@ -25,7 +26,8 @@ INT_FLAGS = {
     "--train-every": "train_every", "--train-steps": "train_steps", "--horizon": "horizon",
     "--log-every": "log_every", "--eval-every": "eval_every",
     "--eval-episodes": "eval_episodes", "--video-frames": "video_frames",
-    "--checkpoint-every": "checkpoint_every",
+    "--checkpoint-every": "checkpoint_every", "--select-every": "select_every",
+    "--select-episodes": "select_episodes",
 }  # fmt: skip
 FLOAT_FLAGS = {
     "--min-std": "min_std", "--free-nats": "free_nats", "--kl-scale": "kl_scale",
@@ -34,7 +36,9 @@ FLOAT_FLAGS = {
     "--model-lr": "model_lr", "--actor-lr": "actor_lr", "--value-lr": "value_lr",
     "--grad-clip": "grad_clip", "--adam-eps": "adam_eps", "--gamma": "gamma",
     "--lambda": "lambda_", "--actor-init-std": "actor_init_std",
-    "--actor-entropy": "actor_entropy", "--expl-noise": "expl_noise",
+    "--actor-entropy": "actor_entropy", "--expl-noise": "expl_noise", "--minutes": "minutes",
+    "--progress-scale": "progress_scale", "--collision-penalty": "collision_penalty",
+    "--steer-penalty": "steer_penalty",
 }  # fmt: skip
 BOOL_FLAGS = {
     "--resume": "resume", "--omp-passive": "omp_passive", "--compile": "compile",

@@ -262,7 +262,8 @@ def _controller(run, *flags):
     """The AgentController `python -m dreamer.evaluate --agent mm=RUN FLAGS` builds."""
     from dreamer.evaluate import build_parser, make_controllers
 
-    (controller,) = make_controllers(build_parser().parse_args(["--agent", f"mm={run}", *flags]))
+    args = build_parser().parse_args(["--agent", f"mm={run}", "--checkpoint", "last", *flags])
+    (controller,), _ = make_controllers(args)
     return controller
 
 

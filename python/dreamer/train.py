@@ -163,16 +163,13 @@ def evaluate(agent, env, episodes: int, video_frames: int) -> tuple[dict[str, fl
     return mean, frames
 
 
-def selection_poses(env) -> np.ndarray | None:
+def selection_poses(env) -> np.ndarray:
     """Start poses of the selection episodes: env i's ego at arc length i L / N of the lap
     (N = num_envs), heading along the centerline, the other cars at their scenario offsets.
 
-    (num_envs, num_cars, 3) of (x, y, yaw) for `reset(options={"poses": ...})`; None for an
-    env without a track (the test-only fake), which keeps its own starts.
+    (num_envs, num_cars, 3) of (x, y, yaw) for `reset(options={"poses": ...})`.
     """
-    track = getattr(env, "track", None)
-    if track is None or not hasattr(track, "pose_at"):
-        return None
+    track = env.track
     cars = env.car_states()[0]  # (num_cars, 5): the scenario's start, for the cars' offsets
     lap = track.length_m
     offsets = [
@@ -199,7 +196,7 @@ def select_evaluate(agent, env, seed: int) -> dict[str, float]:
     with isolated_rng(str(agent.device), seed):
         env.reset(seed=seed)  # the scenario's start: where the other cars sit
         poses = selection_poses(env)
-        options = None if poses is None else {"poses": poses}
+        options = {"poses": poses}
         obs, info = env.reset(seed=seed, options=options)
         state, first = None, np.ones(n, bool)
         live = np.ones(n, bool)
