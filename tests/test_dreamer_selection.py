@@ -38,7 +38,6 @@ def _cfg(tmp_path, **kw) -> Config:
 def _select_env(cfg: Config):
     """The selection env exactly as dreamer.train builds it."""
     return make_env(
-        cfg.env,
         cfg.select_episodes,
         cfg.track,
         cfg.scenario,
