@@ -18,7 +18,7 @@ const LANES: usize = 8;
 pub(super) const BLOCK: usize = (PIECE_SEGMENTS + 1).div_ceil(VLANES) * VLANES;
 
 /// Upper bound on the error of [`atan2_approx`], radians (measured ~1e-6 rad).
-pub(super) const ATAN_ERR_RAD: f32 = 1e-4;
+const ATAN_ERR_RAD: f32 = 1e-4;
 
 /// Widening of every ray interval (segment or run), in ray units, for `num_rays`
 /// rays `inv_step` rays per radian apart and one turn = `period_u` rays.
