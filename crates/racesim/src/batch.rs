@@ -15,6 +15,7 @@
 //! caller that works only waits if a worker is still busy. Inside a rayon pool of
 //! the caller's own (`pool.install(...)`) a batch runs on that pool.
 
+use std::str::FromStr;
 use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
@@ -64,17 +65,47 @@ pub fn in_pool<R: Send>(op: impl FnOnce() -> R + Send) -> R {
 }
 
 /// When finished environments are reset (Gymnasium's autoreset modes).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum AutoReset {
     /// Never automatically: the caller resets with a mask.
     Disabled,
     /// The step after an episode ends resets that environment instead of stepping it:
     /// the action is ignored, the reset observation is returned with reward 0 and
-    /// terminated = truncated = false.
+    /// terminated = truncated = false. The default (Gymnasium's).
+    #[default]
     NextStep,
     /// An environment is reset in the same step its episode ends: the final
     /// observation and info go to the `final_*` buffers, the reset ones to the main buffers.
     SameStep,
+}
+
+impl AutoReset {
+    /// The names [`AutoReset`] parses from (Gymnasium's modes in snake case), in the order of
+    /// its variants.
+    pub const NAMES: &'static [&'static str] = &["disabled", "next_step", "same_step"];
+
+    /// This mode's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            AutoReset::Disabled => "disabled",
+            AutoReset::NextStep => "next_step",
+            AutoReset::SameStep => "same_step",
+        }
+    }
+}
+
+impl FromStr for AutoReset {
+    type Err = SimError;
+
+    /// `disabled`, `next_step` or `same_step`.
+    fn from_str(name: &str) -> Result<Self, SimError> {
+        match name {
+            "disabled" => Ok(AutoReset::Disabled),
+            "next_step" => Ok(AutoReset::NextStep),
+            "same_step" => Ok(AutoReset::SameStep),
+            _ => Err(SimError::unknown("autoreset mode", name, AutoReset::NAMES)),
+        }
+    }
 }
 
 /// Output buffers for observations of all environments (`None` = not wanted).

@@ -2,6 +2,8 @@
 //!
 //! A magic number appears once: here.
 
+use crate::error::SimError;
+
 /// Car geometry and the limits of the kinematic bicycle (F1TENTH scale).
 ///
 /// Longitudinal model: a speed servo with bounded acceleration and drag. The
@@ -65,6 +67,54 @@ impl VehicleParams {
     pub fn center_offset_m(&self) -> f32 {
         0.5 * self.length_m - self.rear_overhang_m
     }
+
+    /// Largest yaw rate the kinematic bicycle reaches, rad/s: top speed on the tightest
+    /// circle, `max_speed_mps * tan(max_steer_rad) / wheelbase_m`.
+    pub fn max_yaw_rate_radps(&self) -> f64 {
+        self.max_speed_mps as f64 * (self.max_steer_rad as f64).tan() / self.wheelbase_m as f64
+    }
+
+    /// The agent's action box: motor in `[min_motor, 1]`, steering in `[-1, 1]`.
+    pub fn action_box(&self) -> ActionBox {
+        ActionBox {
+            low: [self.min_motor, -1.0],
+            high: [1.0, 1.0],
+        }
+    }
+}
+
+/// A box of (motor, steering) actions and its affine map onto and from the unit box
+/// `[-1, 1]^2` (the symmetric space RL libraries expect): `a = mid + half * u` per axis with
+/// `mid = (low + high) / 2`, `half = (high - low) / 2`.
+///
+/// The one implementation of that map: the environment's `normalized_actions` option and the
+/// agents' action conversion both use it. Computed in f64, so the box's corners map exactly
+/// (`u = -1` gives `low`, `u = 1` gives `high`) and a symmetric axis (steering) is the identity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActionBox {
+    /// Lower corner (motor, steering).
+    pub low: [f32; 2],
+    /// Upper corner (motor, steering).
+    pub high: [f32; 2],
+}
+
+impl ActionBox {
+    /// The action for unit-box coordinates `u`, clamped into `[-1, 1]` first (NaN stays NaN).
+    pub fn from_unit(&self, u: [f32; 2]) -> [f32; 2] {
+        std::array::from_fn(|k| {
+            let (lo, hi) = (self.low[k] as f64, self.high[k] as f64);
+            let u = (u[k] as f64).clamp(-1.0, 1.0);
+            (0.5 * (lo + hi) + 0.5 * (hi - lo) * u) as f32
+        })
+    }
+
+    /// The unit-box coordinates of action `a`, clamped into `[-1, 1]` (NaN stays NaN).
+    pub fn to_unit(&self, a: [f32; 2]) -> [f32; 2] {
+        std::array::from_fn(|k| {
+            let (lo, hi) = (self.low[k] as f64, self.high[k] as f64);
+            ((a[k] as f64 - 0.5 * (lo + hi)) / (0.5 * (hi - lo))).clamp(-1.0, 1.0) as f32
+        })
+    }
 }
 
 /// The 2D scanning LiDAR.
@@ -95,6 +145,41 @@ impl Default for LidarConfig {
 }
 
 impl LidarConfig {
+    /// The options [`LidarConfig::set`] takes.
+    pub const OPTIONS: &'static [&'static str] =
+        &["num_rays", "fov_deg", "max_range_m", "noise_std_m"];
+
+    /// Sets option `name` (one of [`LidarConfig::OPTIONS`]; `fov_deg` in degrees) to `value`;
+    /// `num_rays` must be a whole number (the ranges of every value are checked when the
+    /// environment is built).
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
+        match name {
+            "num_rays" => {
+                if !(value.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&value)) {
+                    return Err(SimError::Config(format!(
+                        "lidar num_rays must be a whole number >= 0, got {value}"
+                    )));
+                }
+                self.num_rays = value as usize;
+            }
+            "fov_deg" => self.fov_rad = (value as f32).to_radians(),
+            "max_range_m" => self.max_range_m = value as f32,
+            "noise_std_m" => self.noise_std_m = value as f32,
+            _ => return Err(SimError::unknown("lidar option", name, Self::OPTIONS)),
+        }
+        Ok(())
+    }
+
+    /// Every option as (name, value), in the order of [`LidarConfig::OPTIONS`].
+    pub fn values(&self) -> [(&'static str, f64); 4] {
+        [
+            ("num_rays", self.num_rays as f64),
+            ("fov_deg", (self.fov_rad as f64).to_degrees()),
+            ("max_range_m", self.max_range_m as f64),
+            ("noise_std_m", self.noise_std_m as f64),
+        ]
+    }
+
     /// Angle of ray `i` relative to the car's heading, radians.
     pub fn ray_angle(&self, i: usize) -> f32 {
         if self.num_rays == 1 {
@@ -108,9 +193,11 @@ impl LidarConfig {
 ///
 /// `reward = progress_scale * (P_t - P_{t-1}) + collision_penalty * [collided]
 ///           - steer_change_penalty * |steer_t - steer_{t-1}|`
-/// where `P` is the cumulative progress in laps. The paper writes an absolute
-/// value around the progress difference, which would reward driving backwards;
-/// we use the signed difference.
+/// where `P` is the cumulative progress in laps and `steer` the normalized steering command
+/// in `[-1, 1]` (after clipping; `steer_{-1} = 0` at an episode's start). The paper writes an
+/// absolute value around the progress difference, which would reward driving backwards; we
+/// use the signed difference. Each scenario picks [`RewardConfig::single_agent`] or
+/// [`RewardConfig::multi_agent`] (see `ScenarioKind::reward`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RewardConfig {
     /// Reward per lap of progress (100 * delta progress).
@@ -121,13 +208,64 @@ pub struct RewardConfig {
     pub steer_change_penalty: f32,
 }
 
-impl Default for RewardConfig {
-    fn default() -> Self {
+impl RewardConfig {
+    /// The names of the terms, as [`RewardConfig::set`] takes them (the field names).
+    pub const TERMS: &'static [&'static str] = &[
+        "progress_scale",
+        "collision_penalty",
+        "steer_change_penalty",
+    ];
+
+    /// The seed paper's single-agent reward: 100 per lap of progress, -1 on a collision.
+    pub fn single_agent() -> Self {
         RewardConfig {
             progress_scale: 100.0,
             collision_penalty: -1.0,
             steer_change_penalty: 0.0,
         }
+    }
+
+    /// The seed paper's multi-agent reward: the single-agent terms and -0.1 per unit of
+    /// change of the normalized steering command.
+    pub fn multi_agent() -> Self {
+        RewardConfig {
+            steer_change_penalty: 0.1,
+            ..Self::single_agent()
+        }
+    }
+
+    /// Every term as (name, value), in the order of [`RewardConfig::TERMS`].
+    pub fn terms(&self) -> [(&'static str, f32); 3] {
+        [
+            ("progress_scale", self.progress_scale),
+            ("collision_penalty", self.collision_penalty),
+            ("steer_change_penalty", self.steer_change_penalty),
+        ]
+    }
+
+    /// Sets the term `name` (one of [`RewardConfig::TERMS`]) to `value` (finite).
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
+        let slot = match name {
+            "progress_scale" => &mut self.progress_scale,
+            "collision_penalty" => &mut self.collision_penalty,
+            "steer_change_penalty" => &mut self.steer_change_penalty,
+            _ => return Err(SimError::unknown("reward term", name, Self::TERMS)),
+        };
+        let v = value as f32;
+        if !v.is_finite() {
+            return Err(SimError::Config(format!(
+                "reward {name} must be finite, got {value}"
+            )));
+        }
+        *slot = v;
+        Ok(())
+    }
+}
+
+impl Default for RewardConfig {
+    /// The single-agent reward.
+    fn default() -> Self {
+        Self::single_agent()
     }
 }
 
@@ -175,7 +313,9 @@ pub struct CameraConfig {
     pub wall_stripe_m: f32,
     /// Color the environment gives static obstacles, RGB (red).
     pub obstacle_rgb: [u8; 3],
-    /// Color the environment gives opponent cars, RGB (blue).
+    /// Color the environment gives opponent cars, RGB (the obstacles' red: the seed paper's
+    /// opponent is a dynamic obstacle, and a camera agent trained among red obstacles never saw
+    /// another color).
     pub opponent_rgb: [u8; 3],
     /// Cell edge of the camera's precomputed per-cell lists of potentially visible walls, meters (1.0).
     pub visibility_cell_m: f32,
@@ -183,6 +323,32 @@ pub struct CameraConfig {
     pub visibility_rays: usize,
     /// Sample points per cell edge when building those lists (4).
     pub visibility_samples_per_edge: usize,
+}
+
+/// The obstacles' (and by default the opponents') red.
+const OBSTACLE_RGB: [u8; 3] = [220, 30, 30];
+
+impl CameraConfig {
+    /// The colors [`CameraConfig::set_color`] takes.
+    pub const COLORS: &'static [&'static str] = &["obstacle_rgb", "opponent_rgb"];
+
+    /// Every color as (name, RGB), in the order of [`CameraConfig::COLORS`].
+    pub fn colors(&self) -> [(&'static str, [u8; 3]); 2] {
+        [
+            ("obstacle_rgb", self.obstacle_rgb),
+            ("opponent_rgb", self.opponent_rgb),
+        ]
+    }
+
+    /// Sets color `name` (one of [`CameraConfig::COLORS`]) to `rgb`.
+    pub fn set_color(&mut self, name: &str, rgb: [u8; 3]) -> Result<(), SimError> {
+        match name {
+            "obstacle_rgb" => self.obstacle_rgb = rgb,
+            "opponent_rgb" => self.opponent_rgb = rgb,
+            _ => return Err(SimError::unknown("color", name, Self::COLORS)),
+        }
+        Ok(())
+    }
 }
 
 impl Default for CameraConfig {
@@ -204,8 +370,8 @@ impl Default for CameraConfig {
             wall_rgb: [235, 235, 225],
             wall_stripe_rgb: [150, 150, 140],
             wall_stripe_m: 0.5,
-            obstacle_rgb: [220, 30, 30],
-            opponent_rgb: [30, 70, 230],
+            obstacle_rgb: OBSTACLE_RGB,
+            opponent_rgb: OBSTACLE_RGB,
             visibility_cell_m: 1.0,
             visibility_rays: 2048,
             visibility_samples_per_edge: 4,

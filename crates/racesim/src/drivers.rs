@@ -16,7 +16,10 @@
 //! under 40 s, and follow-the-gap laps among the `obstacles` scenario's five static cars
 //! (see `tests/drivers.rs`).
 
+use std::str::FromStr;
+
 use crate::config::{LidarConfig, VehicleParams};
+use crate::error::SimError;
 use crate::track::Track;
 use crate::vehicle::{wrap_angle, CarState, Control};
 use parry2d::math::Vector;
@@ -144,24 +147,40 @@ pub enum DriverKind {
 }
 
 impl DriverKind {
-    /// Parses a driver name: `waypoint-follower`, `pure-pursuit` or `follow-the-gap` (defaults).
-    pub fn from_name(name: &str) -> Option<DriverKind> {
-        match name.replace('_', "-").as_str() {
-            "waypoint-follower" | "waypoint" => {
-                Some(DriverKind::WaypointFollower(Default::default()))
-            }
-            "pure-pursuit" => Some(DriverKind::PurePursuit(Default::default())),
-            "follow-the-gap" | "ftg" => Some(DriverKind::FollowTheGap(Default::default())),
-            _ => None,
+    /// The names [`DriverKind`] parses from (`_` may stand for `-`; `waypoint` and `ftg` are
+    /// short forms), in the order of its variants.
+    pub const NAMES: &'static [&'static str] =
+        &["waypoint-follower", "pure-pursuit", "follow-the-gap"];
+
+    /// This driver's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            DriverKind::WaypointFollower(_) => "waypoint-follower",
+            DriverKind::PurePursuit(_) => "pure-pursuit",
+            DriverKind::FollowTheGap(_) => "follow-the-gap",
         }
     }
-
-    /// The names [`DriverKind::from_name`] accepts.
-    pub const NAMES: [&'static str; 3] = ["waypoint-follower", "pure-pursuit", "follow-the-gap"];
 
     /// Whether this driver needs a LiDAR scan.
     pub fn needs_scan(&self) -> bool {
         matches!(self, DriverKind::FollowTheGap(_))
+    }
+}
+
+impl FromStr for DriverKind {
+    type Err = SimError;
+
+    /// A driver with its default parameters: `waypoint-follower`, `pure-pursuit` or
+    /// `follow-the-gap`.
+    fn from_str(name: &str) -> Result<Self, SimError> {
+        match name.replace('_', "-").as_str() {
+            "waypoint-follower" | "waypoint" => {
+                Ok(DriverKind::WaypointFollower(Default::default()))
+            }
+            "pure-pursuit" => Ok(DriverKind::PurePursuit(Default::default())),
+            "follow-the-gap" | "ftg" => Ok(DriverKind::FollowTheGap(Default::default())),
+            _ => Err(SimError::unknown("driver", name, DriverKind::NAMES)),
+        }
     }
 }
 
@@ -183,7 +202,9 @@ pub struct DriverInput<'a> {
     pub dt_s: f32,
 }
 
-/// A rule-based driver with its controller state.
+/// A rule-based driver with its controller state (the PID integral and last error, which
+/// carry from one decision to the next: a driver is not stateless; [`Driver::reset`] clears
+/// it at an episode start).
 #[derive(Clone, Debug)]
 pub struct Driver {
     kind: DriverKind,

@@ -49,4 +49,26 @@ pub enum SimError {
     /// A caller-provided buffer or array of the wrong size.
     #[error("invalid buffer: {0}")]
     Buffer(String),
+    /// A name (scenario, sensor, driver, start, collision mode, option key...) that is not one
+    /// of the allowed ones.
+    #[error("unknown {what} {name:?}; allowed: {}", allowed.join(", "))]
+    UnknownName {
+        /// What kind of name it is ("scenario", "sensor", "reward term"...).
+        what: &'static str,
+        /// The name given.
+        name: String,
+        /// Every name accepted.
+        allowed: &'static [&'static str],
+    },
+}
+
+impl SimError {
+    /// The error for `name`, which is not one of the `allowed` names of a `what`.
+    pub fn unknown(what: &'static str, name: &str, allowed: &'static [&'static str]) -> SimError {
+        SimError::UnknownName {
+            what,
+            name: name.to_string(),
+            allowed,
+        }
+    }
 }

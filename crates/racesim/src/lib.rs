@@ -6,6 +6,10 @@
 //! [`occupancy`]) observe -> [`batch`] writes the caller's buffers.
 //! Static geometry ([`track::Track`], the sensors' acceleration structures) is
 //! built once and shared between environments behind an `Arc`.
+//!
+//! The environment's contract (names, named options, scenario presets, spaces) is defined
+//! once, in [`spec`] and the config structs it builds ([`config`], [`scenario`]); the Python
+//! bindings only convert arguments and read it back.
 
 pub mod batch;
 pub mod camera;
@@ -23,6 +27,7 @@ pub mod render;
 pub mod reward;
 pub mod rng;
 pub mod scenario;
+pub mod spec;
 pub mod track;
 pub mod vehicle;
 

@@ -71,7 +71,7 @@ impl ProgressTracker {
 
     /// Position on the track as a fraction of a lap from the start line, in `[0, 1)`.
     pub fn track_fraction(&self, track: &Track) -> f64 {
-        (self.s_m / track.length_m()).clamp(0.0, 1.0 - f64::EPSILON)
+        lap_fraction(track, self.s_m)
     }
 
     /// Laps driven since the episode's start (unwrapped, may be negative): completed laps plus
@@ -114,4 +114,10 @@ impl ProgressTracker {
     pub fn s_m(&self) -> f64 {
         self.s_m
     }
+}
+
+/// Arc length `s_m` along `track`'s centerline as a fraction of a lap from the start line,
+/// clamped into `[0, 1)`.
+pub fn lap_fraction(track: &Track, s_m: f64) -> f64 {
+    (s_m / track.length_m()).clamp(0.0, 1.0 - f64::EPSILON)
 }

@@ -7,9 +7,15 @@
 //! Start poses are either a grid start (the ego on the start line, for evaluation)
 //! or a random start uniformly along the centerline with the heading along it
 //! (for training, so agents do not overfit to one segment).
+//!
+//! Each scenario's preset (who is on the track, where they start, and its reward, see
+//! [`ScenarioKind::reward`]) is defined here once; `EnvConfig::preset` and
+//! `EnvConfig::from_options` build on it, and the Python bindings only read it.
+
+use std::str::FromStr;
 
 use crate::collision::{bodies_overlap, hits_wall};
-use crate::config::VehicleParams;
+use crate::config::{RewardConfig, VehicleParams};
 use crate::drivers::DriverKind;
 use crate::error::SimError;
 use crate::geometry::Obb;
@@ -27,6 +33,32 @@ pub enum StartMode {
     Random,
 }
 
+impl StartMode {
+    /// The names [`StartMode`] parses from, in the order of its variants.
+    pub const NAMES: &'static [&'static str] = &["grid", "random"];
+
+    /// This mode's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            StartMode::Grid => "grid",
+            StartMode::Random => "random",
+        }
+    }
+}
+
+impl FromStr for StartMode {
+    type Err = SimError;
+
+    /// `grid` or `random`.
+    fn from_str(name: &str) -> Result<Self, SimError> {
+        match name {
+            "grid" => Ok(StartMode::Grid),
+            "random" => Ok(StartMode::Random),
+            _ => Err(SimError::unknown("start", name, StartMode::NAMES)),
+        }
+    }
+}
+
 /// The preset scenario families.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ScenarioKind {
@@ -39,18 +71,41 @@ pub enum ScenarioKind {
 }
 
 impl ScenarioKind {
-    /// Parses `single`, `obstacles` or `head_to_head`.
-    pub fn from_name(name: &str) -> Option<ScenarioKind> {
-        match name.replace('-', "_").as_str() {
-            "single" => Some(ScenarioKind::Single),
-            "obstacles" => Some(ScenarioKind::Obstacles),
-            "head_to_head" => Some(ScenarioKind::HeadToHead),
-            _ => None,
+    /// The names [`ScenarioKind`] parses from (`-` may stand for `_`), in the order of its variants.
+    pub const NAMES: &'static [&'static str] = &["single", "obstacles", "head_to_head"];
+
+    /// This scenario's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ScenarioKind::Single => "single",
+            ScenarioKind::Obstacles => "obstacles",
+            ScenarioKind::HeadToHead => "head_to_head",
         }
     }
 
-    /// The names [`ScenarioKind::from_name`] accepts.
-    pub const NAMES: [&'static str; 3] = ["single", "obstacles", "head_to_head"];
+    /// The scenario's reward: the seed paper's single-agent reward alone, its multi-agent
+    /// reward (with the steering-change term) among obstacles and in head-to-head races. The
+    /// multi-agent study trains on `obstacles` and races on `head_to_head`, so both score alike.
+    pub fn reward(self) -> RewardConfig {
+        match self {
+            ScenarioKind::Single => RewardConfig::single_agent(),
+            ScenarioKind::Obstacles | ScenarioKind::HeadToHead => RewardConfig::multi_agent(),
+        }
+    }
+}
+
+impl FromStr for ScenarioKind {
+    type Err = SimError;
+
+    /// `single`, `obstacles` or `head_to_head` (or `head-to-head`).
+    fn from_str(name: &str) -> Result<Self, SimError> {
+        match name.replace('-', "_").as_str() {
+            "single" => Ok(ScenarioKind::Single),
+            "obstacles" => Ok(ScenarioKind::Obstacles),
+            "head_to_head" => Ok(ScenarioKind::HeadToHead),
+            _ => Err(SimError::unknown("scenario", name, ScenarioKind::NAMES)),
+        }
+    }
 }
 
 /// Everything that decides who is on the track and where they start.
