@@ -1,14 +1,17 @@
 //! Scenarios: obstacle placement, head-to-head starts, race results and car-car collisions.
 
+mod common;
+
 use std::sync::Arc;
 
 use racesim::collision::{bodies_overlap, hits_wall};
 use racesim::config::{VehicleParams, DT_S};
 use racesim::drivers::{Driver, DriverInput, DriverKind, WaypointParams};
-use racesim::env::{Env, EnvConfig, RaceResult, Sensors, World};
+use racesim::env::{Env, EnvConfig, ObsSlot, RaceResult, Sensors, World};
 use racesim::geometry::Obb;
 use racesim::rng::Rng;
 use racesim::scenario::{centerline_car, place, ScenarioConfig, ScenarioKind, StartMode};
+use racesim::spec::{EnvOptions, Sensor};
 use racesim::track::{list_shipped, Track};
 use racesim::vehicle::Control;
 use racesim::Vector;
@@ -391,4 +394,56 @@ fn an_ego_that_rear_ends_the_opponent_collides_and_terminates() {
     for _ in 0..200 {
         assert!(!env.step(&world, stay).terminated);
     }
+}
+
+/// A head-to-head world on the ring with camera `colors`, its environment at the start of an
+/// episode, and the ego's camera frame there.
+fn duel_frames(colors: Vec<(String, [u8; 3])>) -> (World, Env, Vec<u8>) {
+    let cfg = EnvConfig::from_options(&EnvOptions {
+        scenario: ScenarioKind::HeadToHead,
+        sensors: vec![Sensor::Camera],
+        colors,
+        ..Default::default()
+    })
+    .unwrap();
+    let world = World::new(Arc::new(common::ring(10.0, 1.5, 720)), cfg).unwrap();
+    let mut env = Env::new(&world, 0, 0).unwrap();
+    let mut frame = vec![0u8; world.camera_len()];
+    env.observe(
+        &world,
+        ObsSlot {
+            lidar: &mut [],
+            camera: &mut frame,
+            occupancy: &mut [],
+            state: &mut [],
+        },
+    );
+    (world, env, frame)
+}
+
+/// What the world's camera shows from the ego's pose with only `bodies` on the track.
+fn painted(world: &World, env: &Env, bodies: &[(Obb, [u8; 3])]) -> Vec<u8> {
+    let ego = env.cars()[0];
+    let mut img = vec![0u8; world.camera_len()];
+    let cam = world.camera.as_ref().unwrap();
+    cam.render(ego.position(), ego.yaw as f32, bodies, &mut img);
+    img
+}
+
+#[test]
+fn the_head_to_head_opponent_looks_like_a_training_obstacle() {
+    // Grid start: the opponent 3 m ahead along the ring, in the middle of the camera's view.
+    let (world, env, frame) = duel_frames(vec![]);
+    let opponent = env.cars()[1].footprint(&world.cfg.vehicle);
+    let obstacle_rgb = world.cfg.camera.obstacle_rgb;
+    assert_eq!(obstacle_rgb, [220, 30, 30], "the obstacles' red");
+    // The frame is the one of a static obstacle standing where the opponent is.
+    assert_eq!(frame, painted(&world, &env, &[(opponent, obstacle_rgb)]));
+    assert_ne!(frame, painted(&world, &env, &[]), "the opponent is in view");
+
+    // Painted in another color on request, it shows in that color.
+    let blue = [30, 70, 230];
+    let (world, env, frame) = duel_frames(vec![("opponent_rgb".into(), blue)]);
+    assert_eq!(frame, painted(&world, &env, &[(opponent, blue)]));
+    assert_ne!(frame, painted(&world, &env, &[(opponent, obstacle_rgb)]));
 }
