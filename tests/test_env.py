@@ -349,17 +349,60 @@ def test_registered_ids_make_and_make_vec():
     "kwargs, error, match",
     [
         (dict(track="no_such_track"), ValueError, r"unknown track \"no_such_track\".*training"),
-        (dict(sensors=("lidar", "radar")), ValueError, r"unknown sensor 'radar'; allowed: lidar"),
-        (dict(scenario="drag_race"), ValueError, r"unknown scenario 'drag_race'; allowed: single"),
-        (dict(action_repeat=0), ValueError, r"action_repeat must be a positive integer, got 0"),
-        (dict(num_envs=0), ValueError, r"num_envs must be a positive integer, got 0"),
+        (dict(sensors=("lidar", "radar")), ValueError, r"unknown sensor \"radar\"; allowed: lidar"),
+        (dict(sensors=()), ValueError, r"sensors must name at least one of lidar, camera"),
+        (
+            dict(scenario="drag_race"),
+            ValueError,
+            r"unknown scenario \"drag_race\"; allowed: single, obstacles, head_to_head",
+        ),
+        (dict(start="pole"), ValueError, r"unknown start \"pole\"; allowed: grid, random"),
+        (
+            dict(collision="bounce"),
+            ValueError,
+            r"unknown collision mode \"bounce\"; allowed: terminate, contact",
+        ),
+        (dict(action_repeat=0), ValueError, r"action_repeat must be in 1..=1000, got 0"),
+        (dict(action_repeat=-4), ValueError, r"action_repeat must be a non-negative integer"),
+        (dict(num_envs=0), ValueError, r"num_envs must be at least 1, got 0"),
         (
             dict(opponents=["banana"], scenario="head_to_head"),
             ValueError,
-            r"unknown driver \"banana\"",
+            r"unknown driver \"banana\"; allowed: waypoint-follower, pure-pursuit, follow-the-gap",
         ),
-        (dict(reward={"speed_bonus": 1.0}), ValueError, r"unknown reward term 'speed_bonus'"),
+        (
+            dict(reward={"speed_bonus": 1.0}),
+            ValueError,
+            r"unknown reward term \"speed_bonus\"; allowed: progress_scale, collision_penalty, "
+            r"steer_change_penalty",
+        ),
+        (
+            dict(reward={"progress_scale": float("nan")}),
+            ValueError,
+            r"reward progress_scale must be finite, got NaN",
+        ),
+        (
+            dict(reward={"collision_penalty": "high"}),
+            TypeError,
+            r"reward term collision_penalty must be a number, got 'high'",
+        ),
         (dict(lidar={"num_rays": 0}), ValueError, r"num_rays"),
+        (dict(lidar={"num_rays": 10.5}), ValueError, r"num_rays must be a whole number"),
+        (
+            dict(lidar={"beams": 10}),
+            ValueError,
+            r"unknown lidar option \"beams\"; allowed: num_rays",
+        ),
+        (
+            dict(colors={"sky_rgb": (0, 0, 0)}),
+            ValueError,
+            r"unknown color \"sky_rgb\"; allowed: obstacle_rgb, opponent_rgb",
+        ),
+        (
+            dict(colors={"opponent_rgb": (0, 0, 256)}),
+            ValueError,
+            r"color opponent_rgb must be 3 integers in 0..=255",
+        ),
         (dict(track="/nonexistent/dir/map.yaml"), OSError, r"/nonexistent/dir/map.yaml"),
     ],
 )
@@ -449,16 +492,198 @@ def test_driver_actions_reject_unknown_drivers():
 def test_contact_mode_bumps_instead_of_ending_the_episode():
     """collision="contact": the car hits the wall, is penalized, stays on the track, goes on."""
     env = RaceVectorEnv(2, sensors=("state",), collision="contact", seed=5, **FAST)
-    env.reset(seed=5)
+    assert env.reward_terms == {
+        "progress_scale": 100.0,
+        "collision_penalty": -1.0,
+        "steer_change_penalty": 0.0,
+    }
+    _, info = env.reset(seed=5)
     center = env.track.centerline  # (M, 2)
     half_width = env.track.widths.max()  # meters from the centerline to a wall
-    hits, penalized = 0, 0
+    before = info["progress"].copy()  # (2,) laps
+    hits = 0
     for _ in range(300):
         _, reward, term, trunc, info = env.step(crash_actions(2))
         assert not term.any(), "contact never terminates"
         hits += int(info["collision"].sum())
-        penalized += int((reward[info["collision"]] < 0.5).sum())
+        # Exactly the reward's formula in float64 (the simulator's), rounded to float32:
+        # 100 per lap of progress, -1 on each step with a contact (the steering is constant
+        # after the first step and unweighted here).
+        want = 100.0 * (info["progress"] - before) - 1.0 * info["collision"]  # (2,)
+        assert np.array_equal(reward, want.astype(np.float32).astype(np.float64))
+        before = info["progress"].copy()
         xy = env.car_states()[:, 0, :2]  # (2, 2) rear axles
         off = np.linalg.norm(xy[:, None, :] - center[None], axis=-1).min(1)  # (2,)
         assert np.all(off < half_width), "the car stays between the walls"
-    assert hits > 0 and penalized == hits
+    assert hits > 0
+
+
+def _ego_on_the_start_line(env: RaceVectorEnv) -> np.ndarray:
+    """Reset poses (num_envs, 1, 3): the rear axle on centerline vertex 0, heading along the
+    first segment of the training track (0.15 m long)."""
+    (x0, y0), (x1, y1) = env.track.centerline[:2]
+    return np.array([[[x0, y0, np.arctan2(y1 - y0, x1 - x0)]]] * env.num_envs)
+
+
+def test_a_step_of_known_progress_earns_100_per_lap():
+    env = RaceVectorEnv(1, sensors=("state",), action_repeat=4, **FAST)
+    env.reset(seed=0, options={"poses": _ego_on_the_start_line(env)})
+    _, reward, *_ = env.step(np.array([[1.0, 0.0]], np.float32))
+    # From rest at the 7.5 m/s^2 acceleration limit for 4 x 10 ms, straight along the first
+    # segment: 0.5 * 7.5 * 0.04^2 = 6 mm of progress.
+    want = 100.0 * 0.006 / env.track.length_m
+    assert reward[0] == pytest.approx(want, rel=1e-5)
+
+
+def test_a_collision_step_costs_the_collision_penalty():
+    """Progress weighted 0: every step's reward is 0 but the collision step's, -2.5."""
+    env = RaceVectorEnv(
+        1,
+        sensors=("state",),
+        reward={"progress_scale": 0.0, "collision_penalty": -2.5},
+        autoreset_mode="disabled",
+        **FAST,
+    )
+    env.reset(seed=0)
+    rewards = []
+    for _ in range(400):
+        _, reward, term, _, info = env.step(crash_actions(1))
+        rewards.append(float(reward[0]))
+        if term[0]:
+            break
+    assert term[0] and info["collision"][0]
+    assert rewards[-1] == -2.5
+    assert len(rewards) > 1 and set(rewards[:-1]) == {0.0}
+
+
+def test_a_steering_change_costs_a_tenth_per_unit_in_the_multi_agent_reward():
+    """The paper's multi-agent term, -0.1 |steer_t - steer_t-1| of the normalized command."""
+    env = RaceVectorEnv(
+        1,
+        scenario="obstacles",
+        sensors=("state",),
+        reward={"progress_scale": 0.0},
+        start="grid",
+        num_obstacles=0,
+        **FAST,
+    )
+    assert env.reward_terms["steer_change_penalty"] == pytest.approx(0.1)
+    env.reset(seed=0, options={"poses": _ego_on_the_start_line(env)})
+    # From 0 at the start; 3.0 is clipped to 1 before the change is taken.
+    for steer, want in [(0.5, -0.05), (-0.25, -0.075), (3.0, -0.125), (1.0, 0.0)]:
+        _, reward, term, _, _ = env.step(np.array([[0.005, steer]], np.float32))
+        assert not term[0]
+        assert reward[0] == pytest.approx(want, abs=1e-8), steer
+
+
+def test_the_multi_agent_study_trains_and_races_on_one_reward():
+    paper_multi = {"progress_scale": 100.0, "collision_penalty": -1.0}
+    for scenario in ("obstacles", "head_to_head"):
+        terms = RaceVectorEnv(1, scenario=scenario, sensors=("state",)).reward_terms
+        assert terms == {**paper_multi, "steer_change_penalty": pytest.approx(0.1)}, scenario
+        assert racesim.PRESETS[scenario]["reward"] == terms
+    single = RaceVectorEnv(1, sensors=("state",)).reward_terms
+    assert single == {**paper_multi, "steer_change_penalty": 0.0}
+    # Through gymnasium.make too, and an override is read back.
+    env = gym.make(
+        "racesim/Race-v0",
+        scenario="head_to_head",
+        sensors=("state",),
+        reward={"collision_penalty": -5},
+    ).unwrapped
+    assert env.reward_terms["collision_penalty"] == -5.0
+    assert env.options["scenario"] == "head_to_head"
+
+
+def test_options_read_back_and_rebuild_the_same_env():
+    env = RaceVectorEnv(
+        2,
+        scenario="obstacles",
+        sensors=("camera", "state"),
+        num_obstacles=3,
+        reward={"steer_change_penalty": 0.2},
+        lidar={"num_rays": 61},
+        colors={"obstacle_rgb": (10, 200, 10)},
+    )
+    o = env.options
+    assert o["scenario"] == "obstacles" and o["sensors"] == ["camera", "state"]
+    assert o["num_obstacles"] == 3 and o["start"] == "random" and o["opponents"] == []
+    assert o["reward"]["steer_change_penalty"] == pytest.approx(0.2)
+    assert o["lidar"]["num_rays"] == 61
+    assert o["colors"] == {"obstacle_rgb": (10, 200, 10), "opponent_rgb": (10, 200, 10)}
+    assert RaceVectorEnv(2, **o).options == o
+    # The defaults of every option and the scenario presets come from the simulator.
+    assert racesim.DEFAULTS["scenario"] == "single" and racesim.DEFAULTS["start"] is None
+    assert RaceVectorEnv(1).options == racesim.PRESETS["single"]
+
+
+def test_the_contract_names_are_exported():
+    """Against the written lists: these names are the public contract."""
+    assert racesim.SCENARIOS == ["single", "obstacles", "head_to_head"]
+    assert racesim.SENSORS == ["lidar", "camera", "occupancy", "state"]
+    assert racesim.DRIVERS == ["waypoint-follower", "pure-pursuit", "follow-the-gap"]
+    assert racesim.DRIVER_SENSORS == {
+        "waypoint-follower": [],
+        "pure-pursuit": [],
+        "follow-the-gap": ["lidar"],
+    }
+    assert racesim.STARTS == ["grid", "random"]
+    assert racesim.COLLISION_MODES == ["terminate", "contact"]
+    assert racesim.AUTORESET_MODES == ["disabled", "next_step", "same_step"]
+    assert racesim.REWARD_TERMS == ["progress_scale", "collision_penalty", "steer_change_penalty"]
+    assert racesim.LIDAR_OPTIONS == ["num_rays", "fov_deg", "max_range_m", "noise_std_m"]
+    assert racesim.COLORS == ["obstacle_rgb", "opponent_rgb"]
+    assert racesim.DT_S == 0.01
+    assert racesim.ACTION_LOW == [pytest.approx(0.005), -1.0] and racesim.ACTION_HIGH == [1, 1]
+    assert racesim.PRESETS["head_to_head"]["opponents"] == ["waypoint-follower"]
+    assert racesim.PRESETS["obstacles"]["num_obstacles"] == 5
+
+
+def test_the_action_map_is_the_envs_and_inverts():
+    u = np.array([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.3], [7.0, -7.0]], np.float32)
+    a = racesim.unit_to_box(u)
+    assert a.dtype == np.float32 and a.shape == (4, 2)
+    assert np.array_equal(a, np.array([[0.005, -1], [1, 1], [0.5025, 0.3], [1, -1]], np.float32))
+    assert np.allclose(racesim.box_to_unit(a), np.clip(u, -1, 1), atol=1e-6)
+    # Any box, e.g. a normalized env's own space (the identity).
+    assert np.array_equal(racesim.unit_to_box(u[:3], [-1, -1], [1, 1]), u[:3])
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., 2\)"):
+        racesim.unit_to_box(np.zeros(3))
+    with pytest.raises(ValueError, match="low < high"):
+        racesim.unit_to_box(u, [1, 0], [0, 1])
+    # A normalized env steps exactly as the paper's box does with the mapped actions.
+    kw = dict(sensors=("state",), start="grid", seed=2)
+    norm, paper = RaceVectorEnv(2, normalized_actions=True, **kw), RaceVectorEnv(2, **kw)
+    norm.reset(seed=2)
+    paper.reset(seed=2)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        u = rng.uniform(-1, 1, (2, 2)).astype(np.float32)
+        o1, r1, *_ = norm.step(u)
+        o2, r2, *_ = paper.step(racesim.unit_to_box(u))
+        assert np.array_equal(o1["state"], o2["state"]) and np.array_equal(r1, r2)
+    d = norm.driver_actions("pure-pursuit")
+    assert np.allclose(racesim.unit_to_box(d), paper.driver_actions("pure-pursuit"), atol=1e-6)
+
+
+def test_the_head_to_head_opponent_is_painted_like_the_training_obstacles():
+    """The camera sees the opponent in the obstacles' red by default, blue only on request."""
+
+    def frame(**kw):
+        env = RaceVectorEnv(
+            1, track="head_to_head", scenario="head_to_head", sensors=("camera",), **kw
+        )
+        obs, _ = env.reset(seed=0)
+        return obs["camera"][0].astype(np.int64)  # (64, 64, 3)
+
+    red, blue = frame(), frame(colors={"opponent_rgb": (30, 70, 230)})
+    same = frame(
+        colors={"opponent_rgb": tuple(racesim.PRESETS["head_to_head"]["colors"]["obstacle_rgb"])}
+    )
+    assert np.array_equal(red, same)
+    opponent = np.any(red != blue, axis=-1)  # (64, 64) the pixels the opponent covers
+    assert opponent.sum() >= 6, "the opponent 3 m ahead is in view (a few pixels at 64 x 64)"
+    r, g, b = red[opponent].T  # shaded (220, 30, 30): the red of the obstacles
+    assert np.all(r > 4 * g) and np.all(r > 4 * b)
+    r, g, b = blue[opponent].T
+    assert np.all(b > 2 * r)

@@ -267,13 +267,17 @@ class Agent(nn.Module):
 
 
 def to_env_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Map actions in [-1, 1] onto the env's box [low, high] (motor [0.005, 1], steer [-1, 1])."""
-    return (low + (np.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)).astype(np.float32)
+    """Map actions in [-1, 1] onto the env's box [low, high] (the simulator's one map)."""
+    import racesim
+
+    return racesim.unit_to_box(action, low, high)
 
 
 def from_env_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Inverse of to_env_action: the env's box onto [-1, 1]."""
-    return (2.0 * (action - low) / (high - low) - 1.0).astype(np.float32)
+    """Inverse of to_env_action: the env's box onto [-1, 1] (clamped)."""
+    import racesim
+
+    return racesim.box_to_unit(action, low, high)
 
 
 def save_checkpoint(path: str | Path, agent: Agent, extra: dict[str, Any]) -> None:

@@ -18,12 +18,11 @@ from typing import Any
 
 import numpy as np
 
+import racesim
 from dreamer.config import Config, load_config
+from racesim import DRIVER_SENSORS, DRIVERS
 
-DRIVERS = ("waypoint-follower", "follow-the-gap", "pure-pursuit")
-"""Rule-based drivers available as controllers (racesim's `driver_actions`)."""
-DRIVER_SENSORS = {"waypoint-follower": (), "pure-pursuit": (), "follow-the-gap": ("lidar",)}
-"""Observations each rule-based driver needs from the env."""
+__all__ = ["DRIVERS", "DRIVER_SENSORS"]  # re-exported: the rule-based drivers, from racesim
 MAX_PARALLEL_ENVS = 32
 """Episodes played side by side in one env batch (more are played in further batches)."""
 
@@ -61,7 +60,11 @@ def load_agent(path: str | Path, device: str = "cpu", overrides: dict[str, Any] 
 
 
 class DriverController:
-    """A rule-based driver steering the ego car through `env.driver_actions`."""
+    """A rule-based driver steering the ego car through `env.driver_actions`.
+
+    The drivers themselves live in the env: one per environment, each keeping its PID state
+    from one decision to the next and clearing it at its environment's episode start.
+    """
 
     def __init__(self, driver: str, action_repeat: int = 4) -> None:
         if driver not in DRIVERS:
@@ -69,15 +72,15 @@ class DriverController:
         if action_repeat < 1:
             raise ValueError(f"action_repeat must be >= 1, got {action_repeat}")
         self.name = driver
-        self.sensors: tuple[str, ...] = DRIVER_SENSORS[driver]
+        self.sensors: tuple[str, ...] = tuple(DRIVER_SENSORS[driver])
         self.action_repeat = action_repeat
         self.decoded: tuple[str, ...] = ()
 
     def reset(self, n: int) -> None:
-        """Nothing to reset: the drivers are stateless between calls."""
+        """Nothing to reset here: the env clears each driver's state at its episode start."""
 
     def act(self, env, obs: dict[str, np.ndarray], is_first: np.ndarray) -> np.ndarray:
-        """(N, 2) actions in the env's box."""
+        """(N, 2) actions in the env's box (the env's drivers advance their PID state)."""
         return env.driver_actions(self.name)
 
 
@@ -121,8 +124,6 @@ class AgentController:
 
     def act(self, env, obs: dict[str, np.ndarray], is_first: np.ndarray) -> np.ndarray:
         """(N, 2) actions in the env's box; updates the posterior state."""
-        from dreamer.agent import to_env_action
-
         obs = {k: obs[k] for k in self.sensors}
         if self.drop:  # blank the missing sensor so nothing of it can leak
             obs = {k: (np.zeros_like(v) if k in self.drop else v) for k, v in obs.items()}
@@ -133,7 +134,7 @@ class AgentController:
             action = self._plan()
             self.state = (self.state[0], self._tensor(action))
         low, high = env.single_action_space.low, env.single_action_space.high
-        return to_env_action(action, low, high)
+        return racesim.unit_to_box(action, low, high)  # (N, 2)
 
     def _tensor(self, x: np.ndarray):
         import torch
@@ -272,8 +273,6 @@ def play(
     extra_sensors: tuple[str, ...] = (),
 ) -> tuple[list[Episode], Trace | None]:
     """Play `spec.episodes` episodes with `controller`; optionally trace the first env."""
-    import racesim
-
     if spec.episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {spec.episodes}")
     if spec.race_laps < 0:
@@ -362,7 +361,7 @@ def _play_batch(controller, env, spec: EvalSpec, seed: int, record: Trace | None
                 collided=bool(term[i] or info["collision"][i]),
                 reward=float(reward_sum[i]),
                 race_result=int(info["race_result"][i]) if heads else None,
-                physics_steps=int(round(float(info["time"][i]) / 0.01)),
+                physics_steps=int(round(float(info["time"][i]) / racesim.DT_S)),
             )
         if tracing and done[0]:
             tracing = False

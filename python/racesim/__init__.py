@@ -4,17 +4,69 @@ import racesim, gymnasium as gym
 envs = racesim.RaceVectorEnv(64, track="training", sensors=("lidar", "camera"))
 obs, info = envs.reset(seed=0)
 obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
+
+The environment's contract is defined once, in the Rust crate, and read from here: the allowed
+names (SCENARIOS, SENSORS, DRIVERS and which sensors each needs in DRIVER_SENSORS, STARTS,
+COLLISION_MODES, AUTORESET_MODES, REWARD_TERMS, LIDAR_OPTIONS, COLORS, STATE_FIELDS), the
+defaults (DEFAULTS) and scenario presets (PRESETS), the physics step DT_S, and the action box
+(ACTION_LOW, ACTION_HIGH) with its map onto and from [-1, 1] (unit_to_box, box_to_unit).
 """
 
 from __future__ import annotations
 
 import gymnasium
 
-from racesim._racesim import STATE_FIELDS, Batch, Track, list_tracks
+from racesim._racesim import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    AUTORESET_MODES,
+    COLLISION_MODES,
+    COLORS,
+    DEFAULTS,
+    DRIVER_SENSORS,
+    DRIVERS,
+    DT_S,
+    LIDAR_OPTIONS,
+    PRESETS,
+    REWARD_TERMS,
+    SCENARIOS,
+    SENSORS,
+    STARTS,
+    STATE_FIELDS,
+    Batch,
+    Track,
+    box_to_unit,
+    list_tracks,
+    unit_to_box,
+)
 from racesim.env import RaceEnv
 from racesim.vector import RaceVectorEnv
 
-__all__ = ["Batch", "RaceEnv", "RaceVectorEnv", "STATE_FIELDS", "Track", "list_tracks"]
+__all__ = [
+    "ACTION_HIGH",
+    "ACTION_LOW",
+    "AUTORESET_MODES",
+    "COLLISION_MODES",
+    "COLORS",
+    "DEFAULTS",
+    "DRIVERS",
+    "DRIVER_SENSORS",
+    "DT_S",
+    "LIDAR_OPTIONS",
+    "PRESETS",
+    "REWARD_TERMS",
+    "SCENARIOS",
+    "SENSORS",
+    "STARTS",
+    "STATE_FIELDS",
+    "Batch",
+    "RaceEnv",
+    "RaceVectorEnv",
+    "Track",
+    "box_to_unit",
+    "list_tracks",
+    "unit_to_box",
+]
 __version__ = "0.1.0"
 
 if "racesim/Race-v0" not in gymnasium.registry:

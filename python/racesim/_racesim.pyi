@@ -6,7 +6,40 @@ from typing import Any, overload
 import numpy as np
 import numpy.typing as npt
 
+SCENARIOS: list[str]
+SENSORS: list[str]
+DRIVERS: list[str]
+DRIVER_SENSORS: dict[str, list[str]]
+"""The sensors each driver needs among the observed ones."""
+STARTS: list[str]
+COLLISION_MODES: list[str]
+AUTORESET_MODES: list[str]
+REWARD_TERMS: list[str]
+LIDAR_OPTIONS: list[str]
+COLORS: list[str]
 STATE_FIELDS: list[str]
+DT_S: float
+"""Physics step, seconds."""
+DEFAULTS: dict[str, Any]
+"""Batch's defaults, as RaceVectorEnv keyword arguments (None: the scenario's preset)."""
+PRESETS: dict[str, dict[str, Any]]
+"""Every scenario's full configuration, as RaceVectorEnv keyword arguments."""
+ACTION_LOW: list[float]
+ACTION_HIGH: list[float]
+
+def unit_to_box(
+    actions: npt.ArrayLike,
+    low: Sequence[float] | None = None,
+    high: Sequence[float] | None = None,
+) -> npt.NDArray[np.float32]:
+    """(..., 2) actions in [-1, 1] (clamped) onto the box [low, high] (default the paper's)."""
+
+def box_to_unit(
+    actions: npt.ArrayLike,
+    low: Sequence[float] | None = None,
+    high: Sequence[float] | None = None,
+) -> npt.NDArray[np.float32]:
+    """(..., 2) actions in the box [low, high] onto [-1, 1] (clamped): unit_to_box's inverse."""
 
 def list_tracks() -> list[str]:
     """Names of the tracks shipped with racesim."""
@@ -47,24 +80,21 @@ class Batch:
         track: Track,
         num_envs: int,
         *,
-        seed: int = 0,
-        scenario: str = "single",
-        sensors: Sequence[str] = ("lidar",),
-        action_repeat: int = 1,
-        max_episode_steps: int = 2000,
-        autoreset: str = "next_step",
-        collision: str = "terminate",
+        seed: int,
+        scenario: str | None = None,
+        sensors: Sequence[str] | None = None,
+        action_repeat: int | None = None,
+        max_episode_steps: int | None = None,
+        autoreset: str | None = None,
+        collision: str | None = None,
         start: str | None = None,
         num_obstacles: int | None = None,
         opponents: Sequence[str] | None = None,
         opponent_gap_m: float | None = None,
-        progress_scale: float | None = None,
-        collision_penalty: float | None = None,
-        steer_change_penalty: float | None = None,
-        lidar_rays: int | None = None,
-        lidar_fov_deg: float | None = None,
-        lidar_range_m: float | None = None,
-        lidar_noise_std_m: float | None = None,
+        reward: dict[str, float] | None = None,
+        lidar: dict[str, float] | None = None,
+        colors: dict[str, Sequence[int]] | None = None,
+        normalized_actions: bool = False,
     ) -> None: ...
     @property
     def num_envs(self) -> int: ...
@@ -83,13 +113,21 @@ class Batch:
     @property
     def state_fields(self) -> list[str]: ...
     @property
-    def min_motor(self) -> float: ...
+    def action_low(self) -> list[float]: ...
     @property
-    def max_speed_mps(self) -> float: ...
+    def action_high(self) -> list[float]: ...
     @property
-    def max_steer_rad(self) -> float: ...
+    def normalized_actions(self) -> bool: ...
     @property
-    def wheelbase_m(self) -> float: ...
+    def state_bounds(self) -> list[tuple[float, float]]: ...
+    @property
+    def options(self) -> dict[str, Any]: ...
+    @property
+    def reward_terms(self) -> list[tuple[str, float]]: ...
+    @property
+    def max_episode_steps(self) -> int: ...
+    @property
+    def scenario(self) -> str: ...
     @property
     def action_repeat(self) -> int: ...
     @property

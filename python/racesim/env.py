@@ -34,6 +34,16 @@ class RaceEnv(gym.Env):
         """The track."""
         return self._vec.track
 
+    @property
+    def options(self) -> dict[str, Any]:
+        """Every option this environment runs with (see `RaceVectorEnv.options`)."""
+        return self._vec.options
+
+    @property
+    def reward_terms(self) -> dict[str, float]:
+        """The reward terms in effect (see `RaceVectorEnv.reward_terms`)."""
+        return self._vec.reward_terms
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -10,22 +11,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from racesim._racesim import Batch, Track
+from racesim._racesim import DEFAULTS, SENSORS, Batch, Track
 
-SENSORS = ("lidar", "camera", "occupancy", "state")
-SCENARIOS = ("single", "obstacles", "head_to_head")
-_AUTORESET = {
-    AutoresetMode.NEXT_STEP: "next_step",
-    AutoresetMode.SAME_STEP: "same_step",
-    AutoresetMode.DISABLED: "disabled",
-}
-_REWARD_KEYS = ("progress_scale", "collision_penalty", "steer_change_penalty")
-_LIDAR_KEYS = {
-    "num_rays": "lidar_rays",
-    "fov_deg": "lidar_fov_deg",
-    "max_range_m": "lidar_range_m",
-    "noise_std_m": "lidar_noise_std_m",
-}
 _SEED_MAX = 2**63
 
 
@@ -51,20 +38,34 @@ def _autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
     return by_name[key]
 
 
+def _snake_case(mode: AutoresetMode) -> str:
+    """Gymnasium's mode as the simulator names it (NextStep -> next_step)."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", mode.value).lower()
+
+
 class RaceVectorEnv(VectorEnv):
     """`num_envs` racing environments stepped together in Rust (one call per step, GIL released).
+
+    Every option left `None` takes the simulator's default (`racesim.DEFAULTS`) or the
+    scenario's preset (`racesim.PRESETS[scenario]`); both, the allowed names
+    (`racesim.SCENARIOS`, `SENSORS`, `DRIVERS`, `STARTS`, `COLLISION_MODES`, `REWARD_TERMS`,
+    `LIDAR_OPTIONS`, `COLORS`) and every check of a value are defined once, in the Rust crate.
+    `env.options` reads back what the environment runs with.
 
     Args:
         num_envs: number of environments.
         track: a shipped track name (see `racesim.list_tracks()`), a track file (.toml, an
             F1TENTH centerline .csv or map .yaml) or a `racesim.Track`.
-        scenario: "single", "obstacles" (5 static car-shaped obstacles) or "head_to_head"
-            (a waypoint-follower opponent 3 m ahead).
+        scenario: "single" (alone), "obstacles" (5 static car-shaped obstacles) or
+            "head_to_head" (a waypoint-follower opponent 3 m ahead).
         sensors: observed sensors, any of "lidar", "camera", "occupancy", "state".
         action_repeat: physics steps (10 ms each) per agent step, the action held.
         max_episode_steps: time limit in physics steps (2000 = 20 s); reaching it truncates.
-        reward: overrides of the reward terms: progress_scale (100), collision_penalty (-1),
-            steer_change_penalty (0; 0.1 in head_to_head).
+        reward: reward terms to override, by name: progress_scale (per lap of progress),
+            collision_penalty (added on a collision step), steer_change_penalty (times
+            |steer_t - steer_t-1| of the normalized steering command). Presets: the paper's
+            single-agent reward (100, -1, 0) for "single", its multi-agent reward (100, -1, 0.1)
+            for "obstacles" and "head_to_head". `env.reward_terms` reads back the terms in effect.
         seed: seed of the environments' random streams (`reset(seed=...)` reseeds).
         render_mode: None or "rgb_array" (top-down frames).
         autoreset_mode: Gymnasium's NEXT_STEP (default), SAME_STEP or DISABLED.
@@ -77,9 +78,14 @@ class RaceVectorEnv(VectorEnv):
         collision: "terminate" (the paper's rule: an ego collision ends the episode) or
             "contact" (rapier2d resolves the contact: cars bump off walls, obstacles and each
             other and lose speed; the collision penalty applies and the episode goes on).
+        colors: camera colors to override, by name: obstacle_rgb, opponent_rgb, each (r, g, b)
+            in 0..255. The opponents wear the obstacles' red unless opponent_rgb is given (the
+            paper's opponent is a dynamic obstacle; a camera agent trained among red obstacles
+            never saw another color).
         normalized_actions: expose the action space as Box([-1, -1], [1, 1]) (the symmetric
             space RL libraries and Gymnasium's checker recommend), mapped affinely onto the
-            paper's motor range [0.005, 1]; steering is unchanged. Default: the paper's box.
+            paper's box (motor [0.005, 1], steering [-1, 1]) by the simulator's one map
+            (`racesim.unit_to_box`). Default: the paper's box.
     """
 
     metadata = {
@@ -92,10 +98,10 @@ class RaceVectorEnv(VectorEnv):
         self,
         num_envs: int = 1,
         track: str | Track = "training",
-        scenario: str = "single",
-        sensors: Sequence[str] = ("lidar",),
-        action_repeat: int = 1,
-        max_episode_steps: int = 2000,
+        scenario: str | None = None,
+        sensors: Sequence[str] | str | None = None,
+        action_repeat: int | None = None,
+        max_episode_steps: int | None = None,
         reward: dict[str, float] | None = None,
         seed: int | None = None,
         render_mode: str | None = None,
@@ -105,73 +111,52 @@ class RaceVectorEnv(VectorEnv):
         opponents: Sequence[str] | None = None,
         opponent_gap_m: float | None = None,
         start: str | None = None,
-        collision: str = "terminate",
+        collision: str | None = None,
         lidar: dict[str, float] | None = None,
+        colors: dict[str, Sequence[int]] | None = None,
         normalized_actions: bool = False,
     ) -> None:
-        if (
-            not isinstance(num_envs, (int, np.integer))
-            or isinstance(num_envs, bool)
-            or num_envs < 1
-        ):
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if isinstance(sensors, str):
-            sensors = (sensors,)
-        sensors = tuple(sensors)
-        for s in sensors:
-            if s not in SENSORS:
-                raise ValueError(f"unknown sensor {s!r}; allowed: {', '.join(SENSORS)}")
-        if not sensors:
-            raise ValueError(f"sensors must name at least one of {', '.join(SENSORS)}")
-        if scenario not in SCENARIOS:
-            raise ValueError(f"unknown scenario {scenario!r}; allowed: {', '.join(SCENARIOS)}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"unknown render_mode {render_mode!r}; allowed: None, 'rgb_array'")
-        for name, v in (("action_repeat", action_repeat), ("max_episode_steps", max_episode_steps)):
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        reward = dict(reward or {})
-        for k in reward:
-            if k not in _REWARD_KEYS:
-                raise ValueError(f"unknown reward term {k!r}; allowed: {', '.join(_REWARD_KEYS)}")
-        lidar = dict(lidar or {})
-        for k in lidar:
-            if k not in _LIDAR_KEYS:
-                raise ValueError(f"unknown lidar option {k!r}; allowed: {', '.join(_LIDAR_KEYS)}")
+        if isinstance(sensors, str):
+            sensors = (sensors,)
+        sensors = tuple(dict.fromkeys(DEFAULTS["sensors"] if sensors is None else sensors))
         mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.render_mode = render_mode
-        self.sensors = sensors
         self.copy = copy
         self._seed = 0 if seed is None else self._check_seed(seed)
         self.track = load_track(track)
         self._batch = Batch(
             self.track,
-            int(num_envs),
+            num_envs,
             seed=self._seed,
             scenario=scenario,
             sensors=list(sensors),
-            action_repeat=int(action_repeat),
-            max_episode_steps=int(max_episode_steps),
-            autoreset=_AUTORESET[mode],
+            action_repeat=action_repeat,
+            max_episode_steps=max_episode_steps,
+            autoreset=_snake_case(mode),
             collision=collision,
             start=start,
             num_obstacles=num_obstacles,
             opponents=None if opponents is None else list(opponents),
             opponent_gap_m=opponent_gap_m,
-            **{k: float(v) for k, v in reward.items()},
-            **{_LIDAR_KEYS[k]: (int(v) if k == "num_rays" else float(v)) for k, v in lidar.items()},
+            reward=None if reward is None else dict(reward),
+            lidar=None if lidar is None else dict(lidar),
+            colors=None if colors is None else dict(colors),
+            normalized_actions=bool(normalized_actions),
         )
-        self.num_envs = int(num_envs)
-        self.scenario = scenario
-        self.action_repeat = int(action_repeat)
-        self.max_episode_steps = int(max_episode_steps)
+        # The observation keys in the simulator's order of its sensor names.
+        self.sensors = tuple(s for s in SENSORS if s in sensors)
+        self.num_envs = self._batch.num_envs
+        self.scenario = self._batch.scenario
+        self.action_repeat = self._batch.action_repeat
+        self.max_episode_steps = self._batch.max_episode_steps
+        self.normalized_actions = self._batch.normalized_actions
         self.single_observation_space = self._make_obs_space()
-        self.normalized_actions = bool(normalized_actions)
-        motor_low = -1.0 if self.normalized_actions else self._batch.min_motor
         self.single_action_space = gym.spaces.Box(
-            low=np.array([motor_low, -1.0], dtype=np.float32),
-            high=np.array([1.0, 1.0], dtype=np.float32),
+            low=np.array(self._batch.action_low, dtype=np.float32),
+            high=np.array(self._batch.action_high, dtype=np.float32),
             dtype=np.float32,
         )
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -183,6 +168,18 @@ class RaceVectorEnv(VectorEnv):
         self._reward, self._terminated, self._truncated = self._batch.step_arrays()
         self._all = np.ones(self.num_envs, dtype=bool)
         self._np_random_seed = self._seed
+
+    # ----- what the environment runs with --------------------------------------------------
+    @property
+    def options(self) -> dict[str, Any]:
+        """Every option this environment runs with, as keyword arguments of this class (the
+        scenario's preset filled in): record it, or pass it back to build the same env."""
+        return {**self._batch.options, "sensors": list(self.sensors)}
+
+    @property
+    def reward_terms(self) -> dict[str, float]:
+        """The reward terms in effect: progress_scale, collision_penalty, steer_change_penalty."""
+        return dict(self._batch.reward_terms)
 
     # ----- spaces -------------------------------------------------------------------------
     @property
@@ -213,27 +210,11 @@ class RaceVectorEnv(VectorEnv):
             c = b.occupancy_cells
             spaces["occupancy"] = gym.spaces.Box(0, 1, (c, c), np.uint8)
         if "state" in self.sensors:
-            spaces["state"] = self._state_space()
+            lo, hi = zip(*b.state_bounds, strict=True)  # one (low, high) per STATE_FIELDS entry
+            spaces["state"] = gym.spaces.Box(
+                np.array(lo, np.float32), np.array(hi, np.float32), dtype=np.float32
+            )
         return gym.spaces.Dict(spaces)
-
-    def _state_space(self) -> gym.spaces.Box:
-        """Finite bounds for each of `racesim.STATE_FIELDS`."""
-        b = self._batch
-        pts = np.concatenate(self.track.walls)
-        margin = 50.0  # meters around the walls' bounding box (a car placed off the track)
-        lo_xy, hi_xy = pts.min(0) - margin, pts.max(0) + margin
-        max_yaw_rate = b.max_speed_mps * np.tan(b.max_steer_rad) / b.wheelbase_m
-        bounds = {
-            "x_m": (lo_xy[0], hi_xy[0]),
-            "y_m": (lo_xy[1], hi_xy[1]),
-            "yaw_rad": (-np.pi, np.pi),
-            "speed_mps": (0.0, b.max_speed_mps),
-            "steer_rad": (-b.max_steer_rad, b.max_steer_rad),
-            "yaw_rate_radps": (-max_yaw_rate, max_yaw_rate),
-            "track_fraction": (0.0, 1.0),
-        }
-        lo, hi = zip(*(bounds[f] for f in b.state_fields), strict=True)
-        return gym.spaces.Box(np.array(lo, np.float32), np.array(hi, np.float32), dtype=np.float32)
 
     # ----- helpers ------------------------------------------------------------------------
     @staticmethod
@@ -270,11 +251,7 @@ class RaceVectorEnv(VectorEnv):
                 f"actions must have shape (num_envs, 2) = ({self.num_envs}, 2) "
                 f"as (motor, steering), got {a.shape}"
             )
-        a = np.array(a, dtype=np.float32, order="C")
-        if self.normalized_actions:
-            lo = self._batch.min_motor
-            a[:, 0] = lo + (a[:, 0] + 1.0) * (0.5 * (1.0 - lo))
-        return a
+        return np.ascontiguousarray(a, dtype=np.float32)
 
     # ----- Gymnasium API ------------------------------------------------------------------
     def reset(
@@ -359,15 +336,13 @@ class RaceVectorEnv(VectorEnv):
     def driver_actions(self, driver: str = "waypoint-follower") -> np.ndarray:
         """What a rule-based driver would do with every ego car now: (num_envs, 2) float32.
 
-        `driver` is "waypoint-follower", "pure-pursuit" or "follow-the-gap" (needs "lidar" among
-        the sensors). The actions are in this env's action space (normalized when
-        `normalized_actions`), so `env.step(env.driver_actions())` drives the baseline.
+        `driver` is one of `racesim.DRIVERS`; those in `racesim.DRIVER_SENSORS` that need
+        "lidar" need it among the sensors. The actions are in this env's action space
+        (normalized when `normalized_actions`), so `env.step(env.driver_actions())` drives the
+        baseline. Each environment keeps its own driver per name, whose PID state carries from
+        one call to the next and is cleared at that environment's episode start.
         """
-        a = self._batch.driver_actions(driver)
-        if self.normalized_actions:
-            lo = self._batch.min_motor
-            a[:, 0] = (a[:, 0] - lo) / (0.5 * (1.0 - lo)) - 1.0
-        return a
+        return self._batch.driver_actions(driver)
 
     def render_env(self, index: int = 0) -> np.ndarray:
         """Top-down RGB frame (H, W, 3) uint8 of environment `index`."""
