@@ -365,6 +365,8 @@ def test_registered_ids_make_and_make_vec():
         (dict(action_repeat=0), ValueError, r"action_repeat must be in 1..=1000, got 0"),
         (dict(action_repeat=-4), ValueError, r"action_repeat must be a non-negative integer"),
         (dict(num_envs=0), ValueError, r"num_envs must be at least 1, got 0"),
+        (dict(num_envs=True), TypeError, r"num_envs must be an integer, got True"),
+        (dict(max_episode_steps=2.5), TypeError, r"max_episode_steps must be an integer, got 2.5"),
         (
             dict(opponents=["banana"], scenario="head_to_head"),
             ValueError,

@@ -255,11 +255,11 @@ class EvalSpec:
     """grid | random."""
     race_laps: int = 0
     """End an episode when the ego completes this many laps (0: play to the time limit)."""
-    opponent: str = "waypoint-follower"
-    """The opponent's driver in head_to_head."""
-    opponent_gap_m: float = 3.0
+    opponent: str | None = None
+    """The opponent's driver in head_to_head (None: the scenario's, `racesim.PRESETS`)."""
+    opponent_gap_m: float | None = None
     """How far ahead of the ego the opponent starts, along the centerline, meters (a gap of
-    the lap length minus d puts it d meters behind)."""
+    the lap length minus d puts it d meters behind; None: the scenario's, 3 m)."""
     num_obstacles: int | None = None
     lidar_noise_std_m: float = 0.0
     seed: int = 0
@@ -282,6 +282,7 @@ def play(
     episodes: list[Episode] = []
     record: Trace | None = Trace() if (trace or frames) else None
     lidar = {"noise_std_m": spec.lidar_noise_std_m} if spec.lidar_noise_std_m > 0 else None
+    heads = spec.scenario == "head_to_head"
     for chunk_start in range(0, spec.episodes, MAX_PARALLEL_ENVS):
         n = min(MAX_PARALLEL_ENVS, spec.episodes - chunk_start)
         env = racesim.RaceVectorEnv(
@@ -293,8 +294,8 @@ def play(
             max_episode_steps=spec.max_episode_steps,
             seed=spec.seed + chunk_start,
             start=spec.start,
-            opponents=[spec.opponent] if spec.scenario == "head_to_head" else None,
-            opponent_gap_m=spec.opponent_gap_m if spec.scenario == "head_to_head" else None,
+            opponents=[spec.opponent] if heads and spec.opponent is not None else None,
+            opponent_gap_m=spec.opponent_gap_m if heads else None,
             num_obstacles=spec.num_obstacles,
             lidar=lidar,
             render_mode="rgb_array" if frames else None,

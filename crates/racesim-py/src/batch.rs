@@ -73,16 +73,16 @@ impl PyBatch {
     fn new<'py>(
         py: Python<'py>,
         track: &PyTrack,
-        num_envs: i64,
+        num_envs: Bound<'py, PyAny>,
         seed: u64,
         scenario: Option<String>,
         sensors: Option<Vec<String>>,
-        action_repeat: Option<i64>,
-        max_episode_steps: Option<i64>,
+        action_repeat: Option<Bound<'py, PyAny>>,
+        max_episode_steps: Option<Bound<'py, PyAny>>,
         autoreset: Option<String>,
         collision: Option<String>,
         start: Option<String>,
-        num_obstacles: Option<i64>,
+        num_obstacles: Option<Bound<'py, PyAny>>,
         opponents: Option<Vec<String>>,
         opponent_gap_m: Option<f32>,
         reward: Option<Bound<'py, PyDict>>,
@@ -105,7 +105,7 @@ impl PyBatch {
             colors,
         }
         .parse()?;
-        let num_envs: usize = count("num_envs", num_envs)?;
+        let num_envs: usize = count("num_envs", &num_envs)?;
         let autoreset = match autoreset {
             Some(s) => parse(&s)?,
             None => AutoReset::default(),

@@ -23,12 +23,18 @@ pub(crate) fn parse<T: std::str::FromStr<Err = SimError>>(name: &str) -> PyResul
     name.parse().map_err(sim_err)
 }
 
-/// A count from Python: a negative or too large value is a ValueError naming it (the
-/// configuration's own checks then decide what range is allowed).
-pub(crate) fn count<T: TryFrom<i64>>(name: &str, v: i64) -> PyResult<T> {
-    T::try_from(v).map_err(|_| {
+/// A count from Python: a Python int (not a bool, not a float), else a TypeError; a negative
+/// or too large one is a ValueError naming it (the configuration's own checks then decide
+/// what range is allowed).
+pub(crate) fn count<T: TryFrom<i64>>(name: &str, v: &Bound<'_, PyAny>) -> PyResult<T> {
+    let not_int = || PyTypeError::new_err(format!("{name} must be an integer, got {v:?}"));
+    if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(not_int());
+    }
+    let n: i64 = v.extract().map_err(|_| not_int())?;
+    T::try_from(n).map_err(|_| {
         PyValueError::new_err(format!(
-            "{name} must be a non-negative integer within range, got {v}"
+            "{name} must be a non-negative integer within range, got {n}"
         ))
     })
 }
@@ -80,11 +86,11 @@ fn colors(d: &Bound<'_, PyDict>) -> PyResult<Vec<(String, [u8; 3])>> {
 pub(crate) struct PyOptions<'py> {
     pub scenario: Option<String>,
     pub sensors: Option<Vec<String>>,
-    pub action_repeat: Option<i64>,
-    pub max_episode_steps: Option<i64>,
+    pub action_repeat: Option<Bound<'py, PyAny>>,
+    pub max_episode_steps: Option<Bound<'py, PyAny>>,
     pub collision: Option<String>,
     pub start: Option<String>,
-    pub num_obstacles: Option<i64>,
+    pub num_obstacles: Option<Bound<'py, PyAny>>,
     pub opponents: Option<Vec<String>>,
     pub opponent_gap_m: Option<f32>,
     pub reward: Option<Bound<'py, PyDict>>,
@@ -102,10 +108,10 @@ impl PyOptions<'_> {
         if let Some(names) = &self.sensors {
             o.sensors = names.iter().map(|n| parse(n)).collect::<PyResult<_>>()?;
         }
-        if let Some(v) = self.action_repeat {
+        if let Some(v) = &self.action_repeat {
             o.action_repeat = count("action_repeat", v)?;
         }
-        if let Some(v) = self.max_episode_steps {
+        if let Some(v) = &self.max_episode_steps {
             o.max_episode_steps = count("max_episode_steps", v)?;
         }
         if let Some(s) = &self.collision {
@@ -114,7 +120,7 @@ impl PyOptions<'_> {
         if let Some(s) = &self.start {
             o.start = Some(parse(s)?);
         }
-        if let Some(v) = self.num_obstacles {
+        if let Some(v) = &self.num_obstacles {
             o.num_obstacles = Some(count("num_obstacles", v)?);
         }
         if let Some(names) = &self.opponents {
