@@ -569,7 +569,7 @@ def test_a_steering_change_costs_a_tenth_per_unit_in_the_multi_agent_reward():
         num_obstacles=0,
         **FAST,
     )
-    assert env.reward_terms["steer_change_penalty"] == pytest.approx(0.1)
+    assert env.reward_terms["steer_change_penalty"] == 0.1
     env.reset(seed=0, options={"poses": _ego_on_the_start_line(env)})
     # From 0 at the start; 3.0 is clipped to 1 before the change is taken.
     for steer, want in [(0.5, -0.05), (-0.25, -0.075), (3.0, -0.125), (1.0, 0.0)]:
@@ -582,7 +582,7 @@ def test_the_multi_agent_study_trains_and_races_on_one_reward():
     paper_multi = {"progress_scale": 100.0, "collision_penalty": -1.0}
     for scenario in ("obstacles", "head_to_head"):
         terms = RaceVectorEnv(1, scenario=scenario, sensors=("state",)).reward_terms
-        assert terms == {**paper_multi, "steer_change_penalty": pytest.approx(0.1)}, scenario
+        assert terms == {**paper_multi, "steer_change_penalty": 0.1}, scenario
         assert racesim.PRESETS[scenario]["reward"] == terms
     single = RaceVectorEnv(1, sensors=("state",)).reward_terms
     assert single == {**paper_multi, "steer_change_penalty": 0.0}
@@ -610,7 +610,8 @@ def test_options_read_back_and_rebuild_the_same_env():
     o = env.options
     assert o["scenario"] == "obstacles" and o["sensors"] == ["camera", "state"]
     assert o["num_obstacles"] == 3 and o["start"] == "random" and o["opponents"] == []
-    assert o["reward"]["steer_change_penalty"] == pytest.approx(0.2)
+    assert o["reward"]["steer_change_penalty"] == 0.2
+    assert o["lidar"] == {"num_rays": 61, "fov_deg": 270.0, "max_range_m": 15.0, "noise_std_m": 0.0}
     assert o["lidar"]["num_rays"] == 61
     assert o["colors"] == {"obstacle_rgb": (10, 200, 10), "opponent_rgb": (10, 200, 10)}
     assert RaceVectorEnv(2, **o).options == o

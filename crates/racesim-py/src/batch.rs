@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use racesim::batch::{AutoReset, Batch, StepBuffers};
-use racesim::config::{ActionBox, RenderConfig};
+use racesim::config::{decimal_f64, ActionBox, RenderConfig};
 use racesim::drivers::{Driver, DriverKind};
 use racesim::env::{EnvConfig, EnvInfo, STATE_FIELDS};
 use racesim::spec::state_bounds;
@@ -228,8 +228,9 @@ impl PyBatch {
 
     /// The reward terms in effect, by name.
     #[getter]
-    fn reward_terms(&self) -> Vec<(&'static str, f32)> {
-        self.batch.world().cfg.reward.terms().to_vec()
+    fn reward_terms(&self) -> Vec<(&'static str, f64)> {
+        let terms = self.batch.world().cfg.reward.terms();
+        terms.iter().map(|&(k, v)| (k, decimal_f64(v))).collect()
     }
 
     /// Episode time limit, physics steps.

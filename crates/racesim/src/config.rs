@@ -4,6 +4,13 @@
 
 use crate::error::SimError;
 
+/// `x` as the f64 of its shortest decimal form (`0.1f32` reads back as `0.1`, not
+/// `0.10000000149011612`): how f32 settings are read back, so that a recorded value reads as it
+/// was written and converts back to the same f32.
+pub fn decimal_f64(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(x as f64)
+}
+
 /// Car geometry and the limits of the kinematic bicycle (F1TENTH scale).
 ///
 /// Longitudinal model: a speed servo with bounded acceleration and drag. The
@@ -174,9 +181,12 @@ impl LidarConfig {
     pub fn values(&self) -> [(&'static str, f64); 4] {
         [
             ("num_rays", self.num_rays as f64),
-            ("fov_deg", (self.fov_rad as f64).to_degrees()),
-            ("max_range_m", self.max_range_m as f64),
-            ("noise_std_m", self.noise_std_m as f64),
+            (
+                "fov_deg",
+                decimal_f64((self.fov_rad as f64).to_degrees() as f32),
+            ),
+            ("max_range_m", decimal_f64(self.max_range_m)),
+            ("noise_std_m", decimal_f64(self.noise_std_m)),
         ]
     }
 

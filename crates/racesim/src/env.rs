@@ -60,7 +60,9 @@ pub const STATE_FIELDS: [&str; STATE_DIM] = [
     "track_fraction",
 ];
 
-/// Full configuration of an environment.
+/// Full configuration of an environment. Start from a scenario's preset
+/// ([`EnvConfig::preset`], its reward included) or from named options
+/// ([`EnvConfig::from_options`]); both are defined in [`crate::spec`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnvConfig {
     /// Car model (all cars share it).

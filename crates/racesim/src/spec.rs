@@ -9,6 +9,7 @@
 
 use std::str::FromStr;
 
+use crate::config::decimal_f64;
 use crate::drivers::DriverKind;
 use crate::env::{CollisionMode, EnvConfig, Sensors, STATE_DIM, STATE_FIELDS};
 use crate::error::SimError;
@@ -235,7 +236,7 @@ impl EnvConfig {
             num_obstacles: Some(sc.num_obstacles),
             opponents: Some(sc.opponents.clone()),
             opponent_gap_m: Some(sc.opponent_gap_m),
-            reward: named(self.reward.terms().map(|(k, v)| (k, v as f64))),
+            reward: named(self.reward.terms().map(|(k, v)| (k, decimal_f64(v)))),
             lidar: named(self.lidar.values()),
             colors: named(self.camera.colors()),
         }
