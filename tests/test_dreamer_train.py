@@ -1,5 +1,7 @@
 """End-to-end `dreamer.train` of every variant for a few hundred env steps on the tiny preset."""
 
+import json
+
 import imageio.v3 as iio
 import numpy as np
 import pytest
@@ -57,3 +59,31 @@ def test_train_every_variant_end_to_end(agent, tmp_path):
     videos = sorted((logdir / "videos").glob("*.gif"))
     assert videos and iio.imread(videos[-1]).shape[0] == cfg.video_frames
     assert (logdir / "checkpoint.pt").exists()
+
+
+def test_reward_flags_reach_the_simulator_and_are_recorded(tmp_path):
+    """--steer-penalty etc. override the scenario's reward in the env the agent trains in; the
+    terms in effect (racesim's preset for the rest) are written to env.json."""
+    from dreamer.train import open_run
+
+    def terms(*flags: str) -> dict:
+        logdir = tmp_path / str(len(list(tmp_path.iterdir())))
+        base = ["--preset", "tiny", "--agent", "lidar", "--logdir", str(logdir)]
+        cfg = parse_config([*base, *flags])
+        run = open_run(cfg)
+        for env in (run.env, run.eval_env, run.select_env):
+            if env is not None:
+                assert env.reward_terms == run.env.reward_terms  # one reward for all three
+                env.close()
+        return json.loads((logdir / "env.json").read_text())["reward"]
+
+    # The paper's rewards: single-agent without, multi-agent with the steering term.
+    assert terms("--scenario", "single")["steer_change_penalty"] == 0.0
+    obstacles = terms("--scenario", "obstacles")
+    assert obstacles == {
+        "progress_scale": 100.0,
+        "collision_penalty": -1.0,
+        "steer_change_penalty": 0.1,
+    }
+    custom = terms("--scenario", "obstacles", "--steer-penalty", "0.3", "--collision-penalty", "-2")
+    assert custom == {**obstacles, "steer_change_penalty": 0.3, "collision_penalty": -2.0}

@@ -241,7 +241,7 @@ class Config:
             _check_field(f, getattr(self, f.name))
         if self.preset not in (*PRESETS, "auto"):
             raise ValueError(f"preset {self.preset!r} is not one of {(*PRESETS, 'auto')}")
-        from racesim.vector import SCENARIOS  # noqa: PLC0415 (the simulator's one definition)
+        from racesim import SCENARIOS  # noqa: PLC0415 (the simulator's one definition)
 
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario {self.scenario!r} is not one of {SCENARIOS}")

@@ -22,8 +22,10 @@ def make_env(
     action_repeat: int = 4,
     max_episode_steps: int = 2000,
     seed: int = 0,
+    reward: dict[str, float] | None = None,
 ) -> VectorEnv:
-    """racesim.RaceVectorEnv with top-down frames (rgb_array) for the evaluation videos."""
+    """racesim.RaceVectorEnv with top-down frames (rgb_array) for the evaluation videos;
+    `reward` overrides terms of the scenario's reward (racesim.REWARD_TERMS)."""
     try:
         import racesim  # noqa: PLC0415
     except ImportError as err:
@@ -38,5 +40,6 @@ def make_env(
         action_repeat=action_repeat,
         max_episode_steps=max_episode_steps,
         seed=seed,
+        reward=reward or None,
         render_mode="rgb_array",
     )

@@ -31,8 +31,6 @@ from typing import Any
 
 from dreamer.fileio import atomic_write_text
 
-SCENARIOS = ("single", "obstacles", "head_to_head")
-"""Scenarios `--scenario` accepts (racesim's)."""
 CHECKPOINTS = ("best", "last")
 """Which model of a run `--checkpoint` picks: best.pt or checkpoint.pt."""
 
@@ -40,6 +38,7 @@ CHECKPOINTS = ("best", "last")
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.evaluate`."""
     from dreamer.rollout import DRIVERS
+    from racesim import SCENARIOS
 
     p = argparse.ArgumentParser(
         prog="python -m dreamer.evaluate",

@@ -338,6 +338,7 @@ def open_run(cfg: Config) -> Run:
         replay = None
     # Last of the checks, the slowest: every env the run will use, so none fails mid-run.
     repeat = cfg.resolved_action_repeat()
+    reward = cfg.reward_overrides()  # the scenario's reward, with the terms set explicitly
     try:
         run.env = make_env(
             cfg.num_envs,
@@ -347,6 +348,7 @@ def open_run(cfg: Config) -> Run:
             repeat,
             cfg.max_episode_steps,
             cfg.seed,
+            reward,
         )
         if cfg.eval_every > 0:
             run.eval_env = make_env(
@@ -357,6 +359,7 @@ def open_run(cfg: Config) -> Run:
                 repeat,
                 cfg.eval_max_episode_steps,
                 cfg.seed + 10_000,
+                reward,
             )
         if cfg.select_every > 0:  # the training track and scenario, never eval_track
             run.select_env = make_env(
@@ -367,6 +370,7 @@ def open_run(cfg: Config) -> Run:
                 repeat,
                 cfg.eval_max_episode_steps,
                 cfg.seed + SELECT_SEED_OFFSET,
+                reward,
             )
     except BaseException:
         for built in (run.env, run.eval_env, run.select_env):
@@ -379,6 +383,9 @@ def open_run(cfg: Config) -> Run:
         replay = Replay(replay_dir, capacity=cfg.replay_capacity or None)
     run.replay = replay
     atomic_write_text(logdir / "config.json", cfg.to_json())
+    # What the simulator was actually configured with (its scenario preset, the reward terms
+    # in effect), next to the options that chose it.
+    atomic_write_text(logdir / "env.json", json.dumps(run.env.options, indent=2, sort_keys=True))
     if resuming:
         best_repaired = _repair_best(run, ckpt_path, best_path)
         run.resumed = {

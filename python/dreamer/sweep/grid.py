@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from dreamer.config import Config, build_parser
-from dreamer.evaluate import SCENARIOS
 from dreamer.experiments import STUDIES, Study, parse_agents, parse_seeds
 from dreamer.rollout import DRIVERS
+from racesim import SCENARIOS
 
 DEFAULT_DRIVERS = ("waypoint-follower", "follow-the-gap")
 """Driver baselines without a study (both studies use these)."""
