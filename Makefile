@@ -16,6 +16,11 @@ TOOLS ?= .tools
 UV_VERSION ?= 0.13.15
 PY := $(VENV)/bin/python
 UV := $(TOOLS)/bin/uv
+# The venv links to the interpreter itself, not to whatever PATH entry (a shim, a temporary
+# folder) named it, so it keeps working when PATH changes.
+PYTHON_REAL := $(shell $(PYTHON) -c 'import os, sys; print(os.path.realpath(sys.executable))')
+# A venv whose interpreter is gone (moved or removed) is rebuilt, not trusted by its stamps.
+$(shell test -x $(PY) || rm -f $(VENV)/.deps $(VENV)/.ext)
 # uv must never fetch an interpreter of its own: the venv uses the python3 this Makefile was given.
 export UV_PYTHON_DOWNLOADS := never
 # Every extra: the tests exercise all of them (see pyproject.toml for what each one is for).
@@ -42,7 +47,7 @@ $(UV):
 
 # The locked Python dependencies (uv links them from its cache: fast after the first time).
 $(VENV)/.deps: pyproject.toml uv.lock | $(UV)
-	test -x $(PY) || $(UV) venv --quiet --python $(PYTHON) $(VENV)
+	test -x $(PY) || $(UV) venv --quiet --clear --python $(PYTHON_REAL) $(VENV)
 	$(UV) sync --quiet --locked --no-install-project $(EXTRAS) --python $(PY)
 	touch $@
 
