@@ -124,6 +124,200 @@ impl ActionBox {
     }
 }
 
+// ---- vehicle dynamics and sim-to-real options (issue 17) ---------------------------------
+
+/// Gravitational acceleration used by the single-track model, m/s^2 (the CommonRoad value).
+pub const GRAVITY_MPS2: f64 = 9.81;
+
+/// Parameters of the dynamic single-track model ([`crate::vehicle::single_track`]), the
+/// F1TENTH set that f1tenth_gym uses.
+///
+/// The model is the CommonRoad single-track model (Althoff and Wuersching, "CommonRoad: Vehicle
+/// Models", 2020, section 7): a linear tire per axle whose lateral force is
+/// `mu * C_S * F_z * alpha` (so `C_S` is a cornering stiffness per unit normal load), normal
+/// loads shifted between the axles by the longitudinal acceleration
+/// (`F_zf = m (g lr - a h) / (lf + lr)`, `F_zr = m (g lf + a h) / (lf + lr)`), and the kinematic
+/// model below [`SingleTrackParams::kinematic_below_mps`]. Steering limits and rate, the top
+/// speed and the speed servo that maps the motor command to an acceleration are the
+/// kinematic car's ([`VehicleParams`]), so both models share one action interface. The
+/// reference point of the dynamics is the center of gravity, `lr` ahead of the rear axle; the
+/// model's wheelbase is `lf + lr` (0.3302 m, f1tenth_gym's; the kinematic car's
+/// [`VehicleParams::wheelbase_m`] is 0.33 m).
+///
+/// A linear tire never saturates: `mu` scales the tire forces but does not cap them at
+/// `mu * F_z`, so at large slip angles the model corners harder than `mu * g` (see the README).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SingleTrackParams {
+    /// Friction coefficient `mu` (dimensionless).
+    pub friction: f64,
+    /// Front cornering stiffness `C_Sf`, lateral force per unit normal load per radian, 1/rad.
+    pub cornering_stiffness_front_per_rad: f64,
+    /// Rear cornering stiffness `C_Sr`, 1/rad.
+    pub cornering_stiffness_rear_per_rad: f64,
+    /// Center of gravity to the front axle `lf`, meters.
+    pub cg_to_front_m: f64,
+    /// Center of gravity to the rear axle `lr`, meters.
+    pub cg_to_rear_m: f64,
+    /// Height of the center of gravity `h` (load transfer), meters.
+    pub cg_height_m: f64,
+    /// Mass `m`, kilograms.
+    pub mass_kg: f64,
+    /// Moment of inertia about the vertical axis `I_z`, kg m^2.
+    pub yaw_inertia_kgm2: f64,
+    /// Largest longitudinal acceleration the drivetrain and brakes give, `a_max`, m/s^2
+    /// (CommonRoad's acceleration constraint, applied after the speed servo).
+    pub max_accel_mps2: f64,
+    /// Speed above which the forward acceleration limit falls as `a_max * v_switch / v`
+    /// (CommonRoad's `v_switch`: no more wheel spin), m/s.
+    pub switch_speed_mps: f64,
+    /// Below this speed the kinematic model (center-of-gravity reference) replaces the tire
+    /// model, m/s. CommonRoad uses 0.1; the default is f1tenth_gym's 0.5 because RK4 at
+    /// dt = 0.01 s is unstable on the tire model's yaw-rate/slip modes of this small car below
+    /// about 0.4 m/s (amplification per step 459x at 0.1 m/s, 0.99x at 0.4, 0.43x at 0.5).
+    pub kinematic_below_mps: f64,
+}
+
+impl Default for SingleTrackParams {
+    fn default() -> Self {
+        SingleTrackParams {
+            friction: 1.0489,
+            cornering_stiffness_front_per_rad: 4.718,
+            cornering_stiffness_rear_per_rad: 5.4562,
+            cg_to_front_m: 0.15875,
+            cg_to_rear_m: 0.17145,
+            cg_height_m: 0.074,
+            mass_kg: 3.74,
+            yaw_inertia_kgm2: 0.04712,
+            max_accel_mps2: 9.51,
+            switch_speed_mps: 7.319,
+            kinematic_below_mps: 0.5,
+        }
+    }
+}
+
+impl SingleTrackParams {
+    /// The model's wheelbase `lf + lr`, meters.
+    pub fn wheelbase_m(&self) -> f64 {
+        self.cg_to_front_m + self.cg_to_rear_m
+    }
+
+    /// Checks every value: all positive and finite except `cg_height_m` (>= 0), and the
+    /// center of gravity low enough that neither axle lifts at `max_accel_mps2`
+    /// (`g * lr > a_max * h` and `g * lf > a_max * h`).
+    pub fn validate(&self) -> Result<(), SimError> {
+        for (name, x) in [
+            ("friction", self.friction),
+            (
+                "cornering_stiffness_front_per_rad",
+                self.cornering_stiffness_front_per_rad,
+            ),
+            (
+                "cornering_stiffness_rear_per_rad",
+                self.cornering_stiffness_rear_per_rad,
+            ),
+            ("cg_to_front_m", self.cg_to_front_m),
+            ("cg_to_rear_m", self.cg_to_rear_m),
+            ("mass_kg", self.mass_kg),
+            ("yaw_inertia_kgm2", self.yaw_inertia_kgm2),
+            ("max_accel_mps2", self.max_accel_mps2),
+            ("switch_speed_mps", self.switch_speed_mps),
+            ("kinematic_below_mps", self.kinematic_below_mps),
+        ] {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(SimError::Config(format!(
+                    "single_track {name} must be positive and finite, got {x}"
+                )));
+            }
+        }
+        let h = self.cg_height_m;
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(SimError::Config(format!(
+                "single_track cg_height_m must be >= 0 and finite, got {h}"
+            )));
+        }
+        let shift = self.max_accel_mps2 * h;
+        for (axle, arm) in [("front", self.cg_to_rear_m), ("rear", self.cg_to_front_m)] {
+            if GRAVITY_MPS2 * arm <= shift {
+                return Err(SimError::Config(format!(
+                    "single_track cg_height_m {h} lifts the {axle} axle at max_accel_mps2 {}: \
+                     needs g * {} > max_accel_mps2 * cg_height_m",
+                    self.max_accel_mps2,
+                    if axle == "front" {
+                        "cg_to_rear_m"
+                    } else {
+                        "cg_to_front_m"
+                    },
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Sim-to-real perturbations of the ego car, all off by default.
+///
+/// Every random draw comes from the environment's own noise stream
+/// ([`crate::noise::noise_rng`]), separate from the scenario's, so turning noise on changes no
+/// start pose and results never depend on the thread count.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct SimToRealConfig {
+    /// The ego's commands take effect this many physics steps after they are given (0 = at
+    /// once); until then the car holds the command given before (at a reset: motor at its
+    /// minimum, steering straight).
+    pub actuator_delay_steps: u32,
+    /// Standard deviation of additive Gaussian LiDAR range noise, meters (0 = exact;
+    /// f1tenth_gym uses 0.01). Noisy ranges are clipped to `[0, max_range_m]`.
+    pub lidar_noise_std_m: f32,
+    /// Probability that a LiDAR ray drops out and reports the maximum range, per ray and scan.
+    pub lidar_dropout_prob: f32,
+    /// Standard deviation of additive Gaussian noise per camera pixel and channel, in 0-255
+    /// intensity units (0 = exact).
+    pub camera_noise_std: f32,
+    /// Half-width of the per-episode camera brightness gain: every pixel is multiplied by one
+    /// gain drawn uniformly from `[1 - spread, 1 + spread]` at each reset (0 = gain 1).
+    pub camera_gain_spread: f32,
+}
+
+impl SimToRealConfig {
+    /// Largest actuator delay, physics steps (10 s at 100 Hz).
+    pub const MAX_DELAY_STEPS: u32 = 1000;
+
+    /// Checks every value: delay at most [`Self::MAX_DELAY_STEPS`], standard deviations
+    /// finite and >= 0, the dropout probability in `[0, 1]`, the gain spread in `[0, 1]`.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.actuator_delay_steps > Self::MAX_DELAY_STEPS {
+            return Err(SimError::Config(format!(
+                "actuator_delay_steps must be in 0..={}, got {}",
+                Self::MAX_DELAY_STEPS,
+                self.actuator_delay_steps
+            )));
+        }
+        for (name, x) in [
+            ("lidar_noise_std_m", self.lidar_noise_std_m),
+            ("camera_noise_std", self.camera_noise_std),
+        ] {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(SimError::Config(format!(
+                    "{name} must be >= 0 and finite, got {x}"
+                )));
+            }
+        }
+        for (name, x) in [
+            ("lidar_dropout_prob", self.lidar_dropout_prob),
+            ("camera_gain_spread", self.camera_gain_spread),
+        ] {
+            if !(0.0..=1.0).contains(&x) {
+                return Err(SimError::Config(format!(
+                    "{name} must be in [0, 1], got {x}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+// ---- end of the vehicle dynamics and sim-to-real block ------------------------------------
+
 /// The 2D scanning LiDAR.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LidarConfig {

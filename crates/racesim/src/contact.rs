@@ -155,6 +155,8 @@ impl ContactWorld {
                 yaw,
                 speed,
                 steer: desired[i].steer,
+                // A bump resets the single-track model's yaw rate and slip (0 for the kinematic car).
+                ..CarState::default()
             };
         }
     }

@@ -21,6 +21,7 @@ pub mod env;
 pub mod error;
 pub mod geometry;
 pub mod lidar;
+pub mod noise;
 pub mod occupancy;
 pub mod progress;
 pub mod render;

@@ -40,6 +40,7 @@ fn car_on_ring(r: f64, theta: f64, turn: f64, speed: f64) -> CarState {
         yaw: theta + FRAC_PI_2 + turn,
         speed,
         steer: 0.0,
+        ..Default::default()
     }
 }
 

@@ -1,13 +1,24 @@
-//! Kinematic bicycle model of an F1TENTH-scale car.
+//! The cars' motion: the model choice, the kinematic bicycle (here) and the dynamic
+//! single-track model ([`single_track`]), plus the actuator delay line ([`delay`]) and the
+//! lateral-acceleration-limited speed profile ([`speed_profile`]).
 //!
-//! Reference point: the center of the rear axle. State: `x`, `y` (meters),
-//! `yaw` (radians), `speed` (m/s, along the heading), `steer` (radians).
+//! Both models share one state ([`CarState`], reference point the center of the rear axle)
+//! and one action interface ([`Control`]: motor to a target speed, steering to a target
+//! angle, approached under the limits of [`VehicleParams`]).
+//!
+//! Kinematic bicycle. State: `x`, `y` (meters), `yaw` (radians), `speed` (m/s, along the
+//! heading), `steer` (radians).
 //! Per physics step of `dt`: steering and speed first move toward their
 //! commanded targets under the limits of [`VehicleParams`]; the pose then
 //! follows the exact arc of a bicycle with that speed and steering angle
 //! (turn radius `L / tan(steer)`), so constant inputs trace an exact circle.
 
-use crate::config::VehicleParams;
+pub mod delay;
+pub mod single_track;
+pub mod speed_profile;
+
+use crate::config::{SingleTrackParams, VehicleParams};
+use crate::error::SimError;
 use crate::geometry::Obb;
 use parry2d::math::Vector;
 
@@ -24,6 +35,55 @@ pub struct CarState {
     pub speed: f64,
     /// Front-wheel steering angle, radians.
     pub steer: f64,
+    /// Yaw rate, rad/s: a state of the single-track model only (the kinematic car leaves it
+    /// at 0; its yaw rate is `speed * tan(steer) / wheelbase_m`).
+    pub yaw_rate: f64,
+    /// Slip angle at the center of gravity (between the heading and the velocity there),
+    /// radians: a state of the single-track model only (0 for the kinematic car).
+    pub slip: f64,
+}
+
+/// Which model moves the cars.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum VehicleModel {
+    /// The kinematic bicycle (no tires: the default and the seed paper's car).
+    #[default]
+    Kinematic,
+    /// The CommonRoad single-track model with linear tires and load transfer.
+    SingleTrack(SingleTrackParams),
+}
+
+impl VehicleModel {
+    /// The names [`VehicleModel::from_name`] accepts.
+    pub const NAMES: [&'static str; 2] = ["kinematic", "single_track"];
+
+    /// Parses `kinematic` or `single_track` (with default parameters; `-` for `_` allowed).
+    pub fn from_name(name: &str) -> Result<VehicleModel, SimError> {
+        match name.replace('-', "_").as_str() {
+            "kinematic" => Ok(VehicleModel::Kinematic),
+            "single_track" => Ok(VehicleModel::SingleTrack(SingleTrackParams::default())),
+            _ => Err(SimError::Config(format!(
+                "unknown vehicle_model {name:?}; allowed: {}",
+                Self::NAMES.join(", ")
+            ))),
+        }
+    }
+
+    /// This model's name (one of [`VehicleModel::NAMES`]).
+    pub fn name(&self) -> &'static str {
+        match self {
+            VehicleModel::Kinematic => Self::NAMES[0],
+            VehicleModel::SingleTrack(_) => Self::NAMES[1],
+        }
+    }
+
+    /// Checks the model's parameters.
+    pub fn validate(&self) -> Result<(), SimError> {
+        match self {
+            VehicleModel::Kinematic => Ok(()),
+            VehicleModel::SingleTrack(p) => p.validate(),
+        }
+    }
 }
 
 /// A normalized command: motor in `[min_motor, 1]`, steering in `[-1, 1]`.
@@ -85,7 +145,23 @@ impl CarState {
         )
     }
 
-    /// Advances one physics step of `dt_s` seconds under `control` (already clipped).
+    /// Advances one physics step of `dt_s` seconds under `control` (already clipped) with
+    /// `model`.
+    pub fn advance(
+        &mut self,
+        model: &VehicleModel,
+        control: Control,
+        params: &VehicleParams,
+        dt_s: f64,
+    ) {
+        match model {
+            VehicleModel::Kinematic => self.step(control, params, dt_s),
+            VehicleModel::SingleTrack(st) => single_track::step(self, control, params, st, dt_s),
+        }
+    }
+
+    /// Advances the kinematic bicycle one physics step of `dt_s` seconds under `control`
+    /// (already clipped).
     pub fn step(&mut self, control: Control, params: &VehicleParams, dt_s: f64) {
         // Steering: rate-limited toward the target angle.
         let steer_target = control.steer as f64 * params.max_steer_rad as f64;

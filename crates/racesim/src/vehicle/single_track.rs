@@ -1,0 +1,292 @@
+//! The dynamic single-track model: the CommonRoad model with linear tires.
+//!
+//! M. Althoff and G. Wuersching, "CommonRoad: Vehicle Models" (2020), section 7, as the
+//! `commonroad-vehicle-models` 3.0.2 package implements it (`vehicle_dynamics_st`), the model
+//! f1tenth_gym's dynamic car is derived from. State (reference point: the center of gravity),
+//! in CommonRoad's order: `x`, `y` (m), steering angle `delta` (rad), speed `v` (m/s), yaw
+//! `psi` (rad), yaw rate `r` (rad/s), slip angle `beta` (rad). Input, held over a step:
+//! steering velocity (rad/s) and longitudinal acceleration (m/s^2), each clipped by the
+//! reference's constraints at every evaluation ([`steering_constraint`],
+//! [`acceleration_constraint`]).
+//!
+//! With `glr = g lr - a h` and `glf = g lf + a h` (the axle loads per unit mass times the
+//! wheelbase `L = lf + lr`, shifted by the acceleration `a`):
+//!
+//! ```text
+//! x'    = v cos(psi + beta)            y' = v sin(psi + beta)
+//! delta' = u_steer                      v' = a            psi' = r
+//! r'    = mu m / (I L) [ lf C_Sf glr delta + (lr C_Sr glf - lf C_Sf glr) beta
+//!                        - (lf^2 C_Sf glr + lr^2 C_Sr glf) r / v ]
+//! beta' = mu / (v L) [ C_Sf glr delta - (C_Sr glf + C_Sf glr) beta
+//!                      + (C_Sr glf lr - C_Sf glr lf) r / v ] - r
+//! ```
+//!
+//! Below [`SingleTrackParams::kinematic_below_mps`] (in absolute speed) the kinematic model
+//! with its reference point at the center of gravity takes over, as in the reference: the
+//! pose moves along `psi + beta_k` with `beta_k = atan(tan(delta) lr / L)` and yaw rate
+//! `v cos(beta_k) tan(delta) / L`, while `r` and `beta` follow the time derivatives of those
+//! kinematic values so both are continuous at the switch. One deliberate difference: the
+//! reference's slip derivative there has `tan(delta)^2` where the derivative of `beta_k` has
+//! `tan(delta)` (`(1 + (tan^2(delta) lr / L)^2)` in its denominator); this model uses the exact
+//! derivative, as f1tenth_gym does. The two agree whenever the steering angle is constant.
+//!
+//! Integration: classic fourth-order Runge-Kutta over one physics step, the input held.
+//! The car's [`CarState`] keeps the rear axle as its reference point (like the kinematic
+//! car, so footprints, sensors and progress work unchanged); a step converts to the center
+//! of gravity (`lr` ahead along the heading) and back, exactly.
+
+use crate::config::{SingleTrackParams, VehicleParams, GRAVITY_MPS2};
+use crate::vehicle::{wrap_angle, CarState, Control};
+
+/// The single-track state in CommonRoad's order (reference point: the center of gravity).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SingleTrackState {
+    /// Center-of-gravity x, meters.
+    pub x: f64,
+    /// Center-of-gravity y, meters.
+    pub y: f64,
+    /// Front-wheel steering angle, radians.
+    pub steer: f64,
+    /// Speed of the center of gravity, m/s.
+    pub speed: f64,
+    /// Heading, radians (not wrapped here).
+    pub yaw: f64,
+    /// Yaw rate, rad/s.
+    pub yaw_rate: f64,
+    /// Slip angle at the center of gravity, radians.
+    pub slip: f64,
+}
+
+/// The model's input, held over one physics step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Input {
+    /// Steering angle velocity of the front wheels, rad/s.
+    pub steer_rate_radps: f64,
+    /// Longitudinal acceleration, m/s^2.
+    pub accel_mps2: f64,
+}
+
+/// The bounds the reference's input constraints enforce.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// Largest steering angle magnitude, radians (the box is symmetric).
+    pub max_steer_rad: f64,
+    /// Largest steering velocity magnitude, rad/s.
+    pub max_steer_rate_radps: f64,
+    /// Smallest speed: below it no further deceleration is applied, m/s.
+    pub min_speed_mps: f64,
+    /// Largest speed: above it no further acceleration is applied, m/s.
+    pub max_speed_mps: f64,
+}
+
+impl Limits {
+    /// The car's limits: its steering box and rate, speeds from 0 (no reverse) to the top speed.
+    pub fn of(params: &VehicleParams) -> Limits {
+        Limits {
+            max_steer_rad: params.max_steer_rad as f64,
+            max_steer_rate_radps: params.max_steer_rate_radps as f64,
+            min_speed_mps: 0.0,
+            max_speed_mps: params.max_speed_mps as f64,
+        }
+    }
+}
+
+/// CommonRoad's steering constraint: no steering further into a stop, the rate clipped.
+pub fn steering_constraint(steer: f64, rate: f64, lim: &Limits) -> f64 {
+    let (max, vmax) = (lim.max_steer_rad, lim.max_steer_rate_radps);
+    if (steer <= -max && rate <= 0.0) || (steer >= max && rate >= 0.0) {
+        0.0
+    } else {
+        rate.clamp(-vmax, vmax)
+    }
+}
+
+/// CommonRoad's acceleration constraint: none past the speed range, `|a| <= a_max`, and
+/// above `switch_speed_mps` the forward limit `a_max * v_switch / v` (limited power).
+pub fn acceleration_constraint(speed: f64, accel: f64, p: &SingleTrackParams, lim: &Limits) -> f64 {
+    let pos_limit = if speed > p.switch_speed_mps {
+        p.max_accel_mps2 * p.switch_speed_mps / speed
+    } else {
+        p.max_accel_mps2
+    };
+    if (speed <= lim.min_speed_mps && accel <= 0.0) || (speed >= lim.max_speed_mps && accel >= 0.0)
+    {
+        0.0
+    } else if accel <= -p.max_accel_mps2 {
+        -p.max_accel_mps2
+    } else if accel >= pos_limit {
+        pos_limit
+    } else {
+        accel
+    }
+}
+
+/// The slip angle of the kinematic model at the center of gravity: `atan(tan(delta) lr / L)`.
+pub fn kinematic_slip(steer: f64, p: &SingleTrackParams) -> f64 {
+    (steer.tan() * p.cg_to_rear_m / p.wheelbase_m()).atan()
+}
+
+/// The right-hand side of the model's differential equations at `s` under `u`.
+pub fn derivative(
+    s: &SingleTrackState,
+    u: Input,
+    p: &SingleTrackParams,
+    lim: &Limits,
+) -> SingleTrackState {
+    let sv = steering_constraint(s.steer, u.steer_rate_radps, lim);
+    let a = acceleration_constraint(s.speed, u.accel_mps2, p, lim);
+    let (lf, lr, v) = (p.cg_to_front_m, p.cg_to_rear_m, s.speed);
+    let l = lf + lr;
+    if v.abs() < p.kinematic_below_mps {
+        let tan_d = s.steer.tan();
+        let cos_d = s.steer.cos();
+        let beta_k = (tan_d * lr / l).atan();
+        let (sin_h, cos_h) = (s.yaw + beta_k).sin_cos();
+        let q = tan_d * lr / l;
+        let d_beta = lr * sv / (l * cos_d * cos_d * (1.0 + q * q));
+        let (sin_b, cos_b) = s.slip.sin_cos();
+        let dd_psi =
+            (a * cos_b * tan_d - v * sin_b * d_beta * tan_d + v * cos_b * sv / (cos_d * cos_d)) / l;
+        return SingleTrackState {
+            x: v * cos_h,
+            y: v * sin_h,
+            steer: sv,
+            speed: a,
+            yaw: v * beta_k.cos() * tan_d / l,
+            yaw_rate: dd_psi,
+            slip: d_beta,
+        };
+    }
+    let g = GRAVITY_MPS2;
+    let (mu, m, h, i_z) = (p.friction, p.mass_kg, p.cg_height_m, p.yaw_inertia_kgm2);
+    let (csf, csr) = (
+        p.cornering_stiffness_front_per_rad,
+        p.cornering_stiffness_rear_per_rad,
+    );
+    // Per unit mass, times the wheelbase: the front and rear axle loads.
+    let glr = g * lr - a * h;
+    let glf = g * lf + a * h;
+    let front = csf * glr;
+    let rear = csr * glf;
+    let (r, beta, delta) = (s.yaw_rate, s.slip, s.steer);
+    let (sin_h, cos_h) = (s.yaw + beta).sin_cos();
+    let k_yaw = mu * m / (i_z * l);
+    let dd_psi = k_yaw
+        * (lf * front * delta + (lr * rear - lf * front) * beta
+            - (lf * lf * front + lr * lr * rear) * r / v);
+    let d_beta = mu / (v * l)
+        * (front * delta - (rear + front) * beta + (rear * lr - front * lf) * r / v)
+        - r;
+    SingleTrackState {
+        x: v * cos_h,
+        y: v * sin_h,
+        steer: sv,
+        speed: a,
+        yaw: r,
+        yaw_rate: dd_psi,
+        slip: d_beta,
+    }
+}
+
+fn axpy(s: &SingleTrackState, k: f64, d: &SingleTrackState) -> SingleTrackState {
+    SingleTrackState {
+        x: s.x + k * d.x,
+        y: s.y + k * d.y,
+        steer: s.steer + k * d.steer,
+        speed: s.speed + k * d.speed,
+        yaw: s.yaw + k * d.yaw,
+        yaw_rate: s.yaw_rate + k * d.yaw_rate,
+        slip: s.slip + k * d.slip,
+    }
+}
+
+/// One classic Runge-Kutta (RK4) step of `dt_s` seconds from `s` with `u` held.
+pub fn rk4_step(
+    s: &SingleTrackState,
+    u: Input,
+    p: &SingleTrackParams,
+    lim: &Limits,
+    dt_s: f64,
+) -> SingleTrackState {
+    let k1 = derivative(s, u, p, lim);
+    let k2 = derivative(&axpy(s, 0.5 * dt_s, &k1), u, p, lim);
+    let k3 = derivative(&axpy(s, 0.5 * dt_s, &k2), u, p, lim);
+    let k4 = derivative(&axpy(s, dt_s, &k3), u, p, lim);
+    let w = dt_s / 6.0;
+    let mix = |a: f64, b: f64, c: f64, d: f64| w * (a + 2.0 * b + 2.0 * c + d);
+    SingleTrackState {
+        x: s.x + mix(k1.x, k2.x, k3.x, k4.x),
+        y: s.y + mix(k1.y, k2.y, k3.y, k4.y),
+        steer: s.steer + mix(k1.steer, k2.steer, k3.steer, k4.steer),
+        speed: s.speed + mix(k1.speed, k2.speed, k3.speed, k4.speed),
+        yaw: s.yaw + mix(k1.yaw, k2.yaw, k3.yaw, k4.yaw),
+        yaw_rate: s.yaw_rate + mix(k1.yaw_rate, k2.yaw_rate, k3.yaw_rate, k4.yaw_rate),
+        slip: s.slip + mix(k1.slip, k2.slip, k3.slip, k4.slip),
+    }
+}
+
+/// The input the car's servos give for `control` (already clipped) over a step of `dt_s`:
+/// the kinematic car's laws as rates. Steering moves toward its target angle at most at
+/// `max_steer_rate_radps`, landing on it when it is within reach; the acceleration is the
+/// speed servo's `(target - v) / speed_time_constant_s`, clipped to
+/// `[-max_decel_mps2, max_accel_mps2]`, minus the drag, and never overshoots the target
+/// speed within the step.
+pub fn servo_input(car: &CarState, control: Control, params: &VehicleParams, dt_s: f64) -> Input {
+    let steer_target = control.steer as f64 * params.max_steer_rad as f64;
+    let max_rate = params.max_steer_rate_radps as f64;
+    let steer_rate = ((steer_target - car.steer) / dt_s).clamp(-max_rate, max_rate);
+    let v = car.speed;
+    let v_target = control.motor as f64 * params.max_speed_mps as f64;
+    let mut accel = ((v_target - v) / params.speed_time_constant_s as f64).clamp(
+        -(params.max_decel_mps2 as f64),
+        params.max_accel_mps2 as f64,
+    ) - params.drag_per_m as f64 * v * v.abs();
+    if (v - v_target) * (v + accel * dt_s - v_target) < 0.0 {
+        accel = (v_target - v) / dt_s;
+    }
+    Input {
+        steer_rate_radps: steer_rate,
+        accel_mps2: accel,
+    }
+}
+
+/// The car's single-track state (its rear-axle pose moved `lr` ahead to the center of gravity).
+pub fn state_of(car: &CarState, p: &SingleTrackParams) -> SingleTrackState {
+    let (sin_y, cos_y) = car.yaw.sin_cos();
+    SingleTrackState {
+        x: car.x + p.cg_to_rear_m * cos_y,
+        y: car.y + p.cg_to_rear_m * sin_y,
+        steer: car.steer,
+        speed: car.speed,
+        yaw: car.yaw,
+        yaw_rate: car.yaw_rate,
+        slip: car.slip,
+    }
+}
+
+/// The car state of a single-track state (rear-axle reference, yaw wrapped to `(-pi, pi]`).
+pub fn car_of(s: &SingleTrackState, p: &SingleTrackParams) -> CarState {
+    let (sin_y, cos_y) = s.yaw.sin_cos();
+    CarState {
+        x: s.x - p.cg_to_rear_m * cos_y,
+        y: s.y - p.cg_to_rear_m * sin_y,
+        yaw: wrap_angle(s.yaw),
+        speed: s.speed,
+        steer: s.steer,
+        yaw_rate: s.yaw_rate,
+        slip: s.slip,
+    }
+}
+
+/// Advances `car` one physics step of `dt_s` seconds under `control` (already clipped).
+pub fn step(
+    car: &mut CarState,
+    control: Control,
+    params: &VehicleParams,
+    st: &SingleTrackParams,
+    dt_s: f64,
+) {
+    let u = servo_input(car, control, params, dt_s);
+    let next = rk4_step(&state_of(car, st), u, st, &Limits::of(params), dt_s);
+    *car = car_of(&next, st);
+}
