@@ -1,4 +1,5 @@
-//! Whole-simulator benchmarks: one physics step, and batch steps for N = 1, 64, 1024.
+//! Whole-simulator benchmarks: one physics step of each vehicle model, and batch steps for
+//! N = 1, 64, 1024.
 //!
 //! Throughput (env-steps/s) = N / (time per batch step); criterion reports elements/s.
 
@@ -7,9 +8,9 @@ use std::sync::Arc;
 use common::{batch_config, Buffers, BATCH_CONFIGS};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use racesim::batch::{AutoReset, Batch};
-use racesim::config::{VehicleParams, DT_S};
+use racesim::config::{SingleTrackParams, VehicleParams, DT_S};
 use racesim::track::Track;
-use racesim::vehicle::{CarState, Control};
+use racesim::vehicle::{CarState, Control, VehicleModel};
 
 mod common;
 
@@ -23,6 +24,15 @@ fn physics_step(c: &mut Criterion) {
     c.bench_function("physics_step", |b| {
         b.iter(|| {
             car.step(std::hint::black_box(u), &p, DT_S);
+            std::hint::black_box(&car);
+        })
+    });
+    // The single-track model on the same command (a steady turn at 3.5 m/s, tire branch).
+    let model = VehicleModel::SingleTrack(SingleTrackParams::default());
+    let mut car = CarState::at(0.0, 0.0, 0.0);
+    c.bench_function("physics_step_single_track", |b| {
+        b.iter(|| {
+            car.advance(&model, std::hint::black_box(u), &p, DT_S);
             std::hint::black_box(&car);
         })
     });
