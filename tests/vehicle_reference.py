@@ -64,7 +64,7 @@ F1TENTH = {
     "cg_height_m": 0.074,
     "mass_kg": 3.74,
     "yaw_inertia_kgm2": 0.04712,
-    "max_accel_mps2": 9.51,
+    "accel_limit_mps2": 9.51,
     "switch_speed_mps": 7.319,
     "kinematic_below_mps": REFERENCE_SWITCH_MPS,
     "max_steer_rad": MAX_STEER_RAD,
@@ -128,7 +128,7 @@ def reference_parameters(scenario: Scenario):  # -> vehiclemodels VehicleParamet
     p.longitudinal.v_min = F1TENTH["min_speed_mps"]
     p.longitudinal.v_max = F1TENTH["max_speed_mps"]
     p.longitudinal.v_switch = F1TENTH["switch_speed_mps"]
-    p.longitudinal.a_max = F1TENTH["max_accel_mps2"]
+    p.longitudinal.a_max = F1TENTH["accel_limit_mps2"]
     return p
 
 

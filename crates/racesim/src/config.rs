@@ -166,7 +166,7 @@ pub struct SingleTrackParams {
     pub yaw_inertia_kgm2: f64,
     /// Largest longitudinal acceleration the drivetrain and brakes give, `a_max`, m/s^2
     /// (CommonRoad's acceleration constraint, applied after the speed servo).
-    pub max_accel_mps2: f64,
+    pub accel_limit_mps2: f64,
     /// Speed above which the forward acceleration limit falls as `a_max * v_switch / v`
     /// (CommonRoad's `v_switch`: no more wheel spin), m/s.
     pub switch_speed_mps: f64,
@@ -188,7 +188,7 @@ impl Default for SingleTrackParams {
             cg_height_m: 0.074,
             mass_kg: 3.74,
             yaw_inertia_kgm2: 0.04712,
-            max_accel_mps2: 9.51,
+            accel_limit_mps2: 9.51,
             switch_speed_mps: 7.319,
             kinematic_below_mps: 0.5,
         }
@@ -196,13 +196,67 @@ impl Default for SingleTrackParams {
 }
 
 impl SingleTrackParams {
+    /// The parameters [`SingleTrackParams::set`] takes (the field names).
+    pub const OPTIONS: &'static [&'static str] = &[
+        "friction",
+        "cornering_stiffness_front_per_rad",
+        "cornering_stiffness_rear_per_rad",
+        "cg_to_front_m",
+        "cg_to_rear_m",
+        "cg_height_m",
+        "mass_kg",
+        "yaw_inertia_kgm2",
+        "accel_limit_mps2",
+        "switch_speed_mps",
+        "kinematic_below_mps",
+    ];
+
+    fn slot(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "friction" => &mut self.friction,
+            "cornering_stiffness_front_per_rad" => &mut self.cornering_stiffness_front_per_rad,
+            "cornering_stiffness_rear_per_rad" => &mut self.cornering_stiffness_rear_per_rad,
+            "cg_to_front_m" => &mut self.cg_to_front_m,
+            "cg_to_rear_m" => &mut self.cg_to_rear_m,
+            "cg_height_m" => &mut self.cg_height_m,
+            "mass_kg" => &mut self.mass_kg,
+            "yaw_inertia_kgm2" => &mut self.yaw_inertia_kgm2,
+            "accel_limit_mps2" => &mut self.accel_limit_mps2,
+            "switch_speed_mps" => &mut self.switch_speed_mps,
+            "kinematic_below_mps" => &mut self.kinematic_below_mps,
+            _ => return None,
+        })
+    }
+
+    /// Sets parameter `name` (one of [`SingleTrackParams::OPTIONS`]) to `value` (ranges are
+    /// checked by [`SingleTrackParams::validate`]).
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
+        let slot = self.slot(name).ok_or_else(|| {
+            SimError::Config(format!(
+                "unknown single_track parameter {name:?}; allowed: {}",
+                Self::OPTIONS.join(", ")
+            ))
+        })?;
+        *slot = value;
+        Ok(())
+    }
+
+    /// Every parameter as (name, value), in the order of [`SingleTrackParams::OPTIONS`].
+    pub fn values(&self) -> Vec<(&'static str, f64)> {
+        let mut p = self.clone();
+        Self::OPTIONS
+            .iter()
+            .map(|&n| (n, *p.slot(n).expect("every option has a slot")))
+            .collect()
+    }
+
     /// The model's wheelbase `lf + lr`, meters.
     pub fn wheelbase_m(&self) -> f64 {
         self.cg_to_front_m + self.cg_to_rear_m
     }
 
     /// Checks every value: all positive and finite except `cg_height_m` (>= 0), and the
-    /// center of gravity low enough that neither axle lifts at `max_accel_mps2`
+    /// center of gravity low enough that neither axle lifts at `accel_limit_mps2`
     /// (`g * lr > a_max * h` and `g * lf > a_max * h`).
     pub fn validate(&self) -> Result<(), SimError> {
         for (name, x) in [
@@ -219,7 +273,7 @@ impl SingleTrackParams {
             ("cg_to_rear_m", self.cg_to_rear_m),
             ("mass_kg", self.mass_kg),
             ("yaw_inertia_kgm2", self.yaw_inertia_kgm2),
-            ("max_accel_mps2", self.max_accel_mps2),
+            ("accel_limit_mps2", self.accel_limit_mps2),
             ("switch_speed_mps", self.switch_speed_mps),
             ("kinematic_below_mps", self.kinematic_below_mps),
         ] {
@@ -235,13 +289,13 @@ impl SingleTrackParams {
                 "single_track cg_height_m must be >= 0 and finite, got {h}"
             )));
         }
-        let shift = self.max_accel_mps2 * h;
+        let shift = self.accel_limit_mps2 * h;
         for (axle, arm) in [("front", self.cg_to_rear_m), ("rear", self.cg_to_front_m)] {
             if GRAVITY_MPS2 * arm <= shift {
                 return Err(SimError::Config(format!(
-                    "single_track cg_height_m {h} lifts the {axle} axle at max_accel_mps2 {}: \
-                     needs g * {} > max_accel_mps2 * cg_height_m",
-                    self.max_accel_mps2,
+                    "single_track cg_height_m {h} lifts the {axle} axle at accel_limit_mps2 {}: \
+                     needs g * {} > accel_limit_mps2 * cg_height_m",
+                    self.accel_limit_mps2,
                     if axle == "front" {
                         "cg_to_rear_m"
                     } else {
@@ -281,6 +335,53 @@ pub struct SimToRealConfig {
 impl SimToRealConfig {
     /// Largest actuator delay, physics steps (10 s at 100 Hz).
     pub const MAX_DELAY_STEPS: u32 = 1000;
+
+    /// The options [`SimToRealConfig::set`] takes (the field names).
+    pub const OPTIONS: &'static [&'static str] = &[
+        "actuator_delay_steps",
+        "lidar_noise_std_m",
+        "lidar_dropout_prob",
+        "camera_noise_std",
+        "camera_gain_spread",
+    ];
+
+    /// Sets option `name` (one of [`SimToRealConfig::OPTIONS`]) to `value`;
+    /// `actuator_delay_steps` must be a whole number (ranges are checked by
+    /// [`SimToRealConfig::validate`]).
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
+        match name {
+            "actuator_delay_steps" => {
+                if !(value.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&value)) {
+                    return Err(SimError::Config(format!(
+                        "actuator_delay_steps must be a whole number >= 0, got {value}"
+                    )));
+                }
+                self.actuator_delay_steps = value as u32;
+            }
+            "lidar_noise_std_m" => self.lidar_noise_std_m = value as f32,
+            "lidar_dropout_prob" => self.lidar_dropout_prob = value as f32,
+            "camera_noise_std" => self.camera_noise_std = value as f32,
+            "camera_gain_spread" => self.camera_gain_spread = value as f32,
+            _ => {
+                return Err(SimError::Config(format!(
+                    "unknown sim-to-real option {name:?}; allowed: {}",
+                    Self::OPTIONS.join(", ")
+                )))
+            }
+        }
+        Ok(())
+    }
+
+    /// Every option as (name, value), in the order of [`SimToRealConfig::OPTIONS`].
+    pub fn values(&self) -> [(&'static str, f64); 5] {
+        [
+            ("actuator_delay_steps", self.actuator_delay_steps as f64),
+            ("lidar_noise_std_m", self.lidar_noise_std_m as f64),
+            ("lidar_dropout_prob", self.lidar_dropout_prob as f64),
+            ("camera_noise_std", self.camera_noise_std as f64),
+            ("camera_gain_spread", self.camera_gain_spread as f64),
+        ]
+    }
 
     /// Checks every value: delay at most [`Self::MAX_DELAY_STEPS`], standard deviations
     /// finite and >= 0, the dropout probability in `[0, 1]`, the gain spread in `[0, 1]`.

@@ -78,7 +78,7 @@ fn single_track_matches_commonroad_reference_trajectories() {
             cg_height_m: f("cg_height_m"),
             mass_kg: f("mass_kg"),
             yaw_inertia_kgm2: f("yaw_inertia_kgm2"),
-            max_accel_mps2: f("max_accel_mps2"),
+            accel_limit_mps2: f("accel_limit_mps2"),
             switch_speed_mps: f("switch_speed_mps"),
             kinematic_below_mps: f("kinematic_below_mps"),
         };
@@ -430,6 +430,29 @@ fn single_track_parameters_are_validated_by_name() {
         assert!(msg.contains(name), "{name}: {msg}");
     }
     SingleTrackParams::default().validate().unwrap();
+    // Named overrides: every name round-trips, an unknown one lists the allowed.
+    let mut p = SingleTrackParams::default();
+    for (k, (name, value)) in SingleTrackParams::default()
+        .values()
+        .into_iter()
+        .enumerate()
+    {
+        p.set(name, value + k as f64).unwrap();
+        assert_eq!(p.values()[k], (name, value + k as f64));
+    }
+    let msg = p.set("mu", 1.0).unwrap_err().to_string();
+    assert!(msg.contains("\"mu\"") && msg.contains("friction"), "{msg}");
+    let mut s = SimToRealConfig::default();
+    for (k, (name, _)) in SimToRealConfig::default().values().into_iter().enumerate() {
+        s.set(name, 1.0).unwrap();
+        assert_eq!(s.values()[k], (name, 1.0));
+    }
+    assert!(s.set("actuator_delay_steps", 2.5).is_err());
+    assert!(s
+        .set("lidar_noise", 0.1)
+        .unwrap_err()
+        .to_string()
+        .contains("lidar_noise_std_m"));
     let msg = VehicleModel::from_name("dynamic").unwrap_err().to_string();
     assert!(
         msg.contains("\"dynamic\"") && msg.contains("single_track"),

@@ -59,14 +59,7 @@ impl VehicleModel {
 
     /// Parses `kinematic` or `single_track` (with default parameters; `-` for `_` allowed).
     pub fn from_name(name: &str) -> Result<VehicleModel, SimError> {
-        match name.replace('-', "_").as_str() {
-            "kinematic" => Ok(VehicleModel::Kinematic),
-            "single_track" => Ok(VehicleModel::SingleTrack(SingleTrackParams::default())),
-            _ => Err(SimError::Config(format!(
-                "unknown vehicle_model {name:?}; allowed: {}",
-                Self::NAMES.join(", ")
-            ))),
-        }
+        name.parse()
     }
 
     /// This model's name (one of [`VehicleModel::NAMES`]).
@@ -101,6 +94,22 @@ impl Control {
         Control {
             motor: self.motor.clamp(params.min_motor, 1.0),
             steer: self.steer.clamp(-1.0, 1.0),
+        }
+    }
+}
+
+impl std::str::FromStr for VehicleModel {
+    type Err = SimError;
+
+    /// `kinematic` or `single_track` (with default parameters; `-` for `_` allowed).
+    fn from_str(name: &str) -> Result<Self, SimError> {
+        match name.replace('-', "_").as_str() {
+            "kinematic" => Ok(VehicleModel::Kinematic),
+            "single_track" => Ok(VehicleModel::SingleTrack(SingleTrackParams::default())),
+            _ => Err(SimError::Config(format!(
+                "unknown vehicle_model {name:?}; allowed: {}",
+                Self::NAMES.join(", ")
+            ))),
         }
     }
 }

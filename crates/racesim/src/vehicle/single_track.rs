@@ -105,15 +105,15 @@ pub fn steering_constraint(steer: f64, rate: f64, lim: &Limits) -> f64 {
 /// above `switch_speed_mps` the forward limit `a_max * v_switch / v` (limited power).
 pub fn acceleration_constraint(speed: f64, accel: f64, p: &SingleTrackParams, lim: &Limits) -> f64 {
     let pos_limit = if speed > p.switch_speed_mps {
-        p.max_accel_mps2 * p.switch_speed_mps / speed
+        p.accel_limit_mps2 * p.switch_speed_mps / speed
     } else {
-        p.max_accel_mps2
+        p.accel_limit_mps2
     };
     if (speed <= lim.min_speed_mps && accel <= 0.0) || (speed >= lim.max_speed_mps && accel >= 0.0)
     {
         0.0
-    } else if accel <= -p.max_accel_mps2 {
-        -p.max_accel_mps2
+    } else if accel <= -p.accel_limit_mps2 {
+        -p.accel_limit_mps2
     } else if accel >= pos_limit {
         pos_limit
     } else {
@@ -140,9 +140,9 @@ pub fn derivative(
     if v.abs() < p.kinematic_below_mps {
         let tan_d = s.steer.tan();
         let cos_d = s.steer.cos();
-        let beta_k = (tan_d * lr / l).atan();
-        let (sin_h, cos_h) = (s.yaw + beta_k).sin_cos();
         let q = tan_d * lr / l;
+        let beta_k = q.atan(); // kinematic_slip(delta)
+        let (sin_h, cos_h) = (s.yaw + beta_k).sin_cos();
         let d_beta = lr * sv / (l * cos_d * cos_d * (1.0 + q * q));
         let (sin_b, cos_b) = s.slip.sin_cos();
         let dd_psi =
