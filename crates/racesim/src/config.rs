@@ -308,7 +308,8 @@ impl SingleTrackParams {
     }
 }
 
-/// Sim-to-real perturbations of the ego car, all off by default.
+/// Sim-to-real perturbations of the ego car, all off by default (the LiDAR's range noise is
+/// [`LidarConfig::noise_std_m`], beside these).
 ///
 /// Every random draw comes from the environment's own noise stream
 /// ([`crate::noise::noise_rng`]), separate from the scenario's, so turning noise on changes no
@@ -319,9 +320,6 @@ pub struct SimToRealConfig {
     /// once); until then the car holds the command given before (at a reset: motor at its
     /// minimum, steering straight).
     pub actuator_delay_steps: u32,
-    /// Standard deviation of additive Gaussian LiDAR range noise, meters (0 = exact;
-    /// f1tenth_gym uses 0.01). Noisy ranges are clipped to `[0, max_range_m]`.
-    pub lidar_noise_std_m: f32,
     /// Probability that a LiDAR ray drops out and reports the maximum range, per ray and scan.
     pub lidar_dropout_prob: f32,
     /// Standard deviation of additive Gaussian noise per camera pixel and channel, in 0-255
@@ -339,7 +337,6 @@ impl SimToRealConfig {
     /// The options [`SimToRealConfig::set`] takes (the field names).
     pub const OPTIONS: &'static [&'static str] = &[
         "actuator_delay_steps",
-        "lidar_noise_std_m",
         "lidar_dropout_prob",
         "camera_noise_std",
         "camera_gain_spread",
@@ -358,7 +355,6 @@ impl SimToRealConfig {
                 }
                 self.actuator_delay_steps = value as u32;
             }
-            "lidar_noise_std_m" => self.lidar_noise_std_m = value as f32,
             "lidar_dropout_prob" => self.lidar_dropout_prob = value as f32,
             "camera_noise_std" => self.camera_noise_std = value as f32,
             "camera_gain_spread" => self.camera_gain_spread = value as f32,
@@ -373,18 +369,17 @@ impl SimToRealConfig {
     }
 
     /// Every option as (name, value), in the order of [`SimToRealConfig::OPTIONS`].
-    pub fn values(&self) -> [(&'static str, f64); 5] {
+    pub fn values(&self) -> [(&'static str, f64); 4] {
         [
             ("actuator_delay_steps", self.actuator_delay_steps as f64),
-            ("lidar_noise_std_m", self.lidar_noise_std_m as f64),
             ("lidar_dropout_prob", self.lidar_dropout_prob as f64),
             ("camera_noise_std", self.camera_noise_std as f64),
             ("camera_gain_spread", self.camera_gain_spread as f64),
         ]
     }
 
-    /// Checks every value: delay at most [`Self::MAX_DELAY_STEPS`], standard deviations
-    /// finite and >= 0, the dropout probability in `[0, 1]`, the gain spread in `[0, 1]`.
+    /// Checks every value: delay at most [`Self::MAX_DELAY_STEPS`], the camera's standard
+    /// deviation finite and >= 0, the dropout probability in `[0, 1]`, the gain spread in `[0, 1]`.
     pub fn validate(&self) -> Result<(), SimError> {
         if self.actuator_delay_steps > Self::MAX_DELAY_STEPS {
             return Err(SimError::Config(format!(
@@ -393,15 +388,11 @@ impl SimToRealConfig {
                 self.actuator_delay_steps
             )));
         }
-        for (name, x) in [
-            ("lidar_noise_std_m", self.lidar_noise_std_m),
-            ("camera_noise_std", self.camera_noise_std),
-        ] {
-            if !(x.is_finite() && x >= 0.0) {
-                return Err(SimError::Config(format!(
-                    "{name} must be >= 0 and finite, got {x}"
-                )));
-            }
+        let x = self.camera_noise_std;
+        if !(x.is_finite() && x >= 0.0) {
+            return Err(SimError::Config(format!(
+                "camera_noise_std must be >= 0 and finite, got {x}"
+            )));
         }
         for (name, x) in [
             ("lidar_dropout_prob", self.lidar_dropout_prob),
@@ -430,7 +421,9 @@ pub struct LidarConfig {
     pub max_range_m: f32,
     /// Mount point ahead of the rear axle along the heading, meters (front of the car).
     pub mount_offset_m: f32,
-    /// Standard deviation of additive Gaussian range noise, meters (0 = exact).
+    /// Standard deviation of additive Gaussian range noise, meters (0 = exact; f1tenth_gym
+    /// uses 0.01). Drawn from the environment's noise stream ([`crate::noise`]); noisy ranges
+    /// are clipped to `[0, max_range_m]`.
     pub noise_std_m: f32,
 }
 

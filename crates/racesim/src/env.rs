@@ -8,20 +8,23 @@ use std::sync::Arc;
 
 use crate::camera::Camera;
 use crate::config::{
-    CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, VehicleParams, DT_S,
+    CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, SimToRealConfig,
+    VehicleParams, DT_S,
 };
 use crate::contact::ContactSlot;
 use crate::drivers::{Driver, DriverInput};
 use crate::error::SimError;
 use crate::geometry::Obb;
 use crate::lidar::Lidar;
+use crate::noise::{noise_rng, CameraNoise, LidarNoise};
 use crate::occupancy::OccupancyMap;
 use crate::progress::ProgressTracker;
 use crate::render::{render_topdown, CarView, LidarView, Overlay};
 use crate::rng::Rng;
 use crate::scenario::{place, ScenarioConfig, ScenarioKind};
 use crate::track::Track;
-use crate::vehicle::{CarState, Control};
+use crate::vehicle::delay::ActuatorDelay;
+use crate::vehicle::{CarState, Control, VehicleModel};
 
 mod step;
 
@@ -65,8 +68,12 @@ pub const STATE_FIELDS: [&str; STATE_DIM] = [
 /// ([`EnvConfig::from_options`]); both are defined in [`crate::spec`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnvConfig {
-    /// Car model (all cars share it).
+    /// Car geometry, limits and servos (all cars share them).
     pub vehicle: VehicleParams,
+    /// Which model moves the cars (all cars share it): kinematic by default.
+    pub vehicle_model: VehicleModel,
+    /// The ego's sim-to-real perturbations (actuator delay, LiDAR dropout, camera noise).
+    pub sim_to_real: SimToRealConfig,
     /// LiDAR geometry.
     pub lidar: LidarConfig,
     /// Camera.
@@ -94,6 +101,8 @@ impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
             vehicle: VehicleParams::default(),
+            vehicle_model: VehicleModel::default(),
+            sim_to_real: SimToRealConfig::default(),
             lidar: LidarConfig::default(),
             camera: CameraConfig::default(),
             occupancy: OccupancyConfig::default(),
@@ -162,6 +171,8 @@ impl EnvConfig {
                 v.min_motor
             )));
         }
+        self.vehicle_model.validate()?;
+        self.sim_to_real.validate()?;
         let r = &self.reward;
         for (name, x) in [
             ("progress_scale", r.progress_scale),
@@ -336,6 +347,12 @@ pub struct Env {
     progress: Vec<ProgressTracker>,
     obstacles: Vec<Obb>,
     rng: Rng,
+    /// The sensor noise's own stream ([`noise_rng`]).
+    noise_rng: Rng,
+    /// The ego's commands on their way to the actuators.
+    ego_delay: ActuatorDelay,
+    /// This episode's camera brightness gain.
+    camera_gain: f32,
     physics_steps: u32,
     agent_steps: u32,
     prev_steer: f32,
@@ -366,6 +383,12 @@ impl Env {
             progress: Vec::new(),
             obstacles: Vec::new(),
             rng: Rng::new(seed, index),
+            noise_rng: noise_rng(seed, index),
+            ego_delay: ActuatorDelay::new(
+                world.cfg.sim_to_real.actuator_delay_steps,
+                &world.cfg.vehicle,
+            ),
+            camera_gain: 1.0,
             physics_steps: 0,
             agent_steps: 0,
             prev_steer: 0.0,
@@ -381,9 +404,10 @@ impl Env {
         Ok(env)
     }
 
-    /// Restarts this environment's random stream.
+    /// Restarts this environment's random streams (the scenario's and the noise's).
     pub fn reseed(&mut self, seed: u64, index: u64) {
         self.rng = Rng::new(seed, index);
+        self.noise_rng = noise_rng(seed, index);
     }
 
     /// Starts a new episode; `poses` places every car (ego first) instead of the scenario's start.
@@ -441,6 +465,8 @@ impl Env {
             d.reset();
         }
         self.driver_controls = vec![Control::default(); self.drivers.len()];
+        self.ego_delay.reset(&cfg.vehicle);
+        self.camera_gain = CameraNoise::new(&cfg.sim_to_real).episode_gain(&mut self.noise_rng);
         self.physics_steps = 0;
         self.agent_steps = 0;
         self.prev_steer = 0.0;
@@ -554,12 +580,17 @@ impl Env {
             if let Some(lidar) = &world.lidar {
                 let origin = ego.point_ahead(lidar.config().mount_offset_m);
                 lidar.scan(origin, yaw, &self.scratch_bodies, slot.lidar);
-                lidar.add_noise(slot.lidar, &mut self.rng);
+                LidarNoise::new(&world.cfg.lidar, &world.cfg.sim_to_real)
+                    .apply(slot.lidar, &mut self.noise_rng);
             }
         }
         if !slot.camera.is_empty() {
             if let Some(cam) = &world.camera {
                 cam.render(ego.position(), yaw, &self.scratch_colored, slot.camera);
+                let noise = CameraNoise::new(&world.cfg.sim_to_real);
+                if !noise.is_off() {
+                    noise.apply(slot.camera, self.camera_gain, &mut self.noise_rng);
+                }
             }
         }
         if !slot.occupancy.is_empty() {
@@ -568,7 +599,10 @@ impl Env {
             }
         }
         if slot.state.len() == STATE_DIM {
-            let yaw_rate = ego.speed * ego.steer.tan() / vehicle.wheelbase_m as f64;
+            let yaw_rate = match world.cfg.vehicle_model {
+                VehicleModel::Kinematic => ego.speed * ego.steer.tan() / vehicle.wheelbase_m as f64,
+                VehicleModel::SingleTrack(_) => ego.yaw_rate,
+            };
             let values = [
                 ego.x,
                 ego.y,

@@ -8,9 +8,10 @@
 //!
 //! The draws come from a stream of their own per environment ([`noise_rng`]), so noise never
 //! changes where the scenario places the cars, and a batch gives the same readings whatever
-//! its thread count. The configuration is [`SimToRealConfig`].
+//! its thread count. The configuration is [`LidarConfig::noise_std_m`] and
+//! [`SimToRealConfig`].
 
-use crate::config::SimToRealConfig;
+use crate::config::{LidarConfig, SimToRealConfig};
 use crate::rng::Rng;
 
 /// Mixed into the master seed for the noise streams (ASCII "noise"), so they differ from the
@@ -43,12 +44,12 @@ pub struct LidarNoise {
 }
 
 impl LidarNoise {
-    /// The LiDAR noise `cfg` configures for a scanner of range `max_range_m`.
-    pub fn new(cfg: &SimToRealConfig, max_range_m: f32) -> Self {
+    /// The noise of the LiDAR `lidar` with the dropout of `cfg`.
+    pub fn new(lidar: &LidarConfig, cfg: &SimToRealConfig) -> Self {
         LidarNoise {
-            std_m: cfg.lidar_noise_std_m,
+            std_m: lidar.noise_std_m,
             dropout_prob: cfg.lidar_dropout_prob,
-            max_range_m,
+            max_range_m: lidar.max_range_m,
         }
     }
 

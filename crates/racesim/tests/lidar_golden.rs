@@ -652,39 +652,3 @@ fn invalid_configs_are_rejected_with_the_value() {
     };
     assert!(Lidar::new(&track, full).is_ok());
 }
-
-#[test]
-fn noise_is_seeded_gaussian_and_clipped() {
-    let track = box_track(100.0);
-    let cfg = LidarConfig {
-        noise_std_m: 0.05,
-        max_range_m: 10.0,
-        ..LidarConfig::default()
-    };
-    let lidar = Lidar::new(&track, cfg).unwrap();
-    let exact = Lidar::new(&track, LidarConfig::default()).unwrap();
-    let mut clean = vec![3.0f32; 1080];
-    exact.add_noise(&mut clean, &mut Rng::new(1, 0));
-    assert!(
-        clean.iter().all(|&r| r == 3.0),
-        "zero noise must be a no-op"
-    );
-
-    let n = 200_000;
-    let mut v = vec![5.0f32; n];
-    lidar.add_noise(&mut v, &mut Rng::new(1, 0));
-    let mean = v.iter().map(|&x| x as f64).sum::<f64>() / n as f64;
-    let var = v.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / n as f64;
-    assert!((mean - 5.0).abs() < 1e-3, "mean {mean}");
-    assert!((var.sqrt() - 0.05).abs() < 1e-3, "std {}", var.sqrt());
-    let mut again = vec![5.0f32; n];
-    lidar.add_noise(&mut again, &mut Rng::new(1, 0));
-    assert_eq!(v, again, "same seed, same noise");
-
-    let mut edges = vec![0.0f32, 10.0, 0.01, 9.99];
-    let mut rng = Rng::new(2, 0);
-    for _ in 0..1000 {
-        lidar.add_noise(&mut edges, &mut rng);
-        assert!(edges.iter().all(|&r| (0.0..=10.0).contains(&r)));
-    }
-}

@@ -11,8 +11,9 @@ use crate::reward::step_reward;
 use crate::vehicle::{CarState, Control};
 
 impl Env {
-    /// Drivers: the controls of this physics step, the ego's `ego` first, then the
-    /// opponents', whose drivers decide at their own rate (every `driver_period_steps`).
+    /// Drivers: the controls of this physics step, the ego's first (its command `ego` given
+    /// now, applied after the actuator delay), then the opponents', whose drivers decide at
+    /// their own rate (every `driver_period_steps`).
     pub(super) fn drive(&mut self, world: &World, ego: Control) -> [Control; MAX_CARS] {
         let cfg = &world.cfg;
         if !self.drivers.is_empty() && self.physics_steps % cfg.driver_period_steps == 0 {
@@ -24,7 +25,7 @@ impl Env {
             self.drivers = drivers;
         }
         let mut controls = [Control::default(); MAX_CARS];
-        controls[0] = ego;
+        controls[0] = self.ego_delay.push(ego);
         controls[1..self.cars.len()].copy_from_slice(&self.driver_controls);
         controls
     }
@@ -47,7 +48,7 @@ impl Env {
         });
         for i in 0..n {
             if !(self.crashed[i] && cfg.collision == CollisionMode::Terminate) {
-                self.cars[i].step(controls[i], &cfg.vehicle, DT_S);
+                self.cars[i].advance(&cfg.vehicle_model, controls[i], &cfg.vehicle, DT_S);
             }
         }
         self.physics_steps += 1;
@@ -151,6 +152,8 @@ impl Env {
             for i in 0..n {
                 let stopped = CarState {
                     speed: 0.0,
+                    yaw_rate: 0.0,
+                    slip: 0.0,
                     ..before[i]
                 };
                 if self.cars[i] != stopped

@@ -43,7 +43,6 @@
 use crate::config::LidarConfig;
 use crate::error::SimError;
 use crate::geometry::{ray_segment, Obb, Segment};
-use crate::rng::Rng;
 use crate::track::Track;
 use cell_lists::CellLists;
 use culling::{classify_fine_cells, walls_cross};
@@ -382,19 +381,6 @@ impl Lidar {
         }
     }
 
-    /// Adds the configured Gaussian noise in place, clipped to `[0, max_range_m]`
-    /// (no-op when `noise_std_m == 0`).
-    pub fn add_noise(&self, out: &mut [f32], rng: &mut Rng) {
-        let std = self.cfg.noise_std_m as f64;
-        if std == 0.0 {
-            return;
-        }
-        let max_r = self.cfg.max_range_m;
-        for r in out {
-            *r = ((*r as f64 + std * rng.normal()) as f32).clamp(0.0, max_r);
-        }
-    }
-
     /// Whether a sensor at `origin` uses the back-face-culled list (diagnostics).
     pub fn culls_at(&self, origin: Vector) -> bool {
         self.opts.use_grid
@@ -421,6 +407,7 @@ impl Lidar {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::Rng;
 
     #[test]
     fn dispatched_scan_equals_portable_scan_bitwise() {
