@@ -90,6 +90,9 @@ class Config:
     track: str = _f("training", "training track (shipped name or track file)")
     eval_track: str = _f("", "evaluation track (empty: the training track)")
     scenario: str = _f("single", "single | obstacles | head_to_head")
+    vehicle_model: str = _f(
+        "kinematic", "vehicle model: kinematic (no tires) | single_track (tires, load transfer)"
+    )
     steps: int = _f(2_000_000, "total physics steps to collect (action repeat counted)", ge=1)
     minutes: float = _f(
         0.0,
@@ -245,6 +248,12 @@ class Config:
 
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario {self.scenario!r} is not one of {SCENARIOS}")
+        from racesim import VEHICLE_MODELS  # noqa: PLC0415
+
+        if self.vehicle_model not in VEHICLE_MODELS:
+            raise ValueError(
+                f"vehicle_model {self.vehicle_model!r} is not one of {tuple(VEHICLE_MODELS)}"
+            )
         if not self.track:
             raise ValueError("track must name a shipped track or a track file, got ''")
         if not self.logdir:

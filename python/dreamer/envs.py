@@ -23,6 +23,7 @@ def make_env(
     max_episode_steps: int = 2000,
     seed: int = 0,
     reward: dict[str, float] | None = None,
+    vehicle_model: str = "kinematic",
 ) -> VectorEnv:
     """racesim.RaceVectorEnv with top-down frames (rgb_array) for the evaluation videos;
     `reward` overrides terms of the scenario's reward (racesim.REWARD_TERMS)."""
@@ -42,4 +43,5 @@ def make_env(
         seed=seed,
         reward=reward or None,
         render_mode="rgb_array",
+        vehicle_model=vehicle_model,
     )

@@ -93,6 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-obstacles", type=int, default=None, help="obstacles scenario")
     p.add_argument("--lidar-noise", type=float, default=0.0, help="LiDAR range noise std, m")
     p.add_argument(
+        "--vehicle-model",
+        default="kinematic",
+        help="kinematic | single_track (racesim.VEHICLE_MODELS; checked by the simulator)",
+    )
+    p.add_argument(
         "--sensor-dropout",
         default=None,
         choices=("camera", "lidar"),
@@ -323,6 +328,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             opponent_gap_m=args.opponent_gap,
             num_obstacles=args.num_obstacles,
             lidar_noise_std_m=args.lidar_noise,
+            vehicle_model=args.vehicle_model,
             seed=args.seed,
         )
         results = evaluate(controllers, tracks, spec)

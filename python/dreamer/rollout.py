@@ -262,6 +262,8 @@ class EvalSpec:
     the lap length minus d puts it d meters behind; None: the scenario's, 3 m)."""
     num_obstacles: int | None = None
     lidar_noise_std_m: float = 0.0
+    vehicle_model: str = "kinematic"
+    """kinematic | single_track (racesim.VEHICLE_MODELS)."""
     seed: int = 0
 
 
@@ -298,6 +300,7 @@ def play(
             opponent_gap_m=spec.opponent_gap_m if heads else None,
             num_obstacles=spec.num_obstacles,
             lidar=lidar,
+            vehicle_model=spec.vehicle_model,
             render_mode="rgb_array" if frames else None,
         )
         try:

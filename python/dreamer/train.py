@@ -349,6 +349,7 @@ def open_run(cfg: Config) -> Run:
             cfg.max_episode_steps,
             cfg.seed,
             reward,
+            cfg.vehicle_model,
         )
         if cfg.eval_every > 0:
             run.eval_env = make_env(
@@ -360,6 +361,7 @@ def open_run(cfg: Config) -> Run:
                 cfg.eval_max_episode_steps,
                 cfg.seed + 10_000,
                 reward,
+                cfg.vehicle_model,
             )
         if cfg.select_every > 0:  # the training track and scenario, never eval_track
             run.select_env = make_env(
@@ -371,6 +373,7 @@ def open_run(cfg: Config) -> Run:
                 cfg.eval_max_episode_steps,
                 cfg.seed + SELECT_SEED_OFFSET,
                 reward,
+                cfg.vehicle_model,
             )
     except BaseException:
         for built in (run.env, run.eval_env, run.select_env):

@@ -7,7 +7,8 @@ obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
 
 The environment's contract is defined once, in the Rust crate, and read from here: the allowed
 names (SCENARIOS, SENSORS, DRIVERS and which sensors each needs in DRIVER_SENSORS, STARTS,
-COLLISION_MODES, AUTORESET_MODES, REWARD_TERMS, LIDAR_OPTIONS, COLORS, STATE_FIELDS), the
+COLLISION_MODES, AUTORESET_MODES, REWARD_TERMS, LIDAR_OPTIONS, COLORS, VEHICLE_MODELS,
+VEHICLE_PARAMS, SIM_TO_REAL_OPTIONS, STATE_FIELDS), the
 defaults (DEFAULTS) and scenario presets (PRESETS), the physics step DT_S, and the action box
 (ACTION_LOW, ACTION_HIGH) with its map onto and from [-1, 1] (unit_to_box, box_to_unit).
 """
@@ -33,6 +34,9 @@ from racesim._racesim import (
     SENSORS,
     STARTS,
     STATE_FIELDS,
+    VEHICLE_MODELS,
+    VEHICLE_PARAMS,
+    SIM_TO_REAL_OPTIONS,
     Batch,
     Track,
     box_to_unit,
@@ -46,6 +50,7 @@ __all__ = [
     "ACTION_HIGH",
     "ACTION_LOW",
     "AUTORESET_MODES",
+    "Batch",
     "COLLISION_MODES",
     "COLORS",
     "DEFAULTS",
@@ -55,14 +60,16 @@ __all__ = [
     "LIDAR_OPTIONS",
     "PRESETS",
     "REWARD_TERMS",
-    "SCENARIOS",
-    "SENSORS",
-    "STARTS",
-    "STATE_FIELDS",
-    "Batch",
     "RaceEnv",
     "RaceVectorEnv",
+    "SCENARIOS",
+    "SENSORS",
+    "SIM_TO_REAL_OPTIONS",
+    "STARTS",
+    "STATE_FIELDS",
     "Track",
+    "VEHICLE_MODELS",
+    "VEHICLE_PARAMS",
     "box_to_unit",
     "list_tracks",
     "unit_to_box",

@@ -17,6 +17,9 @@ AUTORESET_MODES: list[str]
 REWARD_TERMS: list[str]
 LIDAR_OPTIONS: list[str]
 COLORS: list[str]
+VEHICLE_MODELS: list[str]
+VEHICLE_PARAMS: list[str]
+SIM_TO_REAL_OPTIONS: list[str]
 STATE_FIELDS: list[str]
 DT_S: float
 """Physics step, seconds."""
@@ -94,6 +97,9 @@ class Batch:
         reward: dict[str, float] | None = None,
         lidar: dict[str, float] | None = None,
         colors: dict[str, Sequence[int]] | None = None,
+        vehicle_model: str | None = None,
+        vehicle_params: dict[str, float] | None = None,
+        sim_to_real: dict[str, float] | None = None,
         normalized_actions: bool = False,
     ) -> None: ...
     @property

@@ -49,7 +49,8 @@ class RaceVectorEnv(VectorEnv):
     Every option left `None` takes the simulator's default (`racesim.DEFAULTS`) or the
     scenario's preset (`racesim.PRESETS[scenario]`); both, the allowed names
     (`racesim.SCENARIOS`, `SENSORS`, `DRIVERS`, `STARTS`, `COLLISION_MODES`, `REWARD_TERMS`,
-    `LIDAR_OPTIONS`, `COLORS`) and every check of a value are defined once, in the Rust crate.
+    `LIDAR_OPTIONS`, `COLORS`, `VEHICLE_MODELS`, `VEHICLE_PARAMS`, `SIM_TO_REAL_OPTIONS`) and
+    every check of a value are defined once, in the Rust crate.
     `env.options` reads back what the environment runs with.
 
     Args:
@@ -82,6 +83,17 @@ class RaceVectorEnv(VectorEnv):
             in 0..255. The opponents wear the obstacles' red unless opponent_rgb is given (the
             paper's opponent is a dynamic obstacle; a camera agent trained among red obstacles
             never saw another color).
+        vehicle_model: "kinematic" (default: the kinematic bicycle, no tires) or
+            "single_track" (the CommonRoad single-track model: linear tires with load transfer,
+            F1TENTH parameters, RK4; same action interface).
+        vehicle_params: single-track parameters to override, by name (`racesim.VEHICLE_PARAMS`:
+            friction, cornering_stiffness_front_per_rad, cg_height_m, mass_kg, ...); only with
+            vehicle_model="single_track".
+        sim_to_real: the ego's sim-to-real options, by name, all off by default:
+            actuator_delay_steps (commands take effect this many physics steps later),
+            lidar_dropout_prob (a ray reports max range), camera_noise_std (per pixel, 0-255
+            units), camera_gain_spread (per-episode brightness gain in [1 - s, 1 + s]). The
+            LiDAR's Gaussian range noise is lidar={"noise_std_m": ...}.
         normalized_actions: expose the action space as Box([-1, -1], [1, 1]) (the symmetric
             space RL libraries and Gymnasium's checker recommend), mapped affinely onto the
             paper's box (motor [0.005, 1], steering [-1, 1]) by the simulator's one map
@@ -114,6 +126,9 @@ class RaceVectorEnv(VectorEnv):
         collision: str | None = None,
         lidar: dict[str, float] | None = None,
         colors: dict[str, Sequence[int]] | None = None,
+        vehicle_model: str | None = None,
+        vehicle_params: dict[str, float] | None = None,
+        sim_to_real: dict[str, float] | None = None,
         normalized_actions: bool = False,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
@@ -144,6 +159,9 @@ class RaceVectorEnv(VectorEnv):
             reward=None if reward is None else dict(reward),
             lidar=None if lidar is None else dict(lidar),
             colors=None if colors is None else dict(colors),
+            vehicle_model=vehicle_model,
+            vehicle_params=None if vehicle_params is None else dict(vehicle_params),
+            sim_to_real=None if sim_to_real is None else dict(sim_to_real),
             normalized_actions=bool(normalized_actions),
         )
         # The observation keys in the simulator's order of its sensor names.

@@ -67,7 +67,8 @@ impl PyBatch {
         track, num_envs, *, seed, scenario = None, sensors = None, action_repeat = None,
         max_episode_steps = None, autoreset = None, collision = None, start = None,
         num_obstacles = None, opponents = None, opponent_gap_m = None, reward = None,
-        lidar = None, colors = None, normalized_actions = false
+        lidar = None, colors = None, vehicle_model = None, vehicle_params = None,
+        sim_to_real = None, normalized_actions = false
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new<'py>(
@@ -88,6 +89,9 @@ impl PyBatch {
         reward: Option<Bound<'py, PyDict>>,
         lidar: Option<Bound<'py, PyDict>>,
         colors: Option<Bound<'py, PyDict>>,
+        vehicle_model: Option<String>,
+        vehicle_params: Option<Bound<'py, PyDict>>,
+        sim_to_real: Option<Bound<'py, PyDict>>,
         normalized_actions: bool,
     ) -> PyResult<Self> {
         let options = PyOptions {
@@ -103,6 +107,9 @@ impl PyBatch {
             reward,
             lidar,
             colors,
+            vehicle_model,
+            vehicle_params,
+            sim_to_real,
         }
         .parse()?;
         let num_envs: usize = count("num_envs", &num_envs)?;

@@ -9,11 +9,15 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use racesim::batch::AutoReset;
-use racesim::config::{ActionBox, CameraConfig, LidarConfig, RewardConfig, VehicleParams, DT_S};
+use racesim::config::{
+    ActionBox, CameraConfig, LidarConfig, RewardConfig, SimToRealConfig, SingleTrackParams,
+    VehicleParams, DT_S,
+};
 use racesim::drivers::DriverKind;
 use racesim::env::{CollisionMode, EnvConfig, STATE_FIELDS};
 use racesim::scenario::{ScenarioKind, StartMode};
 use racesim::spec::{EnvOptions, Sensor};
+use racesim::vehicle::VehicleModel;
 use racesim::SimError;
 
 use crate::errors::sim_err;
@@ -96,6 +100,9 @@ pub(crate) struct PyOptions<'py> {
     pub reward: Option<Bound<'py, PyDict>>,
     pub lidar: Option<Bound<'py, PyDict>>,
     pub colors: Option<Bound<'py, PyDict>>,
+    pub vehicle_model: Option<String>,
+    pub vehicle_params: Option<Bound<'py, PyDict>>,
+    pub sim_to_real: Option<Bound<'py, PyDict>>,
 }
 
 impl PyOptions<'_> {
@@ -135,6 +142,15 @@ impl PyOptions<'_> {
         }
         if let Some(d) = &self.colors {
             o.colors = colors(d)?;
+        }
+        if let Some(s) = &self.vehicle_model {
+            o.vehicle_model = parse(s)?;
+        }
+        if let Some(d) = &self.vehicle_params {
+            o.vehicle_params = numbers("vehicle parameter", d)?;
+        }
+        if let Some(d) = &self.sim_to_real {
+            o.sim_to_real = numbers("sim_to_real option", d)?;
         }
         Ok(o)
     }
@@ -190,6 +206,26 @@ pub(crate) fn options_dict<'py>(py: Python<'py>, o: &EnvOptions) -> PyResult<Bou
         .map(|(k, c)| Ok((k.as_str(), (c[0], c[1], c[2]).into_pyobject(py)?.into_any())))
         .collect::<PyResult<_>>()?;
     d.set_item("colors", group(colors)?)?;
+    d.set_item("vehicle_model", o.vehicle_model.name())?;
+    let vehicle_params: Vec<_> = o
+        .vehicle_params
+        .iter()
+        .map(|(k, v)| Ok((k.as_str(), num(*v)?)))
+        .collect::<PyResult<_>>()?;
+    d.set_item("vehicle_params", group(vehicle_params)?)?;
+    let sim_to_real: Vec<_> = o
+        .sim_to_real
+        .iter()
+        .map(|(k, v)| {
+            let v = if k == "actuator_delay_steps" {
+                (*v as i64).into_pyobject(py)?.into_any()
+            } else {
+                num(*v)?
+            };
+            Ok((k.as_str(), v))
+        })
+        .collect::<PyResult<_>>()?;
+    d.set_item("sim_to_real", group(sim_to_real)?)?;
     Ok(d)
 }
 
@@ -270,6 +306,9 @@ pub(crate) fn add(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("REWARD_TERMS", RewardConfig::TERMS.to_vec())?;
     m.add("LIDAR_OPTIONS", LidarConfig::OPTIONS.to_vec())?;
     m.add("COLORS", CameraConfig::COLORS.to_vec())?;
+    m.add("VEHICLE_MODELS", VehicleModel::NAMES.to_vec())?;
+    m.add("VEHICLE_PARAMS", SingleTrackParams::OPTIONS.to_vec())?;
+    m.add("SIM_TO_REAL_OPTIONS", SimToRealConfig::OPTIONS.to_vec())?;
     m.add("STATE_FIELDS", STATE_FIELDS.to_vec())?;
     m.add("DT_S", DT_S)?;
     let needs = PyDict::new(py);

@@ -231,12 +231,9 @@ impl SingleTrackParams {
     /// Sets parameter `name` (one of [`SingleTrackParams::OPTIONS`]) to `value` (ranges are
     /// checked by [`SingleTrackParams::validate`]).
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
-        let slot = self.slot(name).ok_or_else(|| {
-            SimError::Config(format!(
-                "unknown single_track parameter {name:?}; allowed: {}",
-                Self::OPTIONS.join(", ")
-            ))
-        })?;
+        let slot = self
+            .slot(name)
+            .ok_or_else(|| SimError::unknown("single_track parameter", name, Self::OPTIONS))?;
         *slot = value;
         Ok(())
     }
@@ -358,12 +355,7 @@ impl SimToRealConfig {
             "lidar_dropout_prob" => self.lidar_dropout_prob = value as f32,
             "camera_noise_std" => self.camera_noise_std = value as f32,
             "camera_gain_spread" => self.camera_gain_spread = value as f32,
-            _ => {
-                return Err(SimError::Config(format!(
-                    "unknown sim-to-real option {name:?}; allowed: {}",
-                    Self::OPTIONS.join(", ")
-                )))
-            }
+            _ => return Err(SimError::unknown("sim_to_real option", name, Self::OPTIONS)),
         }
         Ok(())
     }

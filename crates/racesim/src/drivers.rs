@@ -21,7 +21,8 @@ use std::str::FromStr;
 use crate::config::{LidarConfig, VehicleParams};
 use crate::error::SimError;
 use crate::track::Track;
-use crate::vehicle::{wrap_angle, CarState, Control};
+use crate::vehicle::speed_profile::{centerline_speed_limit, SpeedProfileParams};
+use crate::vehicle::{wrap_angle, CarState, Control, VehicleModel};
 use parry2d::math::Vector;
 
 /// Waypoint follower parameters.
@@ -198,6 +199,8 @@ pub struct DriverInput<'a> {
     pub lidar: &'a LidarConfig,
     /// Vehicle limits.
     pub vehicle: &'a VehicleParams,
+    /// The vehicle model (with `single_track` the centerline drivers brake for corners).
+    pub vehicle_model: &'a VehicleModel,
     /// Time until the next decision, seconds.
     pub dt_s: f32,
 }
@@ -271,7 +274,7 @@ impl Driver {
         let bearing = (target.y as f64 - fy).atan2(target.x as f64 - fx);
         let error = wrap_angle(bearing - car.yaw) as f32;
         let steer = self.pid(error, p.kp, p.ki, p.kd, input.dt_s);
-        (steer, p.speed_mps)
+        (steer, corner_limited(p.speed_mps, input))
     }
 
     fn follow_the_gap(&mut self, p: &FollowTheGapParams, input: &DriverInput) -> (f32, f32) {
@@ -418,7 +421,24 @@ fn pure_pursuit(p: &PurePursuitParams, input: &DriverInput) -> (f32, f32) {
     // The centerline point `look` meters ahead of the rear axle's projection.
     let (target, _) = input.track.pose_at(input.s_m + look);
     let steer = pure_pursuit_steer_rad(car, target, input.vehicle.wheelbase_m);
-    (steer, p.speed_mps)
+    (steer, corner_limited(p.speed_mps, input))
+}
+
+/// The centerline drivers' speed: the cruise speed, and with the single-track model (whose
+/// tires, unlike the kinematic car, have a cornering limit to respect) at most the
+/// lateral-acceleration-limited speed of the centerline ahead
+/// ([`crate::vehicle::speed_profile`], default [`SpeedProfileParams`]). The kinematic car
+/// keeps its cruise speed, as before the single-track model existed.
+fn corner_limited(speed_mps: f32, input: &DriverInput) -> f32 {
+    match input.vehicle_model {
+        VehicleModel::Kinematic => speed_mps,
+        VehicleModel::SingleTrack(_) => centerline_speed_limit(
+            input.track,
+            input.s_m,
+            speed_mps as f64,
+            &SpeedProfileParams::default(),
+        ) as f32,
+    }
 }
 
 /// The pure-pursuit steering angle (radians, + is left) that puts the rear axle of `car`

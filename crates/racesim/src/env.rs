@@ -51,8 +51,13 @@ pub enum CollisionMode {
 }
 
 /// Number of values in the `state` observation: see [`STATE_FIELDS`].
-pub const STATE_DIM: usize = 7;
-/// Names (with units) of the `state` observation's values.
+pub const STATE_DIM: usize = 8;
+/// Names (with units) of the `state` observation's values, by index: 0 `x_m`, 1 `y_m` (rear
+/// axle, meters), 2 `yaw_rad` (heading, (-pi, pi]), 3 `speed_mps` (kinematic: along the heading;
+/// single-track: of the center of gravity), 4 `steer_rad` (front wheels), 5 `yaw_rate_radps`
+/// (kinematic: `speed tan(steer) / wheelbase`; single-track: its state), 6 `slip_rad` (slip
+/// angle at the center of gravity; 0 for the kinematic car), 7 `track_fraction` (of a lap from
+/// the start line, [0, 1)).
 pub const STATE_FIELDS: [&str; STATE_DIM] = [
     "x_m",
     "y_m",
@@ -60,6 +65,7 @@ pub const STATE_FIELDS: [&str; STATE_DIM] = [
     "speed_mps",
     "steer_rad",
     "yaw_rate_radps",
+    "slip_rad",
     "track_fraction",
 ];
 
@@ -533,6 +539,7 @@ impl Env {
             scan: needs_scan.then_some(&self.scratch_scan[..]),
             lidar: &cfg.lidar,
             vehicle: &cfg.vehicle,
+            vehicle_model: &cfg.vehicle_model,
             dt_s,
         };
         driver.act(&input)
@@ -610,6 +617,7 @@ impl Env {
                 ego.speed,
                 ego.steer,
                 yaw_rate,
+                ego.slip,
                 self.progress[0].track_fraction(&world.track),
             ];
             for (o, v) in slot.state.iter_mut().zip(values) {

@@ -15,6 +15,7 @@ use crate::env::{CollisionMode, EnvConfig, Sensors, STATE_DIM, STATE_FIELDS};
 use crate::error::SimError;
 use crate::scenario::{ScenarioConfig, ScenarioKind, StartMode};
 use crate::track::Track;
+use crate::vehicle::VehicleModel;
 
 /// One observation an environment can return.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -139,6 +140,13 @@ pub struct EnvOptions {
     /// Camera colors to override, by name ([`crate::config::CameraConfig::COLORS`]). The
     /// opponents take the obstacles' color unless `opponent_rgb` is given.
     pub colors: Vec<(String, [u8; 3])>,
+    /// The vehicle model (its parameters the defaults; `vehicle_params` overrides them).
+    pub vehicle_model: VehicleModel,
+    /// Single-track parameters to override, by name
+    /// ([`crate::config::SingleTrackParams::OPTIONS`]; only with `single_track`).
+    pub vehicle_params: Vec<(String, f64)>,
+    /// Sim-to-real options to override, by name ([`crate::config::SimToRealConfig::OPTIONS`]).
+    pub sim_to_real: Vec<(String, f64)>,
 }
 
 impl Default for EnvOptions {
@@ -158,6 +166,9 @@ impl Default for EnvOptions {
             reward: Vec::new(),
             lidar: Vec::new(),
             colors: Vec::new(),
+            vehicle_model: d.vehicle_model,
+            vehicle_params: Vec::new(),
+            sim_to_real: Vec::new(),
         }
     }
 }
@@ -215,6 +226,25 @@ impl EnvConfig {
         if !o.colors.iter().any(|(name, _)| name == "opponent_rgb") {
             cfg.camera.opponent_rgb = cfg.camera.obstacle_rgb;
         }
+        cfg.vehicle_model = o.vehicle_model.clone();
+        match &mut cfg.vehicle_model {
+            VehicleModel::SingleTrack(p) => {
+                for (name, v) in &o.vehicle_params {
+                    p.set(name, *v)?;
+                }
+            }
+            VehicleModel::Kinematic => {
+                if let Some((name, _)) = o.vehicle_params.first() {
+                    return Err(SimError::Config(format!(
+                        "vehicle_params ({name}, ...) set the single_track model's parameters, \
+                         but vehicle_model is kinematic"
+                    )));
+                }
+            }
+        }
+        for (name, v) in &o.sim_to_real {
+            cfg.sim_to_real.set(name, *v)?;
+        }
         cfg.validate()?;
         Ok(cfg)
     }
@@ -239,6 +269,27 @@ impl EnvConfig {
             reward: named(self.reward.terms().map(|(k, v)| (k, decimal_f64(v)))),
             lidar: named(self.lidar.values()),
             colors: named(self.camera.colors()),
+            vehicle_model: match self.vehicle_model {
+                VehicleModel::Kinematic => VehicleModel::Kinematic,
+                VehicleModel::SingleTrack(_) => VehicleModel::SingleTrack(Default::default()),
+            },
+            vehicle_params: match &self.vehicle_model {
+                VehicleModel::Kinematic => Vec::new(),
+                VehicleModel::SingleTrack(p) => p
+                    .values()
+                    .into_iter()
+                    .map(|(k, v)| (k.to_string(), v))
+                    .collect(),
+            },
+            sim_to_real: named(self.sim_to_real.values().map(|(k, v)| {
+                // f32 options read back as their shortest decimals, like the LiDAR's.
+                let v = if k == "actuator_delay_steps" {
+                    v
+                } else {
+                    decimal_f64(v as f32)
+                };
+                (k, v)
+            })),
         }
     }
 }
@@ -255,8 +306,10 @@ pub const STATE_POSITION_MARGIN_M: f64 = 50.0;
 /// Finite bounds `(low, high)` of each value of the `state` observation (in the order of
 /// [`STATE_FIELDS`]) for `cfg` on `track`: the position within the walls' bounding box plus
 /// [`STATE_POSITION_MARGIN_M`], the yaw in `[-pi, pi]`, speed and steering within the vehicle's
-/// limits, the yaw rate within [`crate::config::VehicleParams::max_yaw_rate_radps`], the track
-/// fraction in `[0, 1]`.
+/// limits, the yaw rate within [`crate::config::VehicleParams::max_yaw_rate_radps`] (twice that
+/// with the single-track model, whose yaw rate overshoots the steady turn under braking), the
+/// slip angle within `[-pi/2, pi/2]` (the velocity never points backwards), the track fraction
+/// in `[0, 1]`.
 pub fn state_bounds(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in track.walls.iter().flat_map(|w| &w.points) {
@@ -270,7 +323,11 @@ pub fn state_bounds(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
     let (speed, steer, yaw_rate) = (
         v.max_speed_mps as f64,
         v.max_steer_rad as f64,
-        v.max_yaw_rate_radps(),
+        v.max_yaw_rate_radps()
+            * match cfg.vehicle_model {
+                VehicleModel::Kinematic => 1.0,
+                VehicleModel::SingleTrack(_) => 2.0,
+            },
     );
     let pi = std::f64::consts::PI;
     let bounds: [(&str, (f64, f64)); STATE_DIM] = [
@@ -280,6 +337,7 @@ pub fn state_bounds(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
         ("speed_mps", (0.0, speed)),
         ("steer_rad", (-steer, steer)),
         ("yaw_rate_radps", (-yaw_rate, yaw_rate)),
+        ("slip_rad", (-0.5 * pi, 0.5 * pi)),
         ("track_fraction", (0.0, 1.0)),
     ];
     debug_assert!(bounds.iter().map(|b| b.0).eq(STATE_FIELDS));

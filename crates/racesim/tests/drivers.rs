@@ -10,7 +10,7 @@ use racesim::drivers::{
 use racesim::env::{Env, EnvConfig, ObsSlot, Sensors, World};
 use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
 use racesim::track::{list_shipped, Track, Wall};
-use racesim::vehicle::CarState;
+use racesim::vehicle::{CarState, VehicleModel};
 use racesim::Vector;
 
 /// Physics steps allowed for one lap (40 s, the seed paper's evaluation episode).
@@ -71,6 +71,7 @@ fn drive(world: &World, kind: &DriverKind, seed: u64) -> Run {
             scan: kind.needs_scan().then_some(&scan[..]),
             lidar: &cfg.lidar,
             vehicle: &cfg.vehicle,
+            vehicle_model: &cfg.vehicle_model,
             dt_s: (racesim::config::DT_S * cfg.action_repeat as f64) as f32,
         });
         let out = env.step(world, control);
@@ -262,6 +263,7 @@ fn pure_pursuit_steering_law_hand_computed() {
         scan: None,
         lidar: &LidarConfig::default(),
         vehicle: &v,
+        vehicle_model: &VehicleModel::Kinematic,
         dt_s: 0.01,
     });
     assert!((control.steer as f64 * v.max_steer_rad as f64 - want).abs() < 1e-5);
@@ -306,6 +308,7 @@ fn follow_the_gap_aims_into_the_only_opening_and_mirrors() {
             scan: Some(&scan),
             lidar: &lidar,
             vehicle: &v,
+            vehicle_model: &VehicleModel::Kinematic,
             dt_s: 0.04,
         });
         let step_deg = lidar.fov_rad.to_degrees() / (lidar.num_rays - 1) as f32;

@@ -13,7 +13,7 @@ use racesim::rng::Rng;
 use racesim::scenario::{centerline_car, place, ScenarioConfig, ScenarioKind, StartMode};
 use racesim::spec::{EnvOptions, Sensor};
 use racesim::track::{list_shipped, Track};
-use racesim::vehicle::Control;
+use racesim::vehicle::{Control, VehicleModel};
 use racesim::Vector;
 
 fn shipped(name: &str) -> Arc<Track> {
@@ -224,6 +224,7 @@ fn race(world: &World, ego: WaypointParams, ego_ahead: bool) -> (RaceResult, u32
             scan: None,
             lidar: &cfg.lidar,
             vehicle: &cfg.vehicle,
+            vehicle_model: &cfg.vehicle_model,
             dt_s: DT_S as f32,
         });
         let out = env.step(world, control);
@@ -327,6 +328,7 @@ fn without_opponents_the_race_stays_undecided() {
             scan: None,
             lidar: &world.cfg.lidar,
             vehicle: &world.cfg.vehicle,
+            vehicle_model: &world.cfg.vehicle_model,
             dt_s: DT_S as f32,
         });
         if env.step(&world, control).truncated {

@@ -945,3 +945,85 @@ mod env_level {
         assert!(one == rollout(3), "1 vs 3 threads");
     }
 }
+
+// ------------------------------------------------------------------- drivers on both models
+
+mod laps {
+    use super::*;
+    use racesim::drivers::{Driver, DriverInput, DriverKind};
+    use racesim::env::{Env, EnvConfig, Sensors, World};
+    use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
+    use racesim::track::{list_shipped, Track};
+    use std::sync::Arc;
+
+    /// One lap from the grid with `kind` driving the ego: the lap time, or why there is none.
+    fn lap(track: &Arc<Track>, kind: &DriverKind, model: &VehicleModel) -> Result<f64, String> {
+        let mut scenario = ScenarioConfig::preset(ScenarioKind::Single);
+        scenario.start = StartMode::Grid;
+        let cfg = EnvConfig {
+            scenario,
+            vehicle_model: model.clone(),
+            sensors: Sensors {
+                lidar: false,
+                camera: false,
+                occupancy: false,
+            },
+            max_episode_steps: 4000,
+            ..Default::default()
+        };
+        let world = World::new(track.clone(), cfg).unwrap();
+        let mut env = Env::new(&world, 0, 0).unwrap();
+        let mut driver = Driver::new(kind.clone());
+        loop {
+            let cfg = &world.cfg;
+            let control = driver.act(&DriverInput {
+                track: &world.track,
+                car: &env.cars()[0],
+                s_m: env.progress()[0].s_m(),
+                scan: None,
+                lidar: &cfg.lidar,
+                vehicle: &cfg.vehicle,
+                vehicle_model: &cfg.vehicle_model,
+                dt_s: DT_S as f32,
+            });
+            let out = env.step(&world, control);
+            let info = env.info(&world);
+            if info.laps >= 1 {
+                return Ok(info.last_lap_time_s);
+            }
+            if out.terminated {
+                return Err(format!("collision at {:.0}%", 100.0 * info.progress));
+            }
+            if out.truncated {
+                return Err(format!("no lap in 40 s ({:.0}%)", 100.0 * info.progress));
+            }
+        }
+    }
+
+    #[test]
+    fn centerline_drivers_lap_every_shipped_track_with_both_models() {
+        let models = [
+            VehicleModel::Kinematic,
+            VehicleModel::SingleTrack(SingleTrackParams::default()),
+        ];
+        let mut failures = Vec::new();
+        for name in list_shipped() {
+            let track = Arc::new(Track::shipped(name).unwrap());
+            for driver in ["pure-pursuit", "waypoint-follower"] {
+                let kind: DriverKind = driver.parse().unwrap();
+                let times: Vec<String> = models
+                    .iter()
+                    .map(|m| match lap(&track, &kind, m) {
+                        Ok(t) => format!("{t:.2} s"),
+                        Err(e) => {
+                            failures.push(format!("{name} {driver} {}: {e}", m.name()));
+                            e
+                        }
+                    })
+                    .collect();
+                eprintln!("| {name} | {driver} | {} | {} |", times[0], times[1]);
+            }
+        }
+        assert!(failures.is_empty(), "{failures:#?}");
+    }
+}

@@ -55,7 +55,7 @@ pub enum VehicleModel {
 
 impl VehicleModel {
     /// The names [`VehicleModel::from_name`] accepts.
-    pub const NAMES: [&'static str; 2] = ["kinematic", "single_track"];
+    pub const NAMES: &'static [&'static str] = &["kinematic", "single_track"];
 
     /// Parses `kinematic` or `single_track` (with default parameters; `-` for `_` allowed).
     pub fn from_name(name: &str) -> Result<VehicleModel, SimError> {
@@ -106,10 +106,7 @@ impl std::str::FromStr for VehicleModel {
         match name.replace('-', "_").as_str() {
             "kinematic" => Ok(VehicleModel::Kinematic),
             "single_track" => Ok(VehicleModel::SingleTrack(SingleTrackParams::default())),
-            _ => Err(SimError::Config(format!(
-                "unknown vehicle_model {name:?}; allowed: {}",
-                Self::NAMES.join(", ")
-            ))),
+            _ => Err(SimError::unknown("vehicle_model", name, Self::NAMES)),
         }
     }
 }
