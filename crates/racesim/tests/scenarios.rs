@@ -13,7 +13,7 @@ use racesim::rng::Rng;
 use racesim::scenario::{centerline_car, place, ScenarioConfig, ScenarioKind, StartMode};
 use racesim::spec::{EnvOptions, Sensor};
 use racesim::track::{list_shipped, Track};
-use racesim::vehicle::{Control, VehicleModel};
+use racesim::vehicle::Control;
 use racesim::Vector;
 
 fn shipped(name: &str) -> Arc<Track> {

@@ -12,6 +12,7 @@ use racesim::rng::Rng;
 use racesim::scenario::{ScenarioConfig, ScenarioKind};
 use racesim::track::offset::Centerline;
 use racesim::track::Track;
+use racesim::vehicle::VehicleModel;
 use racesim::Vector;
 use std::f64::consts::TAU;
 
@@ -111,14 +112,19 @@ pub fn car_ahead(track: &Track, s_m: f64, gap_m: f64) -> Obb {
 }
 
 /// The names of the benchmarked batch configurations (see [`batch_config`]).
-pub const BATCH_CONFIGS: [&str; 3] = ["lidar", "multimodal", "head_to_head"];
+pub const BATCH_CONFIGS: [&str; 4] = ["lidar", "lidar_single_track", "multimodal", "head_to_head"];
 
-/// A benchmarked batch configuration: `lidar` (the default environment), `multimodal`
+/// A benchmarked batch configuration: `lidar` (the default environment),
+/// `lidar_single_track` (the same with the single-track vehicle model), `multimodal`
 /// (LiDAR and camera among obstacles, action repeat 4) or `head_to_head` (one opponent,
 /// action repeat 4); `None` for another name.
 pub fn batch_config(name: &str) -> Option<EnvConfig> {
     Some(match name {
         "lidar" => EnvConfig::default(),
+        "lidar_single_track" => EnvConfig {
+            vehicle_model: VehicleModel::SingleTrack(Default::default()),
+            ..Default::default()
+        },
         "multimodal" => EnvConfig {
             scenario: ScenarioConfig::preset(ScenarioKind::Obstacles),
             sensors: Sensors {

@@ -1,0 +1,136 @@
+"""The vehicle model and the sim-to-real options on the Python entry points."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import racesim
+from racesim.vector import RaceVectorEnv
+
+FAST = dict(lidar={"num_rays": 109})
+TURN = np.array([0.6, 0.3], np.float32)
+
+
+def drive(env: RaceVectorEnv, steps: int, action: np.ndarray = TURN) -> np.ndarray:
+    """The state observations of `steps` steps under a constant action, (steps, N, 8)."""
+    out = []
+    for _ in range(steps):
+        obs, *_ = env.step(np.tile(action, (env.num_envs, 1)))
+        out.append(obs["state"].copy())
+    return np.stack(out)
+
+
+def test_names_and_defaults_come_from_the_simulator() -> None:
+    assert racesim.VEHICLE_MODELS == ["kinematic", "single_track"]
+    assert "friction" in racesim.VEHICLE_PARAMS
+    assert racesim.SIM_TO_REAL_OPTIONS == [
+        "actuator_delay_steps",
+        "lidar_dropout_prob",
+        "camera_noise_std",
+        "camera_gain_spread",
+    ]
+    assert racesim.DEFAULTS["vehicle_model"] == "kinematic"
+    assert racesim.DEFAULTS["sim_to_real"] == {}
+    assert racesim.STATE_FIELDS.index("slip_rad") == 6
+    assert racesim.STATE_FIELDS[-1] == "track_fraction"
+
+
+def test_single_track_runs_and_records_its_options() -> None:
+    env = RaceVectorEnv(
+        2,
+        sensors=("lidar", "state"),
+        vehicle_model="single_track",
+        vehicle_params={"friction": 0.8},
+        sim_to_real={"actuator_delay_steps": 3, "lidar_dropout_prob": 0.1},
+        seed=1,
+        **FAST,
+    )
+    env.reset(seed=1)
+    states = drive(env, 60)  # (60, 2, 8)
+    assert np.isfinite(states).all()
+    slip = states[..., racesim.STATE_FIELDS.index("slip_rad")]
+    assert np.abs(slip).max() > 0.0
+    opts = env.options
+    assert opts["vehicle_model"] == "single_track"
+    assert opts["vehicle_params"]["friction"] == 0.8
+    assert opts["vehicle_params"]["mass_kg"] == 3.74
+    assert opts["sim_to_real"]["actuator_delay_steps"] == 3
+    assert opts["sim_to_real"]["lidar_dropout_prob"] == pytest.approx(0.1)
+    # The recorded options build the same environment again.
+    again = RaceVectorEnv(2, seed=1, **{k: v for k, v in opts.items() if v is not None})
+    again.reset(seed=1)
+    np.testing.assert_array_equal(drive(again, 60), states)
+    env.close()
+    again.close()
+
+
+def test_kinematic_state_has_zero_slip_and_is_unchanged_by_default() -> None:
+    a = RaceVectorEnv(1, sensors=("state",), seed=3)
+    b = RaceVectorEnv(1, sensors=("state",), seed=3, vehicle_model="kinematic", sim_to_real={})
+    a.reset(seed=3)
+    b.reset(seed=3)
+    sa, sb = drive(a, 50), drive(b, 50)
+    np.testing.assert_array_equal(sa, sb)
+    assert (sa[..., racesim.STATE_FIELDS.index("slip_rad")] == 0).all()
+
+
+def test_actuator_delay_holds_the_car_for_n_physics_steps() -> None:
+    delayed = RaceVectorEnv(1, sensors=("state",), seed=2, sim_to_real={"actuator_delay_steps": 5})
+    delayed.reset(seed=2)
+    speed = racesim.STATE_FIELDS.index("speed_mps")
+    s = drive(delayed, 6, np.array([1.0, 0.0], np.float32))[:, 0, speed]
+    # The first five physics steps apply the idle command (motor 0.005: at most 0.025 m/s).
+    assert (s[:5] <= 0.025 + 1e-6).all() and s[5] > 0.05
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        (dict(vehicle_model="dynamic"), "single_track"),
+        (dict(vehicle_model="single_track", vehicle_params={"mu": 1.0}), "friction"),
+        (dict(vehicle_model="single_track", vehicle_params={"friction": -1.0}), "friction"),
+        (dict(vehicle_params={"friction": 1.0}), "vehicle_model is kinematic"),
+        (dict(sim_to_real={"delay": 1}), "actuator_delay_steps"),
+        (dict(sim_to_real={"lidar_dropout_prob": 2.0}), "lidar_dropout_prob"),
+        (dict(sim_to_real={"actuator_delay_steps": 1.5}), "actuator_delay_steps"),
+    ],
+)
+def test_bad_vehicle_options_raise_naming_the_value(kwargs: dict, needle: str) -> None:
+    with pytest.raises(ValueError, match=needle):
+        RaceVectorEnv(1, **kwargs)
+
+
+def test_noise_is_seeded_and_leaves_the_motion_alone() -> None:
+    noisy = dict(
+        sensors=("lidar", "camera", "state"),
+        lidar={"num_rays": 109, "noise_std_m": 0.01},
+        sim_to_real={"camera_noise_std": 4.0, "camera_gain_spread": 0.2},
+    )
+    a, b = RaceVectorEnv(2, seed=5, **noisy), RaceVectorEnv(2, seed=5, **noisy)
+    quiet = RaceVectorEnv(2, seed=5, sensors=("lidar", "camera", "state"), **FAST)
+    oa, _ = a.reset(seed=5)
+    ob, _ = b.reset(seed=5)
+    oq, _ = quiet.reset(seed=5)
+    for k in oa:
+        np.testing.assert_array_equal(oa[k], ob[k])
+    np.testing.assert_array_equal(oa["state"], oq["state"])
+    assert not np.array_equal(oa["lidar"], oq["lidar"])
+    assert not np.array_equal(oa["camera"], oq["camera"])
+
+
+def test_single_track_single_env_passes_the_gymnasium_checker() -> None:
+    env = gym.make(
+        "racesim/Race-v0",
+        sensors=("lidar", "state"),
+        vehicle_model="single_track",
+        normalized_actions=True,
+        **FAST,
+    ).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env)
