@@ -10,7 +10,7 @@ from dreamer.config import PRESETS, Config, build_parser, load_config, parse_con
 STR_FLAGS = {
     "--agent": "agent", "--preset": "preset", "--track": "track", "--eval-track": "eval_track",
     "--scenario": "scenario", "--logdir": "logdir", "--device": "device", "--act": "act",
-    "--cnn-act": "cnn_act",
+    "--cnn-act": "cnn_act", "--vehicle-model": "vehicle_model",
 }  # fmt: skip
 INT_FLAGS = {
     "--steps": "steps", "--num-envs": "num_envs", "--seed": "seed", "--threads": "threads",
@@ -98,6 +98,7 @@ def test_preset_then_explicit_flags_override_defaults(tmp_path):
         (["--device", "tpu"], "tpu"),
         (["--batch-size", "0"], "batch_size"),
         (["--gamma", "1.5"], "gamma"),
+        (["--vehicle-model", "dynamic"], "vehicle_model"),
     ],
 )
 def test_bad_values_raise_errors_naming_them(argv, word):
