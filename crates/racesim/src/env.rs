@@ -8,20 +8,23 @@ use std::sync::Arc;
 
 use crate::camera::Camera;
 use crate::config::{
-    CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, VehicleParams, DT_S,
+    CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, SimToRealConfig,
+    VehicleParams, DT_S,
 };
 use crate::contact::ContactSlot;
 use crate::drivers::{Driver, DriverInput};
 use crate::error::SimError;
 use crate::geometry::Obb;
 use crate::lidar::Lidar;
+use crate::noise::{noise_rng, CameraNoise, LidarNoise};
 use crate::occupancy::OccupancyMap;
 use crate::progress::ProgressTracker;
 use crate::render::{render_topdown, CarView, LidarView, Overlay};
 use crate::rng::Rng;
 use crate::scenario::{place, ScenarioConfig, ScenarioKind};
 use crate::track::Track;
-use crate::vehicle::{CarState, Control};
+use crate::vehicle::delay::ActuatorDelay;
+use crate::vehicle::{CarState, Control, VehicleModel};
 
 mod step;
 
@@ -48,8 +51,13 @@ pub enum CollisionMode {
 }
 
 /// Number of values in the `state` observation: see [`STATE_FIELDS`].
-pub const STATE_DIM: usize = 7;
-/// Names (with units) of the `state` observation's values.
+pub const STATE_DIM: usize = 8;
+/// Names (with units) of the `state` observation's values, by index: 0 `x_m`, 1 `y_m` (rear
+/// axle, meters), 2 `yaw_rad` (heading, (-pi, pi]), 3 `speed_mps` (kinematic: along the heading;
+/// single-track: of the center of gravity), 4 `steer_rad` (front wheels), 5 `yaw_rate_radps`
+/// (kinematic: `speed tan(steer) / wheelbase`; single-track: its state), 6 `slip_rad` (slip
+/// angle at the center of gravity; 0 for the kinematic car), 7 `track_fraction` (of a lap from
+/// the start line, [0, 1)).
 pub const STATE_FIELDS: [&str; STATE_DIM] = [
     "x_m",
     "y_m",
@@ -57,6 +65,7 @@ pub const STATE_FIELDS: [&str; STATE_DIM] = [
     "speed_mps",
     "steer_rad",
     "yaw_rate_radps",
+    "slip_rad",
     "track_fraction",
 ];
 
@@ -65,8 +74,12 @@ pub const STATE_FIELDS: [&str; STATE_DIM] = [
 /// ([`EnvConfig::from_options`]); both are defined in [`crate::spec`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnvConfig {
-    /// Car model (all cars share it).
+    /// Car geometry, limits and servos (all cars share them).
     pub vehicle: VehicleParams,
+    /// Which model moves the cars (all cars share it): kinematic by default.
+    pub vehicle_model: VehicleModel,
+    /// The ego's sim-to-real perturbations (actuator delay, LiDAR dropout, camera noise).
+    pub sim_to_real: SimToRealConfig,
     /// LiDAR geometry.
     pub lidar: LidarConfig,
     /// Camera.
@@ -94,6 +107,8 @@ impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
             vehicle: VehicleParams::default(),
+            vehicle_model: VehicleModel::default(),
+            sim_to_real: SimToRealConfig::default(),
             lidar: LidarConfig::default(),
             camera: CameraConfig::default(),
             occupancy: OccupancyConfig::default(),
@@ -162,6 +177,8 @@ impl EnvConfig {
                 v.min_motor
             )));
         }
+        self.vehicle_model.validate()?;
+        self.sim_to_real.validate()?;
         let r = &self.reward;
         for (name, x) in [
             ("progress_scale", r.progress_scale),
@@ -336,6 +353,12 @@ pub struct Env {
     progress: Vec<ProgressTracker>,
     obstacles: Vec<Obb>,
     rng: Rng,
+    /// The sensor noise's own stream ([`noise_rng`]).
+    noise_rng: Rng,
+    /// The ego's commands on their way to the actuators.
+    ego_delay: ActuatorDelay,
+    /// This episode's camera brightness gain.
+    camera_gain: f32,
     physics_steps: u32,
     agent_steps: u32,
     prev_steer: f32,
@@ -366,6 +389,12 @@ impl Env {
             progress: Vec::new(),
             obstacles: Vec::new(),
             rng: Rng::new(seed, index),
+            noise_rng: noise_rng(seed, index),
+            ego_delay: ActuatorDelay::new(
+                world.cfg.sim_to_real.actuator_delay_steps,
+                &world.cfg.vehicle,
+            ),
+            camera_gain: 1.0,
             physics_steps: 0,
             agent_steps: 0,
             prev_steer: 0.0,
@@ -381,9 +410,10 @@ impl Env {
         Ok(env)
     }
 
-    /// Restarts this environment's random stream.
+    /// Restarts this environment's random streams (the scenario's and the noise's).
     pub fn reseed(&mut self, seed: u64, index: u64) {
         self.rng = Rng::new(seed, index);
+        self.noise_rng = noise_rng(seed, index);
     }
 
     /// Starts a new episode; `poses` places every car (ego first) instead of the scenario's start.
@@ -441,6 +471,8 @@ impl Env {
             d.reset();
         }
         self.driver_controls = vec![Control::default(); self.drivers.len()];
+        self.ego_delay.reset(&cfg.vehicle);
+        self.camera_gain = CameraNoise::new(&cfg.sim_to_real).episode_gain(&mut self.noise_rng);
         self.physics_steps = 0;
         self.agent_steps = 0;
         self.prev_steer = 0.0;
@@ -507,6 +539,7 @@ impl Env {
             scan: needs_scan.then_some(&self.scratch_scan[..]),
             lidar: &cfg.lidar,
             vehicle: &cfg.vehicle,
+            vehicle_model: &cfg.vehicle_model,
             dt_s,
         };
         driver.act(&input)
@@ -554,12 +587,17 @@ impl Env {
             if let Some(lidar) = &world.lidar {
                 let origin = ego.point_ahead(lidar.config().mount_offset_m);
                 lidar.scan(origin, yaw, &self.scratch_bodies, slot.lidar);
-                lidar.add_noise(slot.lidar, &mut self.rng);
+                LidarNoise::new(&world.cfg.lidar, &world.cfg.sim_to_real)
+                    .apply(slot.lidar, &mut self.noise_rng);
             }
         }
         if !slot.camera.is_empty() {
             if let Some(cam) = &world.camera {
                 cam.render(ego.position(), yaw, &self.scratch_colored, slot.camera);
+                let noise = CameraNoise::new(&world.cfg.sim_to_real);
+                if !noise.is_off() {
+                    noise.apply(slot.camera, self.camera_gain, &mut self.noise_rng);
+                }
             }
         }
         if !slot.occupancy.is_empty() {
@@ -568,7 +606,10 @@ impl Env {
             }
         }
         if slot.state.len() == STATE_DIM {
-            let yaw_rate = ego.speed * ego.steer.tan() / vehicle.wheelbase_m as f64;
+            let yaw_rate = match world.cfg.vehicle_model {
+                VehicleModel::Kinematic => ego.speed * ego.steer.tan() / vehicle.wheelbase_m as f64,
+                VehicleModel::SingleTrack(_) => ego.yaw_rate,
+            };
             let values = [
                 ego.x,
                 ego.y,
@@ -576,6 +617,7 @@ impl Env {
                 ego.speed,
                 ego.steer,
                 yaw_rate,
+                ego.slip,
                 self.progress[0].track_fraction(&world.track),
             ];
             for (o, v) in slot.state.iter_mut().zip(values) {
