@@ -258,9 +258,11 @@ impl Track {
 }
 
 pub mod contour;
+pub mod crossing;
 pub mod f1tenth;
 pub mod format;
 pub mod image;
+pub mod loops;
 pub mod offset;
 pub mod shipped;
 

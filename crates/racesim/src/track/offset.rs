@@ -3,7 +3,7 @@
 
 use super::{Track, Wall};
 use crate::error::TrackError;
-use crate::geometry::p64::{segment_crossing, sub};
+use crate::geometry::p64::sub;
 pub use crate::geometry::p64::{to_f32, P64};
 
 /// A closing gap larger than this many median spacings means the points do not form a loop.
@@ -159,83 +159,4 @@ pub fn offset_curve(points: &[P64], widths: &[f64], side: Side) -> Vec<P64> {
     out
 }
 
-fn arc_len(pts: &[P64]) -> f64 {
-    pts.windows(2)
-        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-        .sum()
-}
-
-/// First crossing of two non-adjacent segments of the closed polyline `pts`, scanning
-/// segment `i` in order and taking the crossing nearest its start: `(i, j, point)`, `i < j`.
-pub fn first_self_crossing(pts: &[P64]) -> Option<(usize, usize, P64)> {
-    let n = pts.len();
-    if n < 4 {
-        return None;
-    }
-    for i in 0..n {
-        let (a, b) = (pts[i], pts[(i + 1) % n]);
-        let (lo, hi) = (
-            [a[0].min(b[0]), a[1].min(b[1])],
-            [a[0].max(b[0]), a[1].max(b[1])],
-        );
-        let mut best: Option<(f64, usize, P64)> = None;
-        for j in i + 2..n {
-            if i == 0 && j == n - 1 {
-                continue;
-            }
-            let (c, d) = (pts[j], pts[(j + 1) % n]);
-            if c[0].max(d[0]) < lo[0]
-                || c[0].min(d[0]) > hi[0]
-                || c[1].max(d[1]) < lo[1]
-                || c[1].min(d[1]) > hi[1]
-            {
-                continue;
-            }
-            if let Some((t, _)) = segment_crossing(a, b, c, d) {
-                if best.is_none_or(|(bt, _, _)| t < bt) {
-                    let x = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
-                    best = Some((t, j, x));
-                }
-            }
-        }
-        if let Some((_, j, x)) = best {
-            return Some((i, j, x));
-        }
-    }
-    None
-}
-
-/// Cuts every loop out of the closed polyline `pts` until no two non-adjacent segments
-/// cross: at each crossing of segments `i` and `j` the curve splits into two closed pieces
-/// joined at the crossing point; the longer piece (the outer envelope of a fold) is kept.
-pub fn remove_loops(mut pts: Vec<P64>) -> Vec<P64> {
-    pts.dedup();
-    while pts.len() > 1 && pts[0] == pts[pts.len() - 1] {
-        pts.pop();
-    }
-    while let Some((i, j, x)) = first_self_crossing(&pts) {
-        let n = pts.len();
-        // Piece A: x -> pts[i+1..=j] -> x. Piece B: x -> pts[j+1..n] -> pts[0..=i] -> x.
-        let mut a = Vec::with_capacity(j - i + 2);
-        a.push(x);
-        a.extend_from_slice(&pts[i + 1..=j]);
-        a.push(x);
-        let mut b = Vec::with_capacity(n - (j - i) + 2);
-        b.push(x);
-        b.extend_from_slice(&pts[j + 1..]);
-        b.extend_from_slice(&pts[..=i]);
-        b.push(x);
-        let mut kept = if arc_len(&a) > arc_len(&b) { a } else { b };
-        kept.pop();
-        kept.dedup();
-        while kept.len() > 1 && kept[0] == kept[kept.len() - 1] {
-            kept.pop();
-        }
-        if kept.len() >= n {
-            // No progress (degenerate crossing at a shared point); stop rather than loop.
-            break;
-        }
-        pts = kept;
-    }
-    pts
-}
+pub use super::loops::remove_loops;
