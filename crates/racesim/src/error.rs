@@ -13,6 +13,18 @@ pub enum TrackError {
         /// Underlying I/O error.
         source: std::io::Error,
     },
+    /// The file is not UTF-8 text.
+    #[error("cannot read track file {path}: it is not UTF-8 text (invalid byte 0x{byte:02x} at line {line}, column {column}); save it as UTF-8")]
+    Encoding {
+        /// Path of the file.
+        path: String,
+        /// The first byte that is not valid UTF-8.
+        byte: u8,
+        /// 1-based line of that byte.
+        line: usize,
+        /// 1-based column (in bytes) of that byte.
+        column: usize,
+    },
     /// The file's content does not follow its format.
     #[error("cannot parse {what}: {message}")]
     Parse {
@@ -24,6 +36,9 @@ pub enum TrackError {
     /// The geometry is parsed but not a valid closed circuit.
     #[error("invalid track geometry: {0}")]
     Geometry(String),
+    /// A coordinate or magnitude outside its documented bound (see [`crate::track::checks`]).
+    #[error("out of range: {0}")]
+    OutOfRange(String),
     /// No shipped track has this name.
     #[error("unknown track {name:?}; shipped tracks are: {available}")]
     UnknownTrack {

@@ -1,10 +1,13 @@
 //! Import of the F1TENTH racetracks format: centerline CSV (`# x_m, y_m, w_tr_right_m,
 //! w_tr_left_m`) and ROS map_server maps (YAML + PNG/PGM image).
 
+use super::checks::{
+    coordinate_ok, MAX_COORDINATE_M, MAX_MAP_RESOLUTION_M, MAX_MAP_YAW_RAD, MIN_MAP_RESOLUTION_M,
+};
 use super::contour::{closed_perimeter, marching_squares, simplify_closed};
 use super::image::{decode, GrayImage};
 use super::offset::{to_f32, Centerline, P64};
-use super::{Track, Wall};
+use super::{read_text, Track, Wall};
 use crate::error::TrackError;
 use std::path::{Path, PathBuf};
 
@@ -18,13 +21,6 @@ fn parse_err(what: &str, message: impl Into<String>) -> TrackError {
         what: what.to_string(),
         message: message.into(),
     }
-}
-
-fn read_text(path: &Path) -> Result<String, TrackError> {
-    std::fs::read_to_string(path).map_err(|source| TrackError::Io {
-        path: path.display().to_string(),
-        source,
-    })
 }
 
 /// Parses a centerline CSV: `#` comment lines, then rows `x_m, y_m, w_tr_right_m, w_tr_left_m`
@@ -151,10 +147,12 @@ pub fn parse_map_yaml(text: &str, what: &str) -> Result<MapYaml, TrackError> {
         ));
     }
     let resolution = number("resolution")?;
-    if resolution <= 0.0 {
+    if !(MIN_MAP_RESOLUTION_M..=MAX_MAP_RESOLUTION_M).contains(&resolution) {
         return Err(parse_err(
             what,
-            format!("`resolution` must be positive meters per pixel, got {resolution}"),
+            format!(
+                "`resolution` must be {MIN_MAP_RESOLUTION_M} to {MAX_MAP_RESOLUTION_M} meters per pixel, got {resolution:?}"
+            ),
         ));
     }
     let origin_text = get("origin")?;
@@ -179,6 +177,21 @@ pub fn parse_map_yaml(text: &str, what: &str) -> Result<MapYaml, TrackError> {
                 format!("`origin` must be three finite numbers [x, y, yaw], got {origin_text:?}"),
             )
         })?;
+    if !(coordinate_ok(origin[0]) && coordinate_ok(origin[1])) {
+        return Err(parse_err(
+            what,
+            format!("`origin` x and y must be within +-{MAX_COORDINATE_M} m, got {origin_text:?}"),
+        ));
+    }
+    if origin[2].abs() > MAX_MAP_YAW_RAD {
+        return Err(parse_err(
+            what,
+            format!(
+                "`origin` yaw must be within +-{MAX_MAP_YAW_RAD:.6} rad (2 pi), got {:?}",
+                origin[2]
+            ),
+        ));
+    }
     let negate = match unquote(get("negate")?) {
         "0" | "false" | "False" => false,
         "1" | "true" | "True" => true,
@@ -233,6 +246,74 @@ pub fn pixel_to_world(p: P64, meta: &MapYaml) -> P64 {
         meta.origin[0] + c * x - s * y,
         meta.origin[1] + s * x + c * y,
     ]
+}
+
+/// Pixel coordinates `(col, height - 1 - row)` of the world point `p`: the inverse of
+/// [`pixel_to_world`].
+pub fn world_to_pixel(p: P64, meta: &MapYaml) -> P64 {
+    let (s, c) = meta.origin[2].sin_cos();
+    let (dx, dy) = (p[0] - meta.origin[0], p[1] - meta.origin[1]);
+    [
+        (c * dx + s * dy) / meta.resolution,
+        (-s * dx + c * dy) / meta.resolution,
+    ]
+}
+
+/// Checks that the map's world extent lies within the coordinate bounds, that it has free
+/// space, and that every centerline point lies inside the image on a pixel that is not
+/// occupied; `what` names the map.
+pub fn check_map_circuit(
+    img: &GrayImage,
+    occupied: &[bool],
+    meta: &MapYaml,
+    centerline: &Centerline,
+    what: &str,
+) -> Result<(), TrackError> {
+    let (w, h) = (img.width as f64, img.height as f64);
+    for corner in [
+        [-0.5, -0.5],
+        [w - 0.5, -0.5],
+        [-0.5, h - 0.5],
+        [w - 0.5, h - 0.5],
+    ] {
+        let q = pixel_to_world(corner, meta);
+        if !(coordinate_ok(q[0]) && coordinate_ok(q[1])) {
+            return Err(TrackError::OutOfRange(format!(
+                "map {what}: the {} x {} pixel image at {:?} m per pixel from origin {:?} reaches ({:?}, {:?}); the whole map must lie within +-{MAX_COORDINATE_M} m",
+                img.width, img.height, meta.resolution, meta.origin, q[0], q[1]
+            )));
+        }
+    }
+    if occupied.iter().all(|&o| o) {
+        return Err(TrackError::Geometry(format!(
+            "map {what}: every pixel is occupied (occupied_thresh {}, negate {}), so there is no free space to drive in",
+            meta.occupied_thresh, meta.negate
+        )));
+    }
+    for (i, p) in centerline.points.iter().enumerate() {
+        let q = world_to_pixel(*p, meta);
+        let (col, y) = (q[0].round(), q[1].round());
+        if !(col >= 0.0 && col < w && y >= 0.0 && y < h) {
+            return Err(TrackError::Geometry(format!(
+                "map {what}: centerline point {i} at ({:.3}, {:.3}) lies outside the map image (pixel column {col}, row {} of a {} x {} image at {} m per pixel from origin {:?}); the centerline and the map do not belong together",
+                p[0],
+                p[1],
+                h - 1.0 - y,
+                img.width,
+                img.height,
+                meta.resolution,
+                meta.origin
+            )));
+        }
+        let (col, row) = (col as usize, img.height - 1 - y as usize);
+        if occupied[row * img.width + col] {
+            return Err(TrackError::Geometry(format!(
+                "map {what}: centerline point {i} at ({:.3}, {:.3}) lies on an occupied pixel (column {col}, row {row}); the centerline must run through free space",
+                p[0], p[1]
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Wall polylines of an occupancy map: marching-squares contours, simplified at
@@ -298,6 +379,10 @@ pub fn load_map(yaml_path: &Path) -> Result<Track, TrackError> {
         source,
     })?;
     let img = decode(&bytes, &image_path.display().to_string())?;
+    let csv_path = find_centerline(yaml_path)?;
+    let csv_what = csv_path.display().to_string();
+    let cl = parse_centerline_csv(&read_text(&csv_path)?, &csv_what)?;
+    check_map_circuit(&img, &occupancy(&img, &meta), &meta, &cl, &what)?;
     let walls = map_walls(&img, &meta);
     if walls.is_empty() {
         return Err(TrackError::Geometry(format!(
@@ -307,9 +392,6 @@ pub fn load_map(yaml_path: &Path) -> Result<Track, TrackError> {
             meta.negate
         )));
     }
-    let csv_path = find_centerline(yaml_path)?;
-    let csv_what = csv_path.display().to_string();
-    let cl = parse_centerline_csv(&read_text(&csv_path)?, &csv_what)?;
     let name = stem(yaml_path).trim_end_matches("_map").to_string();
     cl.into_track(
         name,

@@ -13,6 +13,7 @@
 //! closed = false
 //! ```
 
+use super::checks::{coordinate_ok, MAX_COORDINATE_M};
 use super::offset::{to_f32, Centerline};
 use super::{Track, Wall};
 use crate::error::TrackError;
@@ -64,11 +65,13 @@ pub fn parse_toml(text: &str, name_hint: &str) -> Result<Track, TrackError> {
         if let Some(p) = w
             .points
             .iter()
-            .find(|p| !(p[0].is_finite() && p[1].is_finite()))
+            .find(|p| !(coordinate_ok(p[0]) && coordinate_ok(p[1])))
         {
             return Err(TrackError::Parse {
                 what: what.clone(),
-                message: format!("wall {k} has a non-finite point {p:?}"),
+                message: format!(
+                    "wall {k} has the point {p:?}; coordinates must be finite and within +-{MAX_COORDINATE_M} m"
+                ),
             });
         }
         if w.points.len() < 2 {

@@ -4,10 +4,68 @@
 
 use crate::error::TrackError;
 use crate::geometry::{Segment, SegmentGrid};
+use checks::{
+    coordinate_ok, point_bound_message, MAX_COORDINATE_M, MAX_GRID_CELLS, MAX_GRID_ENTRIES,
+    MIN_LENGTH_M, MIN_TRACK_WIDTH_M,
+};
 use parry2d::math::Vector;
+use std::path::Path;
 
-/// Cell size of the track's collision broad-phase grid, meters.
+/// Cell size of the track's collision broad-phase grid, meters (coarser for a track so large
+/// that the grid would pass [`checks::MAX_GRID_CELLS`] or [`checks::MAX_GRID_ENTRIES`]).
 pub const GRID_CELL_M: f32 = 1.0;
+/// Padding of that grid around the walls, meters.
+const GRID_PAD_M: f32 = 1.0;
+
+/// The grid cell size for `segments`: [`GRID_CELL_M`], doubled until the grid's cells and
+/// (cell, segment) entries fit their bounds.
+fn grid_cell_m(segments: &[Segment]) -> f32 {
+    let (mut lo, mut hi) = (Vector::splat(f32::MAX), Vector::splat(f32::MIN));
+    for s in segments {
+        lo = lo.min(s.a).min(s.b);
+        hi = hi.max(s.a).max(s.b);
+    }
+    let span = (hi - lo).max(Vector::ZERO) + Vector::splat(2.0 * GRID_PAD_M);
+    let mut cell = GRID_CELL_M as f64;
+    loop {
+        let cells = ((span.x as f64 / cell).ceil() + 1.0) * ((span.y as f64 / cell).ceil() + 1.0);
+        let entries: f64 = segments
+            .iter()
+            .map(|s| {
+                let d = s.b - s.a;
+                ((d.x.abs() as f64 / cell).ceil() + 1.0) * ((d.y.abs() as f64 / cell).ceil() + 1.0)
+            })
+            .sum();
+        if (cells <= MAX_GRID_CELLS as f64 && entries <= MAX_GRID_ENTRIES as f64) || cell > 1e9 {
+            return cell as f32;
+        }
+        cell *= 2.0;
+    }
+}
+
+/// Reads a text file, telling a missing or unreadable file (I/O) from one that is not UTF-8.
+pub fn read_text(path: &Path) -> Result<String, TrackError> {
+    let bytes = std::fs::read(path).map_err(|source| TrackError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let before = &bytes[..at];
+        let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+        let line_start = before
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |k| k + 1);
+        TrackError::Encoding {
+            path: path.display().to_string(),
+            byte: bytes[at],
+            line,
+            column: at - line_start + 1,
+        }
+    })
+}
 
 /// A wall polyline, meters, oriented with the drivable area on its left.
 #[derive(Clone, Debug, PartialEq)]
@@ -53,7 +111,10 @@ pub struct Track {
 }
 
 impl Track {
-    /// Builds a track from its parts, validating them (finite, closed, widths positive, walls present).
+    /// Builds a track from its parts, validating them: at least 3 points, coordinates finite
+    /// and within ±[`checks::MAX_COORDINATE_M`], no coinciding neighbours, widths positive with
+    /// a total of at least [`checks::MIN_TRACK_WIDTH_M`], a length of at least
+    /// [`checks::MIN_LENGTH_M`], and walls present.
     pub fn from_parts(
         name: impl Into<String>,
         description: impl Into<String>,
@@ -75,18 +136,25 @@ impl Track {
                 width_left.len()
             )));
         }
-        for (i, p) in centerline.iter().enumerate() {
-            if !p.is_finite() {
-                return Err(TrackError::Geometry(format!(
-                    "centerline point {i} is not finite: ({}, {})",
-                    p.x, p.y
-                )));
-            }
+        let in_bounds = |p: &Vector| coordinate_ok(p.x as f64) && coordinate_ok(p.y as f64);
+        if let Some((i, p)) = centerline.iter().enumerate().find(|(_, p)| !in_bounds(p)) {
+            return Err(TrackError::OutOfRange(point_bound_message(
+                &format!("centerline point {i}"),
+                p.x as f64,
+                p.y as f64,
+            )));
         }
         for (i, (&r, &l)) in width_right.iter().zip(&width_left).enumerate() {
-            if !(r.is_finite() && l.is_finite() && r > 0.0 && l > 0.0) {
+            let ok = |w: f32| w.is_finite() && w > 0.0 && w as f64 <= MAX_COORDINATE_M;
+            if !(ok(r) && ok(l)) {
                 return Err(TrackError::Geometry(format!(
-                    "widths at centerline point {i} must be positive and finite, got right {r}, left {l}"
+                    "widths at centerline point {i} must be positive, finite and at most {MAX_COORDINATE_M} m, got right {r:?}, left {l:?}"
+                )));
+            }
+            if ((r + l) as f64) < MIN_TRACK_WIDTH_M {
+                return Err(TrackError::Geometry(format!(
+                    "the track is {} m wide at centerline point {i} (right {r} + left {l}); a drivable track is at least {MIN_TRACK_WIDTH_M} m wide",
+                    r + l
                 )));
             }
         }
@@ -104,6 +172,12 @@ impl Track {
             }
             cum_s.push(cum_s[i] + d);
         }
+        if cum_s[n] < MIN_LENGTH_M {
+            return Err(TrackError::Geometry(format!(
+                "the centerline is {} m long; a drivable circuit is at least {MIN_LENGTH_M} m long",
+                cum_s[n]
+            )));
+        }
         let mut segments = Vec::new();
         for (w, wall) in walls.iter().enumerate() {
             let m = wall.points.len();
@@ -112,10 +186,11 @@ impl Track {
                     "wall {w} has {m} points; a wall needs at least 2"
                 )));
             }
-            if let Some(p) = wall.points.iter().find(|p| !p.is_finite()) {
-                return Err(TrackError::Geometry(format!(
-                    "wall {w} has a non-finite point ({}, {})",
-                    p.x, p.y
+            if let Some((i, p)) = wall.points.iter().enumerate().find(|(_, p)| !in_bounds(p)) {
+                return Err(TrackError::OutOfRange(point_bound_message(
+                    &format!("point {i} of wall {w}"),
+                    p.x as f64,
+                    p.y as f64,
                 )));
             }
             let count = if wall.closed { m } else { m - 1 };
@@ -129,7 +204,7 @@ impl Track {
         if segments.is_empty() {
             return Err(TrackError::Geometry("track has no wall segments".into()));
         }
-        let grid = SegmentGrid::new(&segments, GRID_CELL_M, 1.0, 0.0);
+        let grid = SegmentGrid::new(&segments, grid_cell_m(&segments), GRID_PAD_M, 0.0);
         Ok(Track {
             name: name.into(),
             description: description.into(),
@@ -191,16 +266,18 @@ impl Track {
         )
     }
 
-    /// Projects `p` onto the centerline (the nearest point, searching every segment).
+    /// Projects `p` onto the centerline (the nearest point, searching every segment). Never
+    /// panics: a non-finite point, or one so far out that squared distances overflow f32, gets
+    /// segment 0; callers validate positions with [`checks::check_point`].
     pub fn project(&self, p: Vector) -> Projection {
-        let mut best = (f32::MAX, None);
-        for i in 0..self.centerline.len() {
+        let mut best = self.project_on_segment(p, 0);
+        for i in 1..self.centerline.len() {
             let (d2, pr) = self.project_on_segment(p, i);
             if d2 < best.0 {
-                best = (d2, Some(pr));
+                best = (d2, pr);
             }
         }
-        best.1.expect("a track has at least 3 centerline segments")
+        best.1
     }
 
     /// Projects `p` onto the centerline searching only `window` segments either
@@ -208,29 +285,46 @@ impl Track {
     /// cannot jump to a nearby but distant part of the circuit.
     pub fn project_near(&self, p: Vector, hint: usize, window: usize) -> Projection {
         let n = self.centerline.len();
-        if 2 * window + 1 >= n {
+        if window >= n / 2 {
             return self.project(p);
         }
-        let mut best = (f32::MAX, None);
-        for k in 0..=2 * window {
-            let i = (hint + n + k - window) % n;
-            let (d2, pr) = self.project_on_segment(p, i);
+        // Segments hint - window ..= hint + window, mod n (n > 2 window here).
+        let first = (hint % n + n - window) % n;
+        let mut best = self.project_on_segment(p, first);
+        for k in 1..=2 * window {
+            let (d2, pr) = self.project_on_segment(p, (first + k) % n);
             if d2 < best.0 {
-                best = (d2, Some(pr));
+                best = (d2, pr);
             }
         }
-        best.1.expect("window is non-empty")
+        best.1
     }
 
-    /// Point and heading (radians) on the centerline at arc length `s_m` (wrapped).
-    pub fn pose_at(&self, s_m: f64) -> (Vector, f32) {
-        let len = self.length_m();
-        let s = s_m.rem_euclid(len);
+    /// Index of the centerline segment holding arc length `s` (in `[0, length]`), found by
+    /// bisection; a non-finite `s` gives segment 0.
+    fn segment_at(&self, s: f64) -> usize {
         let n = self.centerline.len();
-        let i = match self.cum_s.binary_search_by(|v| v.partial_cmp(&s).unwrap()) {
+        match self.cum_s.binary_search_by(|v| v.total_cmp(&s)) {
             Ok(i) => i.min(n - 1),
             Err(i) => i.saturating_sub(1).min(n - 1),
-        };
+        }
+    }
+
+    /// `s_m` wrapped into `[0, length)`; 0 for a non-finite `s_m`.
+    fn wrap_s(&self, s_m: f64) -> f64 {
+        if s_m.is_finite() {
+            s_m.rem_euclid(self.length_m())
+        } else {
+            0.0
+        }
+    }
+
+    /// Point and heading (radians) on the centerline at arc length `s_m` (wrapped; a
+    /// non-finite `s_m` gives the start line).
+    pub fn pose_at(&self, s_m: f64) -> (Vector, f32) {
+        let s = self.wrap_s(s_m);
+        let n = self.centerline.len();
+        let i = self.segment_at(s);
         let a = self.centerline[i];
         let b = self.centerline[(i + 1) % n];
         let seg = self.cum_s[i + 1] - self.cum_s[i];
@@ -239,15 +333,12 @@ impl Track {
         (a + e * t, e.y.atan2(e.x))
     }
 
-    /// Right and left widths at arc length `s_m`, interpolated, meters.
+    /// Right and left widths at arc length `s_m`, interpolated, meters (wrapped; a non-finite
+    /// `s_m` gives the start line).
     pub fn widths_at(&self, s_m: f64) -> (f32, f32) {
-        let len = self.length_m();
-        let s = s_m.rem_euclid(len);
+        let s = self.wrap_s(s_m);
         let n = self.centerline.len();
-        let i = match self.cum_s.binary_search_by(|v| v.partial_cmp(&s).unwrap()) {
-            Ok(i) => i.min(n - 1),
-            Err(i) => i.saturating_sub(1).min(n - 1),
-        };
+        let i = self.segment_at(s);
         let t = ((s - self.cum_s[i]) / (self.cum_s[i + 1] - self.cum_s[i])) as f32;
         let j = (i + 1) % n;
         (
@@ -257,6 +348,7 @@ impl Track {
     }
 }
 
+pub mod checks;
 pub mod contour;
 pub mod crossing;
 pub mod f1tenth;
@@ -281,10 +373,7 @@ impl Track {
             .map(|e| e.to_string_lossy().to_ascii_lowercase());
         match ext.as_deref() {
             Some("toml") => {
-                let text = std::fs::read_to_string(path).map_err(|source| TrackError::Io {
-                    path: name_or_path.to_string(),
-                    source,
-                })?;
+                let text = read_text(path)?;
                 let stem = path
                     .file_stem()
                     .map(|s| s.to_string_lossy().into_owned())

@@ -1,6 +1,7 @@
 //! Walls from a centerline: offset by the widths, then cut out the loops a tight
 //! corner folds into the offset curve. All math in f64.
 
+use super::checks::{check_offset_circuit, coordinate_ok, MAX_COORDINATE_M};
 use super::{Track, Wall};
 use crate::error::TrackError;
 use crate::geometry::p64::sub;
@@ -43,6 +44,18 @@ impl Centerline {
             if r.iter().any(|v| !v.is_finite()) {
                 return Err(parse(format!(
                     "centerline row {i} has a non-finite value: {r:?}; all values must be finite numbers"
+                )));
+            }
+            if !(coordinate_ok(r[0]) && coordinate_ok(r[1])) {
+                return Err(parse(format!(
+                    "centerline row {i} has x = {:?}, y = {:?}; coordinates must be within +-{MAX_COORDINATE_M} m",
+                    r[0], r[1]
+                )));
+            }
+            if r[2] > MAX_COORDINATE_M || r[3] > MAX_COORDINATE_M {
+                return Err(parse(format!(
+                    "centerline row {i} has widths right {:?} and left {:?}; widths must be at most {MAX_COORDINATE_M} m",
+                    r[2], r[3]
                 )));
             }
             if r[2] <= 0.0 || r[3] <= 0.0 {
@@ -106,6 +119,7 @@ impl Centerline {
     ) -> Result<Track, TrackError> {
         let mut walls = Vec::with_capacity(2 + extra_walls.len());
         if offset {
+            let mut sides = Vec::with_capacity(2);
             for side in [Side::Right, Side::Left] {
                 let pts = self.wall(side);
                 if pts.len() < 3 {
@@ -118,7 +132,15 @@ impl Centerline {
                     points: pts.iter().map(|p| to_f32(*p)).collect(),
                     closed: true,
                 });
+                sides.push(pts);
             }
+            check_offset_circuit(
+                &self.points,
+                &self.width_right,
+                &self.width_left,
+                &sides[0],
+                &sides[1],
+            )?;
         }
         walls.extend(extra_walls);
         Track::from_parts(

@@ -1,0 +1,163 @@
+//! What a drivable circuit is: the bounds on magnitudes at every track entry point, and the
+//! checks that refuse what cannot be driven, naming why (documented in `tracks/README.md`).
+
+use super::crossing::{crossing, lerp, CellIndex};
+use super::offset::{offset_curve, Side, P64};
+use crate::error::TrackError;
+
+/// Largest coordinate magnitude accepted anywhere on a track (centerline and wall points,
+/// map origins and extents, positions asked of a track), meters. The simulator is f32, which
+/// still resolves 8 mm at this distance from the origin.
+pub const MAX_COORDINATE_M: f64 = 1e5;
+/// Shortest centerline accepted, meters: a shorter loop cannot hold a car.
+pub const MIN_LENGTH_M: f64 = 1.0;
+/// Narrowest total width (right plus left) accepted at any centerline point, meters:
+/// narrower than any car racesim models (the F1TENTH car is 0.31 m wide).
+pub const MIN_TRACK_WIDTH_M: f64 = 0.1;
+/// Finest map resolution accepted, meters per pixel (finer collapses to f32 rounding).
+pub const MIN_MAP_RESOLUTION_M: f64 = 1e-4;
+/// Coarsest map resolution accepted, meters per pixel (F1TENTH maps use 0.05; a coarser
+/// value is almost always a typo that would blow a small map up to kilometers).
+pub const MAX_MAP_RESOLUTION_M: f64 = 1.0;
+/// Largest magnitude of a map origin's yaw, radians.
+pub const MAX_MAP_YAW_RAD: f64 = std::f64::consts::TAU;
+/// Most cells of a track's collision broad-phase grid; a larger track gets coarser cells.
+pub const MAX_GRID_CELLS: usize = 1 << 20;
+/// Most (cell, segment) entries of that grid; long diagonal walls get coarser cells.
+pub const MAX_GRID_ENTRIES: usize = 1 << 24;
+
+/// Whether `v` is a finite coordinate within ±[`MAX_COORDINATE_M`].
+pub fn coordinate_ok(v: f64) -> bool {
+    v.is_finite() && v.abs() <= MAX_COORDINATE_M
+}
+
+/// The message for a point outside the bounds: `what` names it.
+pub fn point_bound_message(what: &str, x: f64, y: f64) -> String {
+    format!(
+        "{what} ({x:?}, {y:?}) is outside the coordinate bounds: x and y must be finite and within \
+         +-{MAX_COORDINATE_M} m"
+    )
+}
+
+/// Checks that `(x, y)` is finite and within ±[`MAX_COORDINATE_M`]; `what` names it in the
+/// error (for example "position of car 0").
+pub fn check_point(x: f64, y: f64, what: &str) -> Result<(), TrackError> {
+    if coordinate_ok(x) && coordinate_ok(y) {
+        Ok(())
+    } else {
+        Err(TrackError::OutOfRange(point_bound_message(what, x, y)))
+    }
+}
+
+fn ring_segments(pts: &[P64]) -> Vec<(P64, P64)> {
+    let n = pts.len();
+    (0..n).map(|i| (pts[i], pts[(i + 1) % n])).collect()
+}
+
+fn fmt_point(p: P64) -> String {
+    format!("({:.3}, {:.3})", p[0], p[1])
+}
+
+/// The first crossing (in order of `a`'s segments) of a segment of `a` with one of `index`'s
+/// `b` segments: `(i, j, point)`; `skip(i, j)` excludes pairs.
+fn first_crossing(
+    a: &[(P64, P64)],
+    b: &[(P64, P64)],
+    index: &mut CellIndex,
+    skip: impl Fn(usize, usize) -> bool,
+) -> Option<(usize, usize, P64)> {
+    let mut candidates = Vec::new();
+    for (i, &(p, q)) in a.iter().enumerate() {
+        let mut best: Option<(f64, usize)> = None;
+        index.candidates(p, q, &mut candidates);
+        for &j in &candidates {
+            let j = j as usize;
+            if skip(i, j) {
+                continue;
+            }
+            let (c, d) = b[j];
+            if let Some(t) = crossing(p, q, c, d) {
+                if best.is_none_or(|(bt, bj)| t < bt || (t == bt && j < bj)) {
+                    best = Some((t, j));
+                }
+            }
+        }
+        if let Some((t, j)) = best {
+            return Some((i, j, lerp(p, q, t)));
+        }
+    }
+    None
+}
+
+/// Fraction of its width by which a wall must clear each centerline point, measured along the
+/// point's normal, on a track with offset walls.
+pub const MIN_CLEARANCE_WIDTHS: f64 = 0.5;
+
+/// Checks a circuit whose two walls are offset from its centerline (`right` and `left`, loops
+/// already removed; `width_right`, `width_left` per centerline point): the centerline does not
+/// cross itself, the walls do not cross each other, the centerline crosses neither, and along
+/// each point's normal no wall comes closer than [`MIN_CLEARANCE_WIDTHS`] of the width there
+/// (which two parts of the track closer than their widths fail). Near-linear in the points.
+pub fn check_offset_circuit(
+    centerline: &[P64],
+    width_right: &[f64],
+    width_left: &[f64],
+    right: &[P64],
+    left: &[P64],
+) -> Result<(), TrackError> {
+    let cl = ring_segments(centerline);
+    let n = cl.len();
+    let mut index = CellIndex::new(&cl);
+    if let Some((i, j, x)) = first_crossing(&cl, &cl, &mut index, |i, j| {
+        j <= i + 1 || (i == 0 && j == n - 1)
+    }) {
+        return Err(TrackError::Geometry(format!(
+            "the centerline crosses itself at {} (its segments {i} and {j}); offset walls would \
+             cut through the track there (a circuit that crosses itself needs walls = \"explicit\")",
+            fmt_point(x)
+        )));
+    }
+    let (rs, ls) = (ring_segments(right), ring_segments(left));
+    let mut left_index = CellIndex::new(&ls);
+    if let Some((i, j, x)) = first_crossing(&rs, &ls, &mut left_index, |_, _| false) {
+        return Err(TrackError::Geometry(format!(
+            "the right and left walls cross at {} (right wall segment {i}, left wall segment {j}): \
+             two parts of the track are closer than their widths there",
+            fmt_point(x)
+        )));
+    }
+    let walls: Vec<(P64, P64)> = rs.iter().chain(&ls).copied().collect();
+    let mut wall_index = CellIndex::new(&walls);
+    if let Some((i, j, x)) = first_crossing(&cl, &walls, &mut wall_index, |_, _| false) {
+        let side = if j < rs.len() { "right" } else { "left" };
+        return Err(TrackError::Geometry(format!(
+            "the centerline crosses the {side} wall at {} (centerline segment {i}): the widths of \
+             another part of the track reach over it",
+            fmt_point(x)
+        )));
+    }
+    // Ribs are far longer than wall segments: file the walls in cells of a quarter rib.
+    let mean_width = width_right.iter().chain(width_left).sum::<f64>() / (2 * n).max(1) as f64;
+    let mut rib_index = CellIndex::with_min_cell(&walls, 0.25 * MIN_CLEARANCE_WIDTHS * mean_width);
+    for (side, widths) in [(Side::Right, width_right), (Side::Left, width_left)] {
+        let reach: Vec<f64> = widths.iter().map(|w| MIN_CLEARANCE_WIDTHS * w).collect();
+        let mut ends = offset_curve(centerline, &reach, side);
+        if side == Side::Left {
+            ends.reverse();
+        }
+        let ribs: Vec<(P64, P64)> = centerline.iter().copied().zip(ends).collect();
+        if let Some((i, _, x)) = first_crossing(&ribs, &walls, &mut rib_index, |_, _| false) {
+            let p = centerline[i];
+            return Err(TrackError::Geometry(format!(
+                "a wall comes within {:.3} m of centerline point {i} at {} on its {} side, less \
+                 than {MIN_CLEARANCE_WIDTHS} of the width there ({} m): two parts of the track \
+                 overlap",
+                (x[0] - p[0]).hypot(x[1] - p[1]),
+                fmt_point(p),
+                if side == Side::Right { "right" } else { "left" },
+                widths[i]
+            )));
+        }
+    }
+    Ok(())
+}
