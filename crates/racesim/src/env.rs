@@ -20,8 +20,9 @@ use crate::progress::ProgressTracker;
 use crate::render::{render_topdown, CarView, LidarView, Overlay};
 use crate::rng::Rng;
 use crate::scenario::{place, ScenarioConfig, ScenarioKind};
+use crate::track::checks::check_point;
 use crate::track::Track;
-use crate::vehicle::{CarState, Control};
+use crate::vehicle::{wrap_angle, CarState, Control};
 
 mod step;
 
@@ -348,6 +349,60 @@ pub struct Env {
     contact: ContactSlot,
 }
 
+/// How far outside the track's edges a reset pose may lie, meters (a car may be placed
+/// touching or overlapping a wall, not off the circuit).
+pub const POSE_OFF_TRACK_TOLERANCE_M: f32 = 0.5;
+
+/// Reset poses validated and normalized: finite, within the coordinate bounds, on the track
+/// (at most [`POSE_OFF_TRACK_TOLERANCE_M`] outside its edges), speed and steering within the
+/// vehicle's limits, yaw wrapped into (-pi, pi].
+fn checked_poses(
+    track: &Track,
+    vehicle: &VehicleParams,
+    poses: &[CarState],
+) -> Result<Vec<CarState>, SimError> {
+    poses
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            if !c.yaw.is_finite() {
+                return Err(SimError::Config(format!(
+                    "reset pose of car {k} has yaw {:?}; it must be finite",
+                    c.yaw
+                )));
+            }
+            let (v, d) = (vehicle.max_speed_mps as f64, vehicle.max_steer_rad as f64);
+            if !(c.speed.abs() <= v && c.steer.abs() <= d) {
+                return Err(SimError::Config(format!(
+                    "reset state of car {k} has speed {:?} m/s and steer {:?} rad; allowed are \
+                     |speed| <= {v} m/s and |steer| <= {d} rad (the vehicle's limits)",
+                    c.speed, c.steer
+                )));
+            }
+            check_point(c.x, c.y, &format!("reset position of car {k}"))?;
+            let (outside, pr) = track.outside_m(c.position());
+            if outside > POSE_OFF_TRACK_TOLERANCE_M {
+                let (wr, wl) = track.widths_at(pr.s_m);
+                return Err(SimError::Config(format!(
+                    "reset position of car {k} ({}, {}) is {outside:.2} m outside the track: {:.2} m \
+                     {} of the centerline at s = {:.2} m, where the track reaches {:.2} m that way; \
+                     a pose must lie on the track (at most {POSE_OFF_TRACK_TOLERANCE_M} m beyond its edges)",
+                    c.x,
+                    c.y,
+                    pr.lateral_m.abs(),
+                    if pr.lateral_m >= 0.0 { "left" } else { "right" },
+                    pr.s_m,
+                    if pr.lateral_m >= 0.0 { wl } else { wr },
+                )));
+            }
+            Ok(CarState {
+                yaw: wrap_angle(c.yaw),
+                ..*c
+            })
+        })
+        .collect()
+}
+
 impl Env {
     /// A new environment with its own random stream (`seed`, `index`), placed for its first episode.
     pub fn new(world: &World, seed: u64, index: u64) -> Result<Env, SimError> {
@@ -398,21 +453,15 @@ impl Env {
                     cfg.scenario.opponents.len()
                 )));
             }
-            if let Some(c) = p
-                .iter()
-                .find(|c| !(c.x.is_finite() && c.y.is_finite() && c.yaw.is_finite()))
-            {
-                return Err(SimError::Config(format!(
-                    "reset pose ({}, {}, {}) is not finite",
-                    c.x, c.y, c.yaw
-                )));
-            }
         }
+        let poses = poses
+            .map(|p| checked_poses(&world.track, &cfg.vehicle, p))
+            .transpose()?;
         let placement = place(
             &world.track,
             &cfg.scenario,
             &cfg.vehicle,
-            poses,
+            poses.as_deref(),
             &mut self.rng,
         )?;
         self.cars = placement.cars;

@@ -333,6 +333,20 @@ impl Track {
         (a + e * t, e.y.atan2(e.x))
     }
 
+    /// How far `p` lies outside the track's edges, meters (0 on the track): its distance from
+    /// the centerline beyond the width on its side at its projection (the nearest centerline
+    /// point), and the projection.
+    pub fn outside_m(&self, p: Vector) -> (f32, Projection) {
+        let pr = self.project(p);
+        let (wr, wl) = self.widths_at(pr.s_m);
+        let beyond = if pr.lateral_m >= 0.0 {
+            pr.lateral_m - wl
+        } else {
+            -pr.lateral_m - wr
+        };
+        (beyond.max(0.0), pr)
+    }
+
     /// Right and left widths at arc length `s_m`, interpolated, meters (wrapped; a non-finite
     /// `s_m` gives the start line).
     pub fn widths_at(&self, s_m: f64) -> (f32, f32) {

@@ -1,0 +1,138 @@
+//! Bad input to the simulator's entry points (reset poses), checked against hand-computed
+//! cases and, with extreme floats, for never panicking.
+
+mod common;
+
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::sync::Arc;
+
+use proptest::prelude::*;
+use racesim::env::{Env, EnvConfig, Sensors, World, POSE_OFF_TRACK_TOLERANCE_M};
+use racesim::track::checks::MAX_COORDINATE_M;
+use racesim::vehicle::CarState;
+
+const R: f64 = 10.0;
+const HALF_WIDTH: f32 = 1.5;
+
+fn world() -> World {
+    let track = Arc::new(common::ring(R as f32, HALF_WIDTH, 360));
+    let cfg = EnvConfig {
+        sensors: Sensors {
+            lidar: false,
+            camera: false,
+            occupancy: false,
+        },
+        ..Default::default()
+    };
+    World::new(track, cfg).expect("world")
+}
+
+/// A car at rest at polar angle `theta` and radius `r` on the ring, heading `yaw`.
+fn car(r: f64, theta: f64, yaw: f64) -> CarState {
+    CarState::at(r * theta.cos(), r * theta.sin(), yaw)
+}
+
+fn reset_err(w: &World, c: CarState) -> String {
+    let mut env = Env::new(w, 0, 0).unwrap();
+    match env.reset(w, Some(&[c])) {
+        Err(e) => e.to_string(),
+        Ok(()) => panic!("{c:?} was accepted"),
+    }
+}
+
+#[test]
+fn a_pose_off_the_track_is_refused_naming_how_far() {
+    let w = world();
+    // The ring's outer edge is at 11.5 m: 11.9 m is within the tolerance, 13 m is 1.5 m out.
+    let mut env = Env::new(&w, 0, 0).unwrap();
+    env.reset(&w, Some(&[car(R + 1.9, 0.0, FRAC_PI_2)]))
+        .unwrap();
+    let m = reset_err(&w, car(R + 3.0, 0.0, FRAC_PI_2));
+    assert!(
+        m.contains("car 0") && m.contains("outside the track"),
+        "{m}"
+    );
+    assert!(m.contains("1.50 m outside"), "{m}");
+    assert!(m.contains(&POSE_OFF_TRACK_TOLERANCE_M.to_string()), "{m}");
+    // The infield, inside the inner wall at 8.5 m.
+    let m = reset_err(&w, car(5.0, 1.0, 0.0));
+    assert!(m.contains("3.50 m outside"), "{m}");
+}
+
+#[test]
+fn poses_beyond_the_coordinate_bound_or_not_finite_are_refused() {
+    let w = world();
+    for (x, needle) in [(1e20, "1e20"), (-2.0 * MAX_COORDINATE_M, "-200000")] {
+        let m = reset_err(&w, CarState::at(x, 0.0, 0.0));
+        assert!(m.contains(needle) && m.contains("100000"), "{m}");
+    }
+    assert!(reset_err(&w, CarState::at(f64::NAN, 0.0, 0.0)).contains("NaN"));
+    assert!(reset_err(&w, car(R, 0.0, f64::INFINITY)).contains("yaw inf"));
+    let mut fast = car(R, 0.0, FRAC_PI_2);
+    fast.speed = 1e30;
+    let m = reset_err(&w, fast);
+    assert!(
+        m.contains("speed 1e30") && m.contains("top speed") || m.contains("limits"),
+        "{m}"
+    );
+}
+
+#[test]
+fn reset_wraps_the_yaw_into_the_half_open_circle() {
+    let w = world();
+    let mut env = Env::new(&w, 0, 0).unwrap();
+    for (yaw, wrapped) in [
+        (4.0 * PI + 0.25, 0.25),
+        (-3.0 * PI, PI),
+        (PI, PI),
+        (-PI + 0.5, -PI + 0.5),
+        (
+            1e6,
+            1e6f64.rem_euclid(TAU)
+                - if 1e6f64.rem_euclid(TAU) > PI {
+                    TAU
+                } else {
+                    0.0
+                },
+        ),
+    ] {
+        env.reset(&w, Some(&[car(R, 0.0, yaw)])).unwrap();
+        let got = env.cars()[0].yaw;
+        assert!((-PI..=PI).contains(&got), "{yaw} -> {got}");
+        assert!(
+            (got - wrapped).abs() < 1e-9,
+            "{yaw} -> {got}, expected {wrapped}"
+        );
+    }
+}
+
+fn extreme_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(f64::MAX),
+        Just(1e20),
+        Just(-0.0),
+        Just(MAX_COORDINATE_M),
+        -20.0f64..20.0,
+        any::<f64>(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    #[test]
+    fn reset_poses_with_extreme_floats_are_refused_or_give_a_finite_state(
+        x in extreme_f64(), y in extreme_f64(), yaw in extreme_f64(), speed in extreme_f64(),
+    ) {
+        let w = world();
+        let mut env = Env::new(&w, 0, 0).unwrap();
+        let c = CarState { x, y, yaw, speed, steer: 0.0 };
+        if env.reset(&w, Some(&[c])).is_ok() {
+            let s = env.cars()[0];
+            prop_assert!(s.x.is_finite() && s.y.is_finite() && (-PI..=PI).contains(&s.yaw));
+        }
+    }
+}
