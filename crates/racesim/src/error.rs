@@ -61,6 +61,9 @@ pub enum SimError {
     /// An action that cannot be applied (NaN, infinite, wrong length).
     #[error("invalid action: {0}")]
     Action(String),
+    /// A long build stopped because its caller asked (Ctrl-C; see [`crate::interrupt`]).
+    #[error("interrupted while building the simulator")]
+    Interrupted,
     /// A caller-provided buffer or array of the wrong size.
     #[error("invalid buffer: {0}")]
     Buffer(String),

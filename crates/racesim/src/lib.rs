@@ -20,6 +20,7 @@ pub mod drivers;
 pub mod env;
 pub mod error;
 pub mod geometry;
+pub mod interrupt;
 pub mod lidar;
 pub mod occupancy;
 pub mod progress;

@@ -1,5 +1,5 @@
-//! Bad input to the simulator's entry points (reset poses), checked against hand-computed
-//! cases and, with extreme floats, for never panicking.
+//! Bad input to the simulator's entry points (reset poses, builds under interruption), checked
+//! against hand-computed cases and, with extreme floats, for never panicking.
 
 mod common;
 
@@ -7,9 +7,14 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::sync::Arc;
 
 use proptest::prelude::*;
+use racesim::camera::Camera;
+use racesim::config::{CameraConfig, LidarConfig};
 use racesim::env::{Env, EnvConfig, Sensors, World, POSE_OFF_TRACK_TOLERANCE_M};
+use racesim::interrupt;
+use racesim::lidar::Lidar;
 use racesim::track::checks::MAX_COORDINATE_M;
 use racesim::vehicle::CarState;
+use racesim::SimError;
 
 const R: f64 = 10.0;
 const HALF_WIDTH: f32 = 1.5;
@@ -135,4 +140,33 @@ proptest! {
             prop_assert!(s.x.is_finite() && s.y.is_finite() && (-PI..=PI).contains(&s.yaw));
         }
     }
+}
+
+// ---------- interrupting long builds ----------
+
+#[test]
+fn an_interrupt_stops_the_camera_and_lidar_builds() {
+    let track = common::ring(R as f32, HALF_WIDTH, 360);
+    // A camera setting no other test builds, so the per-process cache cannot answer it.
+    let cfg = CameraConfig {
+        visibility_rays: 77,
+        ..Default::default()
+    };
+    let r = interrupt::with_check(|| true, || Camera::new(&track, cfg.clone()));
+    assert!(matches!(r, Err(SimError::Interrupted)), "{:?}", r.err());
+    let r = interrupt::with_check(|| true, || Lidar::new(&track, LidarConfig::default()));
+    assert!(matches!(r, Err(SimError::Interrupted)), "{:?}", r.err());
+    // Without an interrupt both build, and an interrupted build left nothing behind.
+    let calls = std::rc::Rc::new(std::cell::Cell::new(0));
+    let c = calls.clone();
+    let cam = interrupt::with_check(
+        move || {
+            c.set(c.get() + 1);
+            false
+        },
+        || Camera::new(&track, cfg),
+    );
+    assert!(cam.is_ok());
+    assert!(calls.get() >= 1, "the camera build polled");
+    Lidar::new(&track, LidarConfig::default()).unwrap();
 }

@@ -135,7 +135,7 @@ impl Camera {
             .iter()
             .map(|s| (s.b.y - s.a.y).abs() > (s.b.x - s.a.x).abs())
             .collect();
-        let vis = cached_visibility(track, &segments, &grid, &cfg);
+        let vis = cached_visibility(track, &segments, &grid, &cfg)?;
         let (w, h) = (cfg.width_px, cfg.height_px);
         let focal_px = 0.5 * w as f32 / (0.5 * cfg.fov_horizontal_rad).tan();
         let col_u: Vec<f32> = (0..w)

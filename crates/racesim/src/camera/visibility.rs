@@ -5,12 +5,17 @@
 
 use super::rays::cast_grid;
 use crate::config::CameraConfig;
+use crate::error::SimError;
 use crate::geometry::{Segment, SegmentGrid};
+use crate::interrupt;
 use crate::track::Track;
 use parry2d::math::Vector;
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
+
+/// Cells whose boundary rays are cast between two polls for an interrupt (a few ms of work).
+const POLL_CHUNK_CELLS: usize = 64;
 
 /// Wall-chain neighbours added either side of every sampled visible segment.
 const CHAIN_DILATION: usize = 3;
@@ -94,7 +99,7 @@ pub(super) fn cached_visibility(
     segments: &[Segment],
     grid: &SegmentGrid,
     cfg: &CameraConfig,
-) -> Arc<VisibilityLists> {
+) -> Result<Arc<VisibilityLists>, SimError> {
     let key = VisKey::of(track, segments, grid, cfg);
     // A poisoned lock only means another build panicked: the entries are still whole.
     let mut cache = VIS_CACHE.lock().unwrap_or_else(|e| e.into_inner());
@@ -102,10 +107,10 @@ pub(super) fn cached_visibility(
         let entry = cache.remove(i);
         let vis = Arc::clone(&entry.1);
         cache.push(entry);
-        return vis;
+        return Ok(vis);
     }
     drop(cache); // build without holding the lock (it runs in parallel)
-    let vis = Arc::new(build_visibility(track, segments, grid, cfg));
+    let vis = Arc::new(build_visibility(track, segments, grid, cfg)?);
     let mut cache = VIS_CACHE.lock().unwrap_or_else(|e| e.into_inner());
     if !cache.iter().any(|(k, _)| *k == key) {
         if cache.len() == VIS_CACHE_ENTRIES {
@@ -113,16 +118,17 @@ pub(super) fn cached_visibility(
         }
         cache.push((key, Arc::clone(&vis)));
     }
-    vis
+    Ok(vis)
 }
 
-/// Builds the per-cell potentially-visible wall lists over the drivable corridor.
+/// Builds the per-cell potentially-visible wall lists over the drivable corridor;
+/// [`SimError::Interrupted`] when the caller interrupts (see [`interrupt`]).
 pub(super) fn build_visibility(
     track: &Track,
     segments: &[Segment],
     grid: &SegmentGrid,
     cfg: &CameraConfig,
-) -> VisibilityLists {
+) -> Result<VisibilityLists, SimError> {
     let cell = cfg.visibility_cell_m;
     let origin = grid.origin;
     let nx = ((grid.nx as f32 * grid.cell_m / cell).ceil() as usize).max(1);
@@ -189,72 +195,82 @@ pub(super) fn build_visibility(
         }
     };
     let rays = cfg.visibility_rays;
-    let point_lists: Vec<Vec<u32>> = owners
-        .par_iter()
-        .flat_map_iter(|&c| (0..2 * k - 1).map(move |j| (c, j)))
-        .map(|(c, j)| {
-            let p = point(c, j);
-            let mut seen: Vec<u32> = (0..rays)
-                .filter_map(|r| {
-                    // Half-step offset keeps rays off the lattice's axis-aligned lines.
-                    let a = std::f32::consts::TAU * (r as f32 + 0.5) / rays as f32;
-                    cast_grid(grid, segments, p, Vector::new(a.cos(), a.sin())).map(|h| h.1)
-                })
-                .collect();
-            seen.sort_unstable();
-            seen.dedup();
-            seen
-        })
-        .collect();
+    // In chunks, polling for an interrupt between them (the results are in order either way).
+    let mut point_lists: Vec<Vec<u32>> = Vec::with_capacity(owners.len() * (2 * k - 1));
+    for chunk in owners.chunks(POLL_CHUNK_CELLS) {
+        interrupt::poll()?;
+        point_lists.par_extend(
+            chunk
+                .par_iter()
+                .flat_map_iter(|&c| (0..2 * k - 1).map(move |j| (c, j)))
+                .map(|(c, j)| {
+                    let p = point(c, j);
+                    let mut seen: Vec<u32> = (0..rays)
+                        .filter_map(|r| {
+                            // Half-step offset keeps rays off the lattice's axis-aligned lines.
+                            let a = std::f32::consts::TAU * (r as f32 + 0.5) / rays as f32;
+                            cast_grid(grid, segments, p, Vector::new(a.cos(), a.sin())).map(|h| h.1)
+                        })
+                        .collect();
+                    seen.sort_unstable();
+                    seen.dedup();
+                    seen
+                }),
+        );
+    }
+    interrupt::poll()?;
     let mut owner_slot = vec![usize::MAX; nx * ny];
     for (o, &c) in owners.iter().enumerate() {
         owner_slot[c] = o;
     }
     let pts_per_owner = 2 * k - 1;
     let (next, prev) = chain_neighbours(segments);
-    let lists: Vec<Option<Vec<u32>>> = (0..nx * ny)
-        .into_par_iter()
-        .map(|c| {
-            if !grown[c] {
-                return None;
-            }
-            let (cx, cy) = (c % nx, c / nx);
-            let mut set: Vec<u32> = Vec::new();
-            let mut take = |cell: Option<usize>, js: &mut dyn Iterator<Item = usize>| {
-                if let Some(o) = cell.map(|cc| owner_slot[cc]).filter(|&o| o != usize::MAX) {
-                    for j in js {
-                        set.extend_from_slice(&point_lists[o * pts_per_owner + j]);
-                    }
-                }
-            };
-            let right = (cx + 1 < nx).then_some(c + 1);
-            let up = (cy + 1 < ny).then_some(c + nx);
-            let diag = (cx + 1 < nx && cy + 1 < ny).then_some(c + nx + 1);
-            take(Some(c), &mut (0..pts_per_owner));
-            take(up, &mut (0..k));
-            take(right, &mut std::iter::once(0).chain(k..pts_per_owner));
-            take(diag, &mut std::iter::once(0));
-            // Walls inside or touching the cell are seen without leaving it.
-            let lo = origin + Vector::new(cx as f32 * cell, cy as f32 * cell);
-            let hi = lo + Vector::splat(cell);
-            let pad = Vector::splat(grid.cell_m.min(cell) * 0.5);
-            grid.for_each_in_box(lo - pad, hi + pad, |i| set.push(i));
-            // Chain neighbours close sampling gaps along a wall.
-            let sampled = set.len();
-            for idx in 0..sampled {
-                let (mut a, mut b) = (set[idx], set[idx]);
-                for _ in 0..CHAIN_DILATION {
-                    a = next[a as usize];
-                    b = prev[b as usize];
-                    set.push(a);
-                    set.push(b);
+    let list_of = |c: usize| -> Option<Vec<u32>> {
+        if !grown[c] {
+            return None;
+        }
+        let (cx, cy) = (c % nx, c / nx);
+        let mut set: Vec<u32> = Vec::new();
+        let mut take = |cell: Option<usize>, js: &mut dyn Iterator<Item = usize>| {
+            if let Some(o) = cell.map(|cc| owner_slot[cc]).filter(|&o| o != usize::MAX) {
+                for j in js {
+                    set.extend_from_slice(&point_lists[o * pts_per_owner + j]);
                 }
             }
-            set.sort_unstable();
-            set.dedup();
-            Some(set)
-        })
-        .collect();
+        };
+        let right = (cx + 1 < nx).then_some(c + 1);
+        let up = (cy + 1 < ny).then_some(c + nx);
+        let diag = (cx + 1 < nx && cy + 1 < ny).then_some(c + nx + 1);
+        take(Some(c), &mut (0..pts_per_owner));
+        take(up, &mut (0..k));
+        take(right, &mut std::iter::once(0).chain(k..pts_per_owner));
+        take(diag, &mut std::iter::once(0));
+        // Walls inside or touching the cell are seen without leaving it.
+        let lo = origin + Vector::new(cx as f32 * cell, cy as f32 * cell);
+        let hi = lo + Vector::splat(cell);
+        let pad = Vector::splat(grid.cell_m.min(cell) * 0.5);
+        grid.for_each_in_box(lo - pad, hi + pad, |i| set.push(i));
+        // Chain neighbours close sampling gaps along a wall.
+        let sampled = set.len();
+        for idx in 0..sampled {
+            let (mut a, mut b) = (set[idx], set[idx]);
+            for _ in 0..CHAIN_DILATION {
+                a = next[a as usize];
+                b = prev[b as usize];
+                set.push(a);
+                set.push(b);
+            }
+        }
+        set.sort_unstable();
+        set.dedup();
+        Some(set)
+    };
+    let mut lists: Vec<Option<Vec<u32>>> = Vec::with_capacity(nx * ny);
+    for start in (0..nx * ny).step_by(POLL_CHUNK_CELLS * 64) {
+        interrupt::poll()?;
+        let end = (start + POLL_CHUNK_CELLS * 64).min(nx * ny);
+        lists.par_extend((start..end).into_par_iter().map(list_of));
+    }
     let mut offsets = vec![u32::MAX; nx * ny];
     let mut ends = vec![0u32; nx * ny];
     let mut indices = Vec::new();
@@ -265,7 +281,7 @@ pub(super) fn build_visibility(
             ends[c] = indices.len() as u32;
         }
     }
-    VisibilityLists {
+    Ok(VisibilityLists {
         origin,
         cell_m: cell,
         nx,
@@ -273,7 +289,7 @@ pub(super) fn build_visibility(
         offsets,
         ends,
         indices,
-    }
+    })
 }
 
 /// Next and previous segment along each wall chain (a segment is its own neighbour at an open end).
@@ -343,7 +359,7 @@ mod tests {
         );
         // A shared camera draws what one with freshly built lists draws.
         let fresh = Camera {
-            vis: Arc::new(build_visibility(&track, &a.segments, &a.grid, &cfg)),
+            vis: Arc::new(build_visibility(&track, &a.segments, &a.grid, &cfg).unwrap()),
             ..a.clone()
         };
         let n = cfg.width_px * cfg.height_px * 3;

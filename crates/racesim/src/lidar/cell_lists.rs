@@ -4,7 +4,9 @@
 
 use super::runs::{push_runs, Run};
 use super::Lidar;
+use crate::error::SimError;
 use crate::geometry::p64::point_segment_distance;
+use crate::interrupt;
 
 /// The per-cell candidate runs, unculled and culled, as CSR arrays.
 pub(super) struct CellLists {
@@ -15,7 +17,8 @@ pub(super) struct CellLists {
 }
 
 impl CellLists {
-    pub(super) fn build(lidar: &Lidar, chains: &[(u32, u32)]) -> CellLists {
+    /// [`SimError::Interrupted`] when the caller interrupts (polled every row of cells).
+    pub(super) fn build(lidar: &Lidar, chains: &[(u32, u32)]) -> Result<CellLists, SimError> {
         const BLK: usize = 16;
         let g = &lidar.grid;
         let (vx, vy) = (&lidar.vx, &lidar.vy);
@@ -62,6 +65,7 @@ impl CellLists {
         let mut full_mask = Vec::new();
         let mut cull_mask = Vec::new();
         for cy in 0..g.ny {
+            interrupt::poll()?;
             for cx in 0..g.nx {
                 let (ctr, lo) = g.cell_box(cx, cy);
                 let corners = [
@@ -110,6 +114,6 @@ impl CellLists {
                 lists.cull_off.push(lists.cull_runs.len() as u32);
             }
         }
-        lists
+        Ok(lists)
     }
 }

@@ -3,19 +3,23 @@
 //! drivable (every probe ray from it first hits a wall's front face).
 
 use super::grid::GridGeom;
+use crate::error::SimError;
 use crate::geometry::p64::{point_segment_distance, segments_touch, to_p64};
 use crate::geometry::{flood_fill, Segment};
+use crate::interrupt;
 use crate::track::Track;
 
 /// Edge of the fine cells that decide where back-face culling is exact, meters.
 pub const FLAG_CELL_M: f32 = 0.1;
 
 /// Whether any two non-adjacent wall segments touch or cross (then the
-/// drivable side is ambiguous and culling is switched off).
-pub(super) fn walls_cross(track: &Track) -> bool {
+/// drivable side is ambiguous and culling is switched off); [`SimError::Interrupted`] when
+/// the caller interrupts.
+pub(super) fn walls_cross(track: &Track) -> Result<bool, SimError> {
     let segs = track.segments();
     let grid = track.grid();
     for c in 0..grid.nx * grid.ny {
+        interrupt::poll()?;
         let list = grid.cell(c);
         for (k, &i) in list.iter().enumerate() {
             for &j in &list[k + 1..] {
@@ -25,24 +29,28 @@ pub(super) fn walls_cross(track: &Track) -> bool {
                     continue;
                 }
                 if segments_touch(to_p64(s.a), to_p64(s.b), to_p64(t.a), to_p64(t.b)) {
-                    return true;
+                    return Ok(true);
                 }
             }
         }
     }
-    false
+    Ok(false)
 }
 
 /// Marks the fine cells where culling is exact: no wall touches the cell, and
 /// its connected wall-free region is drivable (probe rays first hit front faces).
-pub(super) fn classify_fine_cells(segs: &[Segment], g: &GridGeom) -> Vec<bool> {
+/// [`SimError::Interrupted`] when the caller interrupts.
+pub(super) fn classify_fine_cells(segs: &[Segment], g: &GridGeom) -> Result<Vec<bool>, SimError> {
     let (nx, ny) = (g.nx, g.ny);
     let c = g.cell_m as f64;
     let margin = 1e-3;
     let half_diag = 0.5 * std::f64::consts::SQRT_2 * c + margin;
     let mut touched = vec![false; nx * ny];
     let clampi = |v: f64, n: usize| (v.floor().max(0.0) as usize).min(n - 1);
-    for s in segs {
+    for (k, s) in segs.iter().enumerate() {
+        if k % 256 == 0 {
+            interrupt::poll()?;
+        }
         let a = [s.a.x as f64, s.a.y as f64];
         let b = [s.b.x as f64, s.b.y as f64];
         let (ox, oy) = (g.origin.x as f64, g.origin.y as f64);
@@ -66,6 +74,7 @@ pub(super) fn classify_fine_cells(segs: &[Segment], g: &GridGeom) -> Vec<bool> {
         if touched[start] || seen[start] {
             continue;
         }
+        interrupt::poll()?;
         members.clear();
         flood_fill(nx, ny, [start], |j| {
             let enter = !touched[j] && !seen[j];
@@ -82,7 +91,7 @@ pub(super) fn classify_fine_cells(segs: &[Segment], g: &GridGeom) -> Vec<bool> {
             }
         }
     }
-    ok
+    Ok(ok)
 }
 
 /// Probe rays from `p` (f64 brute force): drivable when every unambiguous

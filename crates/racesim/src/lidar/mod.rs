@@ -241,7 +241,7 @@ impl Lidar {
         let pad = Vector::splat(1.0);
         let (lo, hi) = (lo - pad, hi + pad);
         let walls_cullable =
-            opts.cull_back_faces && closed.iter().all(|&c| c) && !walls_cross(track);
+            opts.cull_back_faces && closed.iter().all(|&c| c) && !walls_cross(track)?;
 
         let mut lidar = Lidar {
             dir_x,
@@ -265,13 +265,13 @@ impl Lidar {
             opts,
         };
         if lidar.opts.use_grid {
-            let lists = CellLists::build(&lidar, &chains);
+            let lists = CellLists::build(&lidar, &chains)?;
             lidar.full_off = lists.full_off;
             lidar.full_runs = lists.full_runs;
             lidar.cull_off = lists.cull_off;
             lidar.cull_runs = lists.cull_runs;
             if walls_cullable {
-                lidar.cull_ok = classify_fine_cells(track.segments(), &lidar.flags);
+                lidar.cull_ok = classify_fine_cells(track.segments(), &lidar.flags)?;
             }
         }
         // Padding, so the sweep can read whole lanes of vertices past a run's end.
