@@ -24,8 +24,13 @@ use crate::config::{RenderConfig, DT_S};
 use crate::drivers::Driver;
 use crate::env::{Env, EnvConfig, EnvInfo, ObsSlot, StepOutcome, World, STATE_DIM};
 use crate::error::SimError;
+use crate::interrupt;
+use crate::memory;
 use crate::track::Track;
 use crate::vehicle::{CarState, Control};
+
+/// Environments built between two polls for an interrupt in [`Batch::new`].
+const ENV_CHUNK: usize = 4096;
 
 /// Runs `op` (which uses rayon's parallel iterators) on the batch thread pool.
 ///
@@ -184,12 +189,23 @@ impl Batch {
         }
         // Camera lists are built in parallel: on this pool too, not on a second one.
         let world = Arc::new(in_pool(|| World::new(track, cfg))?);
-        let envs = in_pool(|| {
-            (0..num_envs)
-                .into_par_iter()
-                .map(|i| Env::new(&world, seed, i as u64))
-                .collect::<Result<Vec<_>, _>>()
+        memory::check_batch(&world, num_envs)?;
+        let mut envs = Vec::new();
+        envs.try_reserve_exact(num_envs).map_err(|e| {
+            SimError::Config(format!("cannot allocate {num_envs} environments: {e}"))
         })?;
+        // In chunks, polling for an interrupt between them (a large batch takes seconds).
+        for start in (0..num_envs).step_by(ENV_CHUNK) {
+            interrupt::poll()?;
+            let end = (start + ENV_CHUNK).min(num_envs);
+            let chunk = in_pool(|| {
+                (start..end)
+                    .into_par_iter()
+                    .map(|i| Env::new(&world, seed, i as u64))
+                    .collect::<Result<Vec<_>, _>>()
+            })?;
+            envs.extend(chunk);
+        }
         Ok(Batch {
             world,
             envs,

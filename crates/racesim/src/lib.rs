@@ -22,6 +22,7 @@ pub mod error;
 pub mod geometry;
 pub mod interrupt;
 pub mod lidar;
+pub mod memory;
 pub mod occupancy;
 pub mod progress;
 pub mod render;

@@ -7,14 +7,17 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::sync::Arc;
 
 use proptest::prelude::*;
+use racesim::batch::{AutoReset, Batch};
 use racesim::camera::Camera;
 use racesim::config::{CameraConfig, LidarConfig};
 use racesim::env::{Env, EnvConfig, Sensors, World, POSE_OFF_TRACK_TOLERANCE_M};
 use racesim::interrupt;
 use racesim::lidar::Lidar;
 use racesim::track::checks::MAX_COORDINATE_M;
+use racesim::track::format::parse_toml;
 use racesim::vehicle::CarState;
 use racesim::SimError;
+use racesim::Vector;
 
 const R: f64 = 10.0;
 const HALF_WIDTH: f32 = 1.5;
@@ -169,4 +172,99 @@ fn an_interrupt_stops_the_camera_and_lidar_builds() {
     assert!(cam.is_ok());
     assert!(calls.get() >= 1, "the camera build polled");
     Lidar::new(&track, LidarConfig::default()).unwrap();
+}
+
+// ---------- sizes ----------
+
+#[test]
+fn a_batch_too_large_for_the_machine_is_refused_saying_how_much() {
+    let track = Arc::new(common::ring(R as f32, HALF_WIDTH, 360));
+    let e = Batch::new(
+        track,
+        EnvConfig::default(),
+        1_000_000_000,
+        0,
+        AutoReset::NextStep,
+    )
+    .err()
+    .expect("a billion environments do not fit");
+    let m = e.to_string();
+    assert!(m.contains("num_envs = 1000000000 needs about"), "{m}");
+    assert!(m.contains("TB") && m.contains("memory"), "{m}");
+}
+
+#[test]
+fn lidar_sizes_beyond_their_bounds_are_refused() {
+    let track = common::ring(R as f32, HALF_WIDTH, 360);
+    for (cfg, needle) in [
+        (
+            LidarConfig {
+                num_rays: 1 << 40,
+                ..Default::default()
+            },
+            "1..=65536",
+        ),
+        (
+            LidarConfig {
+                max_range_m: 1e30,
+                ..Default::default()
+            },
+            "max_range_m",
+        ),
+        (
+            LidarConfig {
+                max_range_m: f32::NAN,
+                ..Default::default()
+            },
+            "max_range_m",
+        ),
+    ] {
+        let e = Lidar::new(&track, cfg).expect_err("refused");
+        assert!(e.to_string().contains(needle), "{e}");
+    }
+}
+
+/// A square circuit 150 km on a side, 20 m wide (10 m each side of the centerline).
+fn huge_square() -> racesim::track::Track {
+    let h = 0.75 * MAX_COORDINATE_M;
+    parse_toml(
+        &format!(
+            "centerline = [[{:?}, {:?}, 10, 10], [{h:?}, {:?}, 10, 10], [{h:?}, {h:?}, 10, 10], [{:?}, {h:?}, 10, 10]]\n",
+            -h, -h, -h, -h
+        ),
+        "huge",
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_huge_track_gets_an_exact_lidar_on_coarser_cells_and_a_clear_camera_refusal() {
+    let track = huge_square();
+    let lidar = Lidar::new(&track, LidarConfig::default()).unwrap();
+    // Mid-straight on the bottom side heading +x. The offset walls put each corner 10 m out
+    // along the corner's diagonal normal, so the straight walls run 10 cos(45 deg) = 7.07 m
+    // to the left and right (hand-computed; the rays at +-90 degrees are perpendicular).
+    let y = -0.75 * MAX_COORDINATE_M as f32;
+    let mut out = vec![0.0f32; lidar.config().num_rays];
+    lidar.scan(Vector::new(0.0, y), 0.0, &[], &mut out);
+    let angles = lidar.ray_angles();
+    let side = 10.0 * std::f32::consts::FRAC_1_SQRT_2;
+    for (target, expected) in [(FRAC_PI_2 as f32, side), (-FRAC_PI_2 as f32, side)] {
+        let i = angles
+            .iter()
+            .enumerate()
+            .min_by(|a, b| (a.1 - target).abs().total_cmp(&(b.1 - target).abs()))
+            .unwrap()
+            .0;
+        let off = (angles[i] - target).abs();
+        // Off the exact perpendicular by `off`: the range is 10 / cos(off).
+        let want = expected / off.cos();
+        assert!(
+            (out[i] - want).abs() < 0.02,
+            "ray {i}: {} vs {want}",
+            out[i]
+        );
+    }
+    let e = Camera::new(&track, CameraConfig::default()).expect_err("refused");
+    assert!(e.to_string().contains("visibility grid"), "{e}");
 }

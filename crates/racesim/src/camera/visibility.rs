@@ -14,6 +14,9 @@ use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
+/// Most cells of the visibility grid (about 10 bytes each before any list).
+pub const MAX_VISIBILITY_CELLS: usize = 1 << 24;
+
 /// Cells whose boundary rays are cast between two polls for an interrupt (a few ms of work).
 const POLL_CHUNK_CELLS: usize = 64;
 
@@ -138,6 +141,15 @@ pub(super) fn build_visibility(
         (q.x >= 0.0 && q.y >= 0.0 && q.x < nx as f32 && q.y < ny as f32)
             .then_some((q.x as usize, q.y as usize))
     };
+    if nx.saturating_mul(ny) > MAX_VISIBILITY_CELLS {
+        return Err(SimError::Config(format!(
+            "the camera's visibility grid over this track would have {nx} x {ny} cells of \
+             visibility_cell_m = {cell} m (the track spans {:.0} x {:.0} m); the most is \
+             {MAX_VISIBILITY_CELLS}: use larger cells or a smaller track",
+            grid.nx as f32 * grid.cell_m,
+            grid.ny as f32 * grid.cell_m
+        )));
+    }
     // Cells an eye can be in: the corridor between the walls, grown by one cell.
     let mut relevant = vec![false; nx * ny];
     let n = track.centerline.len();

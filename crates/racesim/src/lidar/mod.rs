@@ -147,10 +147,19 @@ pub struct Lidar {
     walls_cullable: bool,
 }
 
+/// Most rays a LiDAR may have.
+pub const MAX_RAYS: usize = 1 << 16;
+/// Longest range a LiDAR may have, meters (the per-cell lists hold every wall within range).
+pub const MAX_RANGE_M: f32 = 100.0;
+/// Most candidate-list cells; a larger track gets coarser cells (the scans stay exact).
+pub const MAX_LIST_CELLS: usize = 1 << 20;
+/// Most fine culling cells; a larger track scans without back-face culling (as exact).
+pub const MAX_FLAG_CELLS: usize = 1 << 24;
+
 fn validate(cfg: &LidarConfig) -> Result<(), SimError> {
-    if cfg.num_rays < 1 {
+    if !(1..=MAX_RAYS).contains(&cfg.num_rays) {
         return Err(SimError::Config(format!(
-            "lidar num_rays is {}; it must be at least 1",
+            "lidar num_rays is {}; it must be in 1..={MAX_RAYS}",
             cfg.num_rays
         )));
     }
@@ -160,9 +169,9 @@ fn validate(cfg: &LidarConfig) -> Result<(), SimError> {
             cfg.fov_rad
         )));
     }
-    if !(cfg.max_range_m.is_finite() && cfg.max_range_m > 0.0) {
+    if !(cfg.max_range_m > 0.0 && cfg.max_range_m <= MAX_RANGE_M) {
         return Err(SimError::Config(format!(
-            "lidar max_range_m is {}; it must be positive and finite",
+            "lidar max_range_m is {}; it must be in (0, {MAX_RANGE_M}] meters",
             cfg.max_range_m
         )));
     }
@@ -192,8 +201,9 @@ fn opts_error(opts: &LidarOptions) -> Option<String> {
 }
 
 impl Lidar {
-    /// Validates `cfg` (num_rays >= 1, 0 < fov_rad <= 2*pi, max_range_m > 0 and
-    /// finite, noise_std_m >= 0 and finite) and precomputes the track's lists.
+    /// Validates `cfg` (1 <= num_rays <= [`MAX_RAYS`], 0 < fov_rad <= 2*pi,
+    /// 0 < max_range_m <= [`MAX_RANGE_M`], noise_std_m >= 0 and finite) and precomputes the
+    /// track's lists.
     pub fn new(track: &Track, cfg: LidarConfig) -> Result<Lidar, SimError> {
         Self::with_options(track, cfg, LidarOptions::default())
     }
@@ -240,8 +250,19 @@ impl Lidar {
         }
         let pad = Vector::splat(1.0);
         let (lo, hi) = (lo - pad, hi + pad);
-        let walls_cullable =
-            opts.cull_back_faces && closed.iter().all(|&c| c) && !walls_cross(track)?;
+        let flags = GridGeom::new(lo, hi, FLAG_CELL_M);
+        let walls_cullable = opts.cull_back_faces
+            && flags.nx.saturating_mul(flags.ny) <= MAX_FLAG_CELLS
+            && closed.iter().all(|&c| c)
+            && !walls_cross(track)?;
+        let cells = |c: f32| {
+            let g = GridGeom::new(lo, hi, c);
+            g.nx.saturating_mul(g.ny)
+        };
+        let mut cell_m = opts.cell_m;
+        while cells(cell_m) > MAX_LIST_CELLS {
+            cell_m *= 2.0;
+        }
 
         let mut lidar = Lidar {
             dir_x,
@@ -253,12 +274,12 @@ impl Lidar {
             vx,
             vy,
             all_runs,
-            grid: GridGeom::new(lo, hi, opts.cell_m),
+            grid: GridGeom::new(lo, hi, cell_m),
             full_off: vec![0],
             full_runs: Vec::new(),
             cull_off: vec![0],
             cull_runs: Vec::new(),
-            flags: GridGeom::new(lo, hi, FLAG_CELL_M),
+            flags,
             cull_ok: Vec::new(),
             walls_cullable,
             cfg,
