@@ -1,4 +1,9 @@
-"""Shared fixtures (dreamer_* entries belong to the Dreamer agent's tests)."""
+"""Shared fixtures and helpers (dreamer_* entries belong to the Dreamer agent's tests)."""
+
+import json
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -84,3 +89,41 @@ def make_tiny_run(logdir, agent: str = "multimodal", seed: int = 0, episodes: in
 def tiny_multimodal_run(tmp_path_factory):
     """An untrained tiny multimodal agent's run directory (see make_tiny_run)."""
     return make_tiny_run(tmp_path_factory.mktemp("tiny_multimodal"), "multimodal")
+
+
+# -- bad-input suites: each case in its own interpreter ---------------------------------------
+TIMEOUT_S = 180
+"""Per subprocess: generous for a loaded 2-core machine, still a failure instead of a hang."""
+
+PRELUDE = """
+import json, sys, warnings
+def report(fn):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            value = fn()
+        except BaseException as err:
+            out = {"type": type(err).__name__, "mro": [c.__name__ for c in type(err).__mro__],
+                   "message": str(err)}
+        else:
+            out = {"type": None, "value": value}
+    out["warnings"] = [str(w.message) for w in caught]
+    print("RESULT " + json.dumps(out, default=str))
+"""
+
+
+def run_python(code: str, timeout: float = TIMEOUT_S) -> dict:
+    """Run `code` (which calls report(fn)) in a fresh interpreter; its report as a dict.
+
+    An abort (non-zero exit) or a hang (past `timeout` seconds) fails the calling test.
+    """
+    proc = subprocess.run(
+        [sys.executable, "-c", PRELUDE + textwrap.dedent(code)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert proc.returncode == 0, f"exit {proc.returncode} (abort?):\n{proc.stderr[-3000:]}"
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
+    assert lines, f"no report:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
+    return json.loads(lines[-1][len("RESULT ") :])

@@ -9,47 +9,12 @@ nothing in it changed.
 from __future__ import annotations
 
 import hashlib
-import json
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
-from conftest import make_tiny_run
-
-TIMEOUT_S = 180
-"""Per subprocess: generous for a loaded 2-core machine, still a failure instead of a hang."""
-
-PRELUDE = """
-import json, sys, warnings
-def report(fn):
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            value = fn()
-        except BaseException as err:
-            out = {"type": type(err).__name__, "mro": [c.__name__ for c in type(err).__mro__],
-                   "message": str(err)}
-        else:
-            out = {"type": None, "value": value}
-    out["warnings"] = [str(w.message) for w in caught]
-    print("RESULT " + json.dumps(out, default=str))
-"""
-
-
-def run_python(code: str) -> dict:
-    """Run `code` (which calls report(fn)) in a fresh interpreter; its report as a dict."""
-    proc = subprocess.run(
-        [sys.executable, "-c", PRELUDE + textwrap.dedent(code)],
-        capture_output=True,
-        text=True,
-        timeout=TIMEOUT_S,
-    )
-    assert proc.returncode == 0, f"exit {proc.returncode} (abort?):\n{proc.stderr[-3000:]}"
-    lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
-    assert lines, f"no report:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
-    return json.loads(lines[-1][len("RESULT ") :])
+from conftest import TIMEOUT_S, make_tiny_run, run_python
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:

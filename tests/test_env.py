@@ -389,7 +389,7 @@ def test_registered_ids_make_and_make_vec():
             r"reward term collision_penalty must be a number, got 'high'",
         ),
         (dict(lidar={"num_rays": 0}), ValueError, r"num_rays"),
-        (dict(lidar={"num_rays": 10.5}), ValueError, r"num_rays must be a whole number"),
+        (dict(lidar={"num_rays": 10.5}), TypeError, r"num_rays must be an integer, got 10.5"),
         (
             dict(lidar={"beams": 10}),
             ValueError,

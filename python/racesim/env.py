@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from racesim.vector import RaceVectorEnv
+from racesim.vector import RaceVectorEnv, check_actions
 
 
 class RaceEnv(gym.Env):
@@ -60,11 +60,11 @@ class RaceEnv(gym.Env):
         return {k: v[0].item() for k, v in info.items() if not k.startswith("_")}
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float32)
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,) as (motor, steering), got {a.shape}")
+        """Steps with `action` (motor, steering), validated as the vector env's are. Stepping
+        again after the episode ended, without a reset, raises gymnasium's ResetNeeded."""
+        a = check_actions(action, (2,), "action", "(2,)")
         # One call builds every returned object in Rust (new arrays, Python scalars).
-        return self._vec._batch.step_one(self._vec._check_actions(a[None]), self._with_state)
+        return self._vec._batch.step_one(a[None], self._with_state)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

@@ -27,6 +27,24 @@ def load_track(track: str | Track) -> Track:
     return Track.load(track)
 
 
+def check_actions(actions: Any, shape: tuple[int, ...], what: str, named: str) -> np.ndarray:
+    """`actions` as a contiguous float32 array of `shape`, or the error the single and the vector
+    env both raise: TypeError for anything but real numbers (bool, complex, strings, objects),
+    ValueError for another shape (`named` spells the shape in the message). The values
+    themselves (finite, clipped into the box) are checked in Rust."""
+    a = np.asarray(actions)
+    if a.dtype.kind not in "fiu":
+        raise TypeError(
+            f"{what} must be a numeric array (real numbers: int or float) of shape {shape}, "
+            f"got dtype {a.dtype}"
+        )
+    if a.shape != shape:
+        raise ValueError(
+            f"{what} must have shape {named} = {shape} as (motor, steering), got {a.shape}"
+        )
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
 def _autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
     if isinstance(mode, AutoresetMode):
         return mode
@@ -240,18 +258,7 @@ class RaceVectorEnv(VectorEnv):
         return infos
 
     def _check_actions(self, actions: Any) -> np.ndarray:
-        a = np.asarray(actions)
-        if a.dtype.kind not in "fiu":
-            raise TypeError(
-                f"actions must be a numeric array of shape ({self.num_envs}, 2), "
-                f"got dtype {a.dtype}"
-            )
-        if a.shape != (self.num_envs, 2):
-            raise ValueError(
-                f"actions must have shape (num_envs, 2) = ({self.num_envs}, 2) "
-                f"as (motor, steering), got {a.shape}"
-            )
-        return np.ascontiguousarray(a, dtype=np.float32)
+        return check_actions(actions, (self.num_envs, 2), "actions", "(num_envs, 2)")
 
     # ----- Gymnasium API ------------------------------------------------------------------
     def reset(

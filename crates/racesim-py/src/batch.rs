@@ -19,7 +19,7 @@ use racesim::env::{EnvConfig, EnvInfo, STATE_FIELDS};
 use racesim::spec::state_bounds;
 use racesim::vehicle::CarState;
 
-use crate::errors::{guarded, sim_err};
+use crate::errors::{concurrent_call, guarded, interruptible, sim_err};
 use crate::info::{fresh_info_dict, Field, InfoArrays, INFO_FIELDS};
 use crate::obs::{rw, ObsArrays, ObsViews};
 use crate::spec::{count, options_dict, parse, PyOptions};
@@ -114,9 +114,10 @@ impl PyBatch {
         let action_box = cfg.vehicle.action_box();
         let track = track.inner.clone();
         let batch = guarded("Batch()", || {
-            py.detach(|| Batch::new(track, cfg, num_envs, seed, autoreset))
-                .map_err(sim_err)
+            interruptible(py, || Batch::new(track, cfg, num_envs, seed, autoreset)).map_err(sim_err)
         })?;
+        // A Ctrl-C that came as the build ended is raised here, not inside numpy's calls below.
+        py.check_signals()?;
         let n = batch.num_envs();
         Ok(PyBatch {
             obs: ObsArrays::new(py, &batch),
@@ -299,14 +300,16 @@ impl PyBatch {
     /// Resets environments (all, or where `mask` is true); `poses` is (num_envs, num_cars, 3) float64.
     #[pyo3(signature = (seed = None, mask = None, poses = None))]
     fn reset(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'_>,
         seed: Option<u64>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
         poses: Option<PyReadonlyArray3<'_, f64>>,
     ) -> PyResult<()> {
-        let n = self.batch.num_envs();
-        let cars = self.batch.world().num_cars();
+        let mut this = slf.try_borrow_mut().map_err(|_| concurrent_call("reset"))?;
+        let this = &mut *this;
+        let n = this.batch.num_envs();
+        let cars = this.batch.world().num_cars();
         let mask_vec: Option<Vec<bool>> = mask
             .as_ref()
             .map(|m| m.as_array().iter().copied().collect());
@@ -331,16 +334,16 @@ impl PyBatch {
             }
             None => None,
         };
-        let mut views = ObsViews::new(py, &self.obs)?;
+        let mut views = ObsViews::new(py, &this.obs)?;
         let obs = views.buffers()?;
-        let batch = &mut self.batch;
-        let infos = &mut self.infos;
+        let batch = &mut this.batch;
+        let infos = &mut this.infos;
         guarded("reset", || {
             py.detach(|| batch.reset(seed, mask_vec.as_deref(), pose_vec.as_deref(), obs, infos))
                 .map_err(sim_err)
         })?;
         drop(views);
-        self.info.fill(py, &self.infos)
+        this.info.fill(py, &this.infos)
     }
 
     /// Steps all environments with `actions`, a (num_envs, 2) float32 array (motor, steering).
@@ -353,30 +356,33 @@ impl PyBatch {
     /// layout (each key and its all-true `_key` mask); `info_arrays()` is then not updated.
     #[pyo3(signature = (actions, out=None))]
     fn step<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         actions: numpy::PyReadonlyArray2<'py, f32>,
         out: Option<Bound<'py, PyDict>>,
     ) -> PyResult<Option<StepResult<'py>>> {
-        self.step_impl(py, actions, out, true)
+        let mut this = slf.try_borrow_mut().map_err(|_| concurrent_call("step"))?;
+        this.step_impl(py, actions, out, true)
     }
 
     /// One step of a one-env batch for the single `gymnasium.Env`, in new Python objects only:
     /// `(obs, reward, terminated, truncated, info)` with `obs` a dict of arrays without the batch
     /// axis (the observed sensors, and "state" if `with_state`) and `info` of Python scalars.
     fn step_one<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         actions: numpy::PyReadonlyArray2<'py, f32>,
         with_state: bool,
     ) -> PyResult<SingleStep<'py>> {
-        if self.batch.num_envs() != 1 {
+        let mut this = slf.try_borrow_mut().map_err(|_| concurrent_call("step"))?;
+        let this = &mut *this;
+        if this.batch.num_envs() != 1 {
             return Err(PyValueError::new_err(format!(
                 "step_one needs a batch of one environment, this one has {}",
-                self.batch.num_envs()
+                this.batch.num_envs()
             )));
         }
-        self.step_impl(py, actions, None, false)?;
+        this.step_impl(py, actions, None, false)?;
         /// A new array of env 0's row of `a`, without the batch axis.
         fn one<'py, T: numpy::Element + Copy, D: numpy::ndarray::Dimension>(
             py: Python<'py>,
@@ -388,20 +394,20 @@ impl PyBatch {
             Ok(flat.reshape(shape)?.into_any())
         }
         let obs = PyDict::new(py);
-        if let Some(a) = &self.obs.lidar {
+        if let Some(a) = &this.obs.lidar {
             obs.set_item(pyo3::intern!(py, "lidar"), one(py, a)?)?;
         }
-        if let Some(a) = &self.obs.camera {
+        if let Some(a) = &this.obs.camera {
             obs.set_item(pyo3::intern!(py, "camera"), one(py, a)?)?;
         }
-        if let Some(a) = &self.obs.occupancy {
+        if let Some(a) = &this.obs.occupancy {
             obs.set_item(pyo3::intern!(py, "occupancy"), one(py, a)?)?;
         }
         if with_state {
-            obs.set_item(pyo3::intern!(py, "state"), one(py, &self.obs.state)?)?;
+            obs.set_item(pyo3::intern!(py, "state"), one(py, &this.obs.state)?)?;
         }
         let info = PyDict::new(py);
-        let i = &self.infos[0];
+        let i = &this.infos[0];
         for &(name, _, field) in &INFO_FIELDS {
             match field {
                 Field::F64(f) => info.set_item(name, f(i))?,
@@ -409,9 +415,9 @@ impl PyBatch {
                 Field::Bool(f) => info.set_item(name, f(i))?,
             }
         }
-        let reward = self.reward.bind(py).readonly().as_slice()?[0] as f64;
-        let terminated = self.terminated.bind(py).readonly().as_slice()?[0];
-        let truncated = self.truncated.bind(py).readonly().as_slice()?[0];
+        let reward = this.reward.bind(py).readonly().as_slice()?[0] as f64;
+        let terminated = this.terminated.bind(py).readonly().as_slice()?[0];
+        let truncated = this.truncated.bind(py).readonly().as_slice()?[0];
         Ok((obs, reward, terminated, truncated, info))
     }
 
@@ -420,25 +426,29 @@ impl PyBatch {
     /// its own driver of that name, whose controller state carries from call to call and is
     /// cleared at the environment's episode start.
     fn driver_actions<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         name: &str,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let mut this = slf
+            .try_borrow_mut()
+            .map_err(|_| concurrent_call("driver_actions"))?;
+        let this = &mut *this;
         let kind: DriverKind = parse(name)?;
-        let n = self.batch.num_envs();
-        let drivers = self
+        let n = this.batch.num_envs();
+        let drivers = this
             .ego_drivers
             .entry(kind.name())
             .or_insert_with(|| (0..n).map(|_| Driver::new(kind.clone())).collect());
         let mut out = vec![0.0f32; 2 * n];
-        let batch = &mut self.batch;
+        let batch = &mut this.batch;
         guarded("driver_actions", || {
             py.detach(|| batch.driver_actions(drivers, &mut out))
                 .map_err(sim_err)
         })?;
-        if self.normalized_actions {
+        if this.normalized_actions {
             for a in out.chunks_mut(2) {
-                let u = self.action_box.to_unit([a[0], a[1]]);
+                let u = this.action_box.to_unit([a[0], a[1]]);
                 a.copy_from_slice(&u);
             }
         }
@@ -447,18 +457,22 @@ impl PyBatch {
 
     /// Top-down RGB frame (H, W, 3) uint8 of environment `index`.
     fn render<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         index: usize,
     ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
-        let n = self.batch.num_envs();
+        let mut this = slf
+            .try_borrow_mut()
+            .map_err(|_| concurrent_call("render"))?;
+        let this = &mut *this;
+        let n = this.batch.num_envs();
         if index >= n {
             return Err(PyValueError::new_err(format!(
                 "env index {index} out of range for num_envs = {n}"
             )));
         }
         let (px, w, h) = guarded("render", || {
-            Ok(self.batch.render_topdown(index, &RenderConfig::default()))
+            Ok(this.batch.render_topdown(index, &RenderConfig::default()))
         })?;
         let flat = PyArray1::from_vec(py, px);
         flat.reshape([h, w, 3])

@@ -17,6 +17,9 @@ use pyo3::prelude::*;
 
 #[pymodule]
 fn _racesim(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // numpy's C API is imported on first use, running Python code: a Ctrl-C pending then
+    // would make rust-numpy panic. Import it now, while importing the module may fail.
+    numpy::PyArray1::<f32>::zeros(m.py(), 0, false);
     m.add_class::<track::PyTrack>()?;
     m.add_class::<batch::PyBatch>()?;
     m.add_function(wrap_pyfunction!(track::list_tracks, m)?)?;

@@ -39,8 +39,9 @@ pub(crate) fn count<T: TryFrom<i64>>(name: &str, v: &Bound<'_, PyAny>) -> PyResu
     })
 }
 
-/// `(name, number)` pairs of a `{name: number}` dict, in its order.
-fn numbers(what: &str, d: &Bound<'_, PyDict>) -> PyResult<Vec<(String, f64)>> {
+/// `(name, number)` pairs of a `{name: number}` dict, in its order; the names in `integers`
+/// must be Python ints (a float is not truncated: it is a TypeError).
+fn numbers(what: &str, d: &Bound<'_, PyDict>, integers: &[&str]) -> PyResult<Vec<(String, f64)>> {
     d.iter()
         .map(|(k, v)| {
             let k: String = k.extract().map_err(|_| {
@@ -49,6 +50,11 @@ fn numbers(what: &str, d: &Bound<'_, PyDict>) -> PyResult<Vec<(String, f64)>> {
             if v.is_instance_of::<pyo3::types::PyBool>() {
                 return Err(PyTypeError::new_err(format!(
                     "{what} {k} must be a number, got {v:?}"
+                )));
+            }
+            if integers.contains(&k.as_str()) && !v.is_instance_of::<pyo3::types::PyInt>() {
+                return Err(PyTypeError::new_err(format!(
+                    "{what} {k} must be an integer, got {v:?}"
                 )));
             }
             let x: f64 = v.extract().map_err(|_| {
@@ -128,10 +134,10 @@ impl PyOptions<'_> {
         }
         o.opponent_gap_m = self.opponent_gap_m;
         if let Some(d) = &self.reward {
-            o.reward = numbers("reward term", d)?;
+            o.reward = numbers("reward term", d, &[])?;
         }
         if let Some(d) = &self.lidar {
-            o.lidar = numbers("lidar option", d)?;
+            o.lidar = numbers("lidar option", d, LidarConfig::INTEGER_OPTIONS)?;
         }
         if let Some(d) = &self.colors {
             o.colors = colors(d)?;

@@ -7,6 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use racesim::progress::lap_fraction;
+use racesim::track::checks::check_point;
 use racesim::track::Track;
 use racesim::Vector;
 
@@ -95,13 +96,10 @@ impl PyTrack {
         PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
     }
 
-    /// Track position of (x, y) as a fraction of a lap from the start line, in [0, 1).
+    /// Track position of (x, y) as a fraction of a lap from the start line, in [0, 1); x and y
+    /// must be finite and within the coordinate bounds (+-100 km).
     fn progress(&self, x: f64, y: f64) -> PyResult<f64> {
-        if !(x.is_finite() && y.is_finite()) {
-            return Err(PyValueError::new_err(format!(
-                "progress needs finite coordinates, got ({x}, {y})"
-            )));
-        }
+        check_point(x, y, "Track.progress point").map_err(track_err)?;
         let p = self.inner.project(Vector::new(x as f32, y as f32));
         Ok(lap_fraction(&self.inner, p.s_m))
     }

@@ -420,6 +420,17 @@ impl Batch {
                 }
             }
         }
+        if self.autoreset == AutoReset::Disabled && self.needs_reset.contains(&true) {
+            let done: Vec<usize> = (0..n).filter(|&i| self.needs_reset[i]).collect();
+            let shown: Vec<String> = done.iter().take(10).map(|i| i.to_string()).collect();
+            return Err(SimError::ResetNeeded(format!(
+                "{} environment(s) finished their episode ({}{}) and autoreset is disabled: \
+                 reset them (all, or those with a mask) before stepping again",
+                done.len(),
+                shown.join(", "),
+                if done.len() > 10 { ", ..." } else { "" }
+            )));
+        }
         let slots = self.slots(bufs.obs);
         let final_slots = self.slots(bufs.final_obs);
         let final_info_slots: Vec<Option<&mut EnvInfo>> = match bufs.final_info {
@@ -479,7 +490,8 @@ impl Batch {
                                 *fi = env.info(world);
                             }
                             env.reset(world, None)?;
-                        } else if done && autoreset == AutoReset::NextStep {
+                        } else if done {
+                            // NextStep resets it on the next step; Disabled refuses to step it.
                             *needs = true;
                         }
                         env.observe(world, slot);

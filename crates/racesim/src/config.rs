@@ -155,6 +155,12 @@ impl LidarConfig {
     /// The options [`LidarConfig::set`] takes.
     pub const OPTIONS: &'static [&'static str] =
         &["num_rays", "fov_deg", "max_range_m", "noise_std_m"];
+    /// The options that are counts (integers, not floats).
+    pub const INTEGER_OPTIONS: &'static [&'static str] = &["num_rays"];
+    /// Most rays a LiDAR may have.
+    pub const MAX_RAYS: usize = 1 << 16;
+    /// Longest range a LiDAR may have, meters (its per-cell lists hold every wall within range).
+    pub const MAX_RANGE_M: f32 = 100.0;
 
     /// Sets option `name` (one of [`LidarConfig::OPTIONS`]; `fov_deg` in degrees) to `value`;
     /// `num_rays` must be a whole number (the ranges of every value are checked when the
@@ -162,9 +168,10 @@ impl LidarConfig {
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
         match name {
             "num_rays" => {
-                if !(value.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&value)) {
+                if !(value.fract() == 0.0 && (1.0..=Self::MAX_RAYS as f64).contains(&value)) {
                     return Err(SimError::Config(format!(
-                        "lidar num_rays must be a whole number >= 0, got {value}"
+                        "lidar num_rays must be a whole number in 1..={}, got {value}",
+                        Self::MAX_RAYS
                     )));
                 }
                 self.num_rays = value as usize;

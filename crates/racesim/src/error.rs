@@ -61,6 +61,9 @@ pub enum SimError {
     /// An action that cannot be applied (NaN, infinite, wrong length).
     #[error("invalid action: {0}")]
     Action(String),
+    /// A step of an environment whose episode ended, with autoreset disabled.
+    #[error("reset needed: {0}")]
+    ResetNeeded(String),
     /// A long build stopped because its caller asked (Ctrl-C; see [`crate::interrupt`]).
     #[error("interrupted while building the simulator")]
     Interrupted,

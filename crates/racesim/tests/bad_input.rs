@@ -7,10 +7,12 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::sync::Arc;
 
 use proptest::prelude::*;
-use racesim::batch::{AutoReset, Batch};
+use racesim::batch::{AutoReset, Batch, ObsBuffers, StepBuffers};
 use racesim::camera::Camera;
 use racesim::config::{CameraConfig, LidarConfig};
-use racesim::env::{Env, EnvConfig, Sensors, World, POSE_OFF_TRACK_TOLERANCE_M};
+use racesim::env::{
+    Env, EnvConfig, EnvInfo, Sensors, World, POSE_OFF_TRACK_TOLERANCE_M, STATE_DIM,
+};
 use racesim::interrupt;
 use racesim::lidar::Lidar;
 use racesim::track::checks::MAX_COORDINATE_M;
@@ -267,4 +269,96 @@ fn a_huge_track_gets_an_exact_lidar_on_coarser_cells_and_a_clear_camera_refusal(
     }
     let e = Camera::new(&track, CameraConfig::default()).expect_err("refused");
     assert!(e.to_string().contains("visibility grid"), "{e}");
+}
+
+// ---------- stepping past the end of an episode ----------
+
+fn step_all(b: &mut Batch, state: &mut [f32], out: &mut StepOut) -> Result<(), SimError> {
+    let n = b.num_envs();
+    b.step(
+        &vec![0.3f32; 2 * n],
+        StepBuffers {
+            obs: ObsBuffers {
+                state: Some(state),
+                ..Default::default()
+            },
+            reward: &mut out.reward,
+            terminated: &mut out.term,
+            truncated: &mut out.trunc,
+            info: &mut out.info,
+            final_obs: ObsBuffers::default(),
+            final_info: None,
+        },
+    )
+}
+
+struct StepOut {
+    reward: Vec<f32>,
+    term: Vec<bool>,
+    trunc: Vec<bool>,
+    info: Vec<EnvInfo>,
+}
+
+#[test]
+fn with_autoreset_disabled_a_finished_environment_must_be_reset_before_stepping() {
+    let track = Arc::new(common::ring(R as f32, HALF_WIDTH, 360));
+    let cfg = EnvConfig {
+        max_episode_steps: 10,
+        action_repeat: 5,
+        sensors: Sensors {
+            lidar: false,
+            camera: false,
+            occupancy: false,
+        },
+        ..Default::default()
+    };
+    let mut b = Batch::new(track, cfg, 2, 0, AutoReset::Disabled).unwrap();
+    let mut state = vec![0.0f32; 2 * STATE_DIM];
+    let mut out = StepOut {
+        reward: vec![0.0; 2],
+        term: vec![false; 2],
+        trunc: vec![false; 2],
+        info: vec![EnvInfo::default(); 2],
+    };
+    // Two agent steps of 5 physics steps reach the 10-step limit.
+    step_all(&mut b, &mut state, &mut out).unwrap();
+    step_all(&mut b, &mut state, &mut out).unwrap();
+    assert_eq!(out.trunc, vec![true, true]);
+    let before: Vec<CarState> = b.envs().iter().map(|e| e.cars()[0]).collect();
+    let e = step_all(&mut b, &mut state, &mut out).expect_err("stepping a finished episode");
+    assert!(matches!(e, SimError::ResetNeeded(_)), "{e}");
+    assert!(e.to_string().contains("2 environment(s)") && e.to_string().contains("0, 1"));
+    let after: Vec<CarState> = b.envs().iter().map(|e| e.cars()[0]).collect();
+    assert_eq!(before, after, "a refused step moves nothing");
+    // Resetting env 0 only: env 1 still blocks the step, naming it alone.
+    let mut info = vec![EnvInfo::default(); 2];
+    b.reset(
+        None,
+        Some(&[true, false]),
+        None,
+        ObsBuffers {
+            state: Some(&mut state),
+            ..Default::default()
+        },
+        &mut info,
+    )
+    .unwrap();
+    let e = step_all(&mut b, &mut state, &mut out).expect_err("env 1 is still finished");
+    assert!(
+        e.to_string()
+            .contains("1 environment(s) finished their episode (1)"),
+        "{e}"
+    );
+    b.reset(
+        None,
+        None,
+        None,
+        ObsBuffers {
+            state: Some(&mut state),
+            ..Default::default()
+        },
+        &mut info,
+    )
+    .unwrap();
+    step_all(&mut b, &mut state, &mut out).unwrap();
 }

@@ -18,7 +18,7 @@ use std::sync::{Arc, Mutex};
 pub const MAX_VISIBILITY_CELLS: usize = 1 << 24;
 
 /// Cells whose boundary rays are cast between two polls for an interrupt (a few ms of work).
-const POLL_CHUNK_CELLS: usize = 64;
+const POLL_CHUNK_CELLS: usize = 16;
 
 /// Wall-chain neighbours added either side of every sampled visible segment.
 const CHAIN_DILATION: usize = 3;

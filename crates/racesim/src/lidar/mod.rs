@@ -147,20 +147,17 @@ pub struct Lidar {
     walls_cullable: bool,
 }
 
-/// Most rays a LiDAR may have.
-pub const MAX_RAYS: usize = 1 << 16;
-/// Longest range a LiDAR may have, meters (the per-cell lists hold every wall within range).
-pub const MAX_RANGE_M: f32 = 100.0;
 /// Most candidate-list cells; a larger track gets coarser cells (the scans stay exact).
 pub const MAX_LIST_CELLS: usize = 1 << 20;
 /// Most fine culling cells; a larger track scans without back-face culling (as exact).
 pub const MAX_FLAG_CELLS: usize = 1 << 24;
 
 fn validate(cfg: &LidarConfig) -> Result<(), SimError> {
-    if !(1..=MAX_RAYS).contains(&cfg.num_rays) {
+    if !(1..=LidarConfig::MAX_RAYS).contains(&cfg.num_rays) {
         return Err(SimError::Config(format!(
-            "lidar num_rays is {}; it must be in 1..={MAX_RAYS}",
-            cfg.num_rays
+            "lidar num_rays is {}; it must be in 1..={}",
+            cfg.num_rays,
+            LidarConfig::MAX_RAYS
         )));
     }
     if !(cfg.fov_rad.is_finite() && cfg.fov_rad > 0.0 && cfg.fov_rad <= TAU * (1.0 + 1e-6)) {
@@ -169,10 +166,11 @@ fn validate(cfg: &LidarConfig) -> Result<(), SimError> {
             cfg.fov_rad
         )));
     }
-    if !(cfg.max_range_m > 0.0 && cfg.max_range_m <= MAX_RANGE_M) {
+    if !(cfg.max_range_m > 0.0 && cfg.max_range_m <= LidarConfig::MAX_RANGE_M) {
         return Err(SimError::Config(format!(
-            "lidar max_range_m is {}; it must be in (0, {MAX_RANGE_M}] meters",
-            cfg.max_range_m
+            "lidar max_range_m is {}; it must be in (0, {}] meters",
+            cfg.max_range_m,
+            LidarConfig::MAX_RANGE_M
         )));
     }
     if !(cfg.noise_std_m.is_finite() && cfg.noise_std_m >= 0.0) {
@@ -201,9 +199,9 @@ fn opts_error(opts: &LidarOptions) -> Option<String> {
 }
 
 impl Lidar {
-    /// Validates `cfg` (1 <= num_rays <= [`MAX_RAYS`], 0 < fov_rad <= 2*pi,
-    /// 0 < max_range_m <= [`MAX_RANGE_M`], noise_std_m >= 0 and finite) and precomputes the
-    /// track's lists.
+    /// Validates `cfg` (1 <= num_rays <= [`LidarConfig::MAX_RAYS`], 0 < fov_rad <= 2*pi,
+    /// 0 < max_range_m <= [`LidarConfig::MAX_RANGE_M`], noise_std_m >= 0 and finite) and
+    /// precomputes the track's lists.
     pub fn new(track: &Track, cfg: LidarConfig) -> Result<Lidar, SimError> {
         Self::with_options(track, cfg, LidarOptions::default())
     }

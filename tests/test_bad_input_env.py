@@ -1,0 +1,365 @@
+"""Bad input against the racesim Python API (issue 16, the simulator side).
+
+Every case runs in its own interpreter with a timeout (`conftest.run_python`), so an abort, a
+panic reaching Python or a hang fails the test instead of taking pytest down. Each asserts the
+exception type and that the message names the problem.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from conftest import run_python
+
+TIMEOUT_S = 120
+"""Per case: far more than any case needs, still a failure instead of a hang."""
+
+SETUP = """
+import numpy as np
+import racesim
+from racesim import RaceEnv, RaceVectorEnv, Track
+"""
+
+
+def expect_error(body: str, exc: str, *needles: str, timeout: float = TIMEOUT_S) -> dict:
+    """Runs `body` (statements ending in an expression that should raise `exc`) and checks the
+    exception's type (by name, anywhere in its MRO) and that its message holds every needle."""
+    lines = textwrap.dedent(body).strip().splitlines()
+    code = SETUP + "\n".join(lines[:-1]) + f"\nreport(lambda: {lines[-1]})\n"
+    out = run_python(code, timeout=timeout)
+    assert out["type"] is not None, f"no exception; returned {out.get('value')!r}"
+    assert exc in out["mro"], f"{out['type']} (mro {out['mro']}), not {exc}: {out['message']}"
+    for n in needles:
+        assert n in out["message"], f"{n!r} not in {out['message']!r}"
+    return out
+
+
+# -- sizes are validated before anything is allocated (item 2) ----------------------------------
+@pytest.mark.parametrize(
+    "call, needles",
+    [
+        ("RaceVectorEnv(10**9)", ["num_envs = 1000000000", "needs about", "memory"]),
+        (
+            "gymnasium.make_vec('racesim/Race-v0', num_envs=10**6, "
+            "vectorization_mode='vector_entry_point', sensors=['lidar', 'camera', 'occupancy'])",
+            ["num_envs = 1000000", "needs about"],
+        ),
+        ("RaceVectorEnv(2, lidar={'num_rays': 2**40})", ["num_rays", "65536"]),
+        ("RaceVectorEnv(2, lidar={'max_range_m': 1e30})", ["max_range_m", "100"]),
+    ],
+    ids=["num_envs_1e9", "make_vec_1e6", "num_rays_2e40", "max_range_1e30"],
+)
+def test_sizes_beyond_the_machine_or_the_bounds_are_value_errors(call: str, needles: list[str]):
+    expect_error(f"import gymnasium\n{call}", "ValueError", *needles)
+
+
+# -- magnitudes at every entry point (item 3) ---------------------------------------------------
+@pytest.mark.parametrize(
+    "body, needles",
+    [
+        ("Track.load('training').progress(1e20, 0.0)", ["1e20", "100000"]),
+        ("Track.load('training').progress(0.0, float('nan'))", ["NaN"]),
+        ("Track.load('training').pose_at(float('inf'))", ["inf"]),
+        (
+            "env = RaceVectorEnv(1)\nenv.reset(options={'poses': np.array([[[1e20, 0.0, 0.0]]])})",
+            ["car 0", "1e20", "100000"],
+        ),
+        (
+            "env = RaceEnv()\nenv.reset(options={'poses': np.array([[0.0, 0.0, np.inf]])})",
+            ["finite"],
+        ),
+    ],
+    ids=["progress_1e20", "progress_nan", "pose_at_inf", "reset_pose_1e20", "reset_yaw_inf"],
+)
+def test_huge_or_non_finite_positions_are_value_errors(body: str, needles: list[str]):
+    out = expect_error(body, "ValueError", *needles)
+    assert "PanicException" not in out["mro"]
+
+
+def _write(tmp_path: Path, name: str, text: str | bytes) -> str:
+    p = tmp_path / name
+    p.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return str(p)
+
+
+def _circle_rows(n: int = 20, r: float = 10.0, w: float = 1.0) -> list[list[float]]:
+    return [
+        [r * math.cos(2 * math.pi * k / n), r * math.sin(2 * math.pi * k / n), w, w]
+        for k in range(n)
+    ]
+
+
+def _toml(rows: list[list[float]]) -> str:
+    return "centerline = [" + ", ".join(f"[{', '.join(repr(v) for v in r)}]" for r in rows) + "]\n"
+
+
+MAP_YAML = (
+    "image: m.pgm\nresolution: {res}\norigin: [-2.0, -3.0, 0.0]\nnegate: 0\n"
+    "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+)
+
+
+def _map(tmp_path: Path, res: str, fill: int | None = None) -> str:
+    w, h = 40, 30
+    px = bytearray(254 for _ in range(w * h))
+    for r in range(h):
+        for c in range(w):
+            if r < 2 or r >= h - 2 or c < 2 or c >= w - 2 or (10 <= r <= 19 and 12 <= c <= 27):
+                px[r * w + c] = 0
+    if fill is not None:
+        px = bytearray(fill for _ in range(w * h))
+    (tmp_path / "m.pgm").write_bytes(f"P5\n{w} {h}\n255\n".encode() + bytes(px))
+    rows = []
+    for (ax, ay), (bx, by) in [
+        ((-1.3, -2.5), (1.2, -2.5)),
+        ((1.2, -2.5), (1.2, -0.6)),
+        ((1.2, -0.6), (-1.3, -0.6)),
+        ((-1.3, -0.6), (-1.3, -2.5)),
+    ]:
+        rows += [
+            f"{ax + k / 10 * (bx - ax)}, {ay + k / 10 * (by - ay)}, 0.2, 0.2" for k in range(10)
+        ]
+    (tmp_path / "box_centerline.csv").write_text("\n".join(rows) + "\n")
+    return _write(tmp_path, "box_map.yaml", MAP_YAML.format(res=res))
+
+
+@pytest.mark.parametrize(
+    "kind, needles",
+    [
+        ("coords_1e30", ["row 3", "1e30", "100000"]),
+        ("resolution_1e30", ["resolution", "1e30"]),
+        ("all_occupied", ["every pixel is occupied"]),
+        ("figure_eight", ["crosses itself"]),
+        ("tiny", ["wide"]),
+        ("latin1", ["not UTF-8", "line 2"]),
+    ],
+)
+def test_track_files_that_cannot_be_a_circuit_are_value_errors(
+    tmp_path: Path, kind: str, needles: list[str]
+):
+    if kind == "coords_1e30":
+        rows = _circle_rows()
+        rows[3][0] = 1e30
+        path = _write(tmp_path, "t.toml", _toml(rows))
+    elif kind == "resolution_1e30":
+        path = _map(tmp_path, "1e30")
+    elif kind == "all_occupied":
+        path = _map(tmp_path, "0.1", fill=0)
+    elif kind == "figure_eight":
+        pts = [
+            f"[{20 * math.sin(t):.6f}, {10 * math.sin(2 * t):.6f}, 0.5, 0.5]"
+            for t in (k / 200 * 2 * math.pi for k in range(200))
+        ]
+        path = _write(tmp_path, "eight.toml", "centerline = [" + ", ".join(pts) + "]\n")
+    elif kind == "tiny":
+        path = _write(tmp_path, "t.toml", _toml(_circle_rows(w=0.001)))
+    else:
+        path = _write(
+            tmp_path, "t.toml", b"name = 'x'\n# caf\xe9\n" + _toml(_circle_rows()).encode()
+        )
+    out = expect_error(f"Track.load({path!r})", "ValueError", *needles)
+    assert out["type"] != "FileNotFoundError"
+
+
+def test_a_missing_or_unreadable_track_file_is_the_matching_os_error(tmp_path: Path):
+    expect_error(f"Track.load({str(tmp_path / 'missing.toml')!r})", "FileNotFoundError", "missing")
+    (tmp_path / "dir.toml").mkdir()
+    expect_error(f"Track.load({str(tmp_path / 'dir.toml')!r})", "OSError", "dir.toml")
+
+
+# -- observations stay in their spaces (item 7) -------------------------------------------------
+def test_an_unwrapped_yaw_gives_an_observation_inside_the_space():
+    out = run_python(
+        SETUP
+        + """
+env = RaceEnv(sensors=["lidar", "state"])
+x, y, yaw = env.track.pose_at(5.0)
+obs, _ = env.reset(seed=0, options={"poses": np.array([[x, y, yaw + 4 * np.pi]])})
+obs2, *_ = env.step(np.array([0.3, 0.0], np.float32))
+space = env.observation_space
+report(lambda: [bool(space.contains(obs)), bool(space.contains(obs2)),
+                float(obs["state"][racesim.STATE_FIELDS.index("yaw_rad")]), yaw])
+"""
+    )
+    assert out["type"] is None, out
+    inside, inside2, got, want = out["value"]
+    assert inside and inside2
+    assert abs(got - want) < 1e-5, (got, want)
+
+
+def test_a_pose_off_the_track_is_refused_naming_how_far():
+    expect_error(
+        """
+        env = RaceEnv()
+        x, y, yaw = env.track.pose_at(0.0)
+        env.reset(options={"poses": np.array([[x + 100.0, y + 100.0, yaw]])})
+        """,
+        "ValueError",
+        "car 0",
+        "outside the track",
+    )
+
+
+# -- lesser gaps (item 9) -----------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "action, exc",
+    [
+        ("np.array([True, False])", "TypeError"),
+        ("np.array([0.5 + 1j, 0.0])", "TypeError"),
+        ("np.array(['0.5', '0.0'])", "TypeError"),
+        ("['0.5', '0.0']", "TypeError"),
+        ("np.array([0.5, np.nan], np.float32)", "ValueError"),
+        ("np.zeros(3, np.float32)", "ValueError"),
+    ],
+    ids=["bool", "complex", "numeric_str_array", "numeric_str_list", "nan", "shape"],
+)
+@pytest.mark.parametrize("which", ["single", "vector"])
+def test_one_action_validation_for_the_single_and_the_vector_env(action: str, exc: str, which: str):
+    if which == "single":
+        body = f"env = RaceEnv()\nenv.reset(seed=0)\nenv.step({action})"
+    else:
+        body = (
+            f"env = RaceVectorEnv(1)\nenv.reset(seed=0)\n"
+            f"env.step(np.asarray({action})[None] if np.asarray({action}).ndim == 1 else {action})"
+        )
+    expect_error(body, exc, "action")
+
+
+def test_stepping_a_finished_single_env_without_reset_raises():
+    expect_error(
+        """
+        env = RaceEnv(max_episode_steps=10, action_repeat=5)
+        env.reset(seed=0)
+        done = False
+        while not done:
+            _, _, term, trunc, _ = env.step(np.array([0.2, 0.0], np.float32))
+            done = term or trunc
+        env.step(np.array([0.2, 0.0], np.float32))
+        """,
+        "ResetNeeded",
+        "finished their episode",
+        "reset",
+    )
+
+
+def test_stepping_a_finished_env_of_a_vector_env_without_autoreset_raises():
+    expect_error(
+        """
+        env = RaceVectorEnv(2, max_episode_steps=10, action_repeat=5, autoreset_mode="Disabled")
+        env.reset(seed=0)
+        a = np.tile(np.array([0.2, 0.0], np.float32), (2, 1))
+        done = np.zeros(2, bool)
+        while not done.all():
+            _, _, term, trunc, _ = env.step(a)
+            done |= term | trunc
+        env.step(a)
+        """,
+        "ResetNeeded",
+        "autoreset is disabled",
+        "reset them",
+    )
+
+
+@pytest.mark.parametrize(
+    "call, exc, needles",
+    [
+        ("RaceVectorEnv(-1)", "ValueError", ["num_envs", "-1"]),
+        ("RaceVectorEnv(0)", "ValueError", ["num_envs", "0"]),
+        ("RaceVectorEnv(2, action_repeat=-1)", "ValueError", ["action_repeat", "-1"]),
+        ("RaceVectorEnv(2, max_episode_steps=-5)", "ValueError", ["max_episode_steps", "-5"]),
+        ("RaceVectorEnv(2, num_obstacles=-1)", "ValueError", ["num_obstacles", "-1"]),
+        ("RaceVectorEnv(2.5)", "TypeError", ["num_envs"]),
+        ("RaceVectorEnv(2, lidar={'num_rays': 1080.5})", "TypeError", ["num_rays", "1080.5"]),
+        ("RaceVectorEnv(2, lidar={'num_rays': 1080.0})", "TypeError", ["num_rays", "integer"]),
+        ("RaceVectorEnv(2, lidar={'num_rays': True})", "TypeError", ["num_rays"]),
+        ("RaceVectorEnv(2, num_obstacles=10**9)", "ValueError", ["num_obstacles"]),
+    ],
+    ids=[
+        "num_envs_neg",
+        "num_envs_0",
+        "repeat_neg",
+        "steps_neg",
+        "obstacles_neg",
+        "num_envs_float",
+        "rays_float",
+        "rays_whole_float",
+        "rays_bool",
+        "obstacles_1e9",
+    ],
+)
+def test_counts_must_be_non_negative_integers_in_range(call: str, exc: str, needles: list[str]):
+    expect_error(call, exc, *needles)
+
+
+def test_concurrent_steps_of_one_env_are_refused_clearly():
+    out = run_python(
+        SETUP
+        + """
+import threading
+env = RaceVectorEnv(64, sensors=["lidar", "camera"])
+env.reset(seed=0)
+a = np.tile(np.array([0.3, 0.0], np.float32), (64, 1))
+errors = []
+def run():
+    try:
+        for _ in range(200):
+            env.step(a)
+    except BaseException as e:
+        errors.append((type(e).__name__, str(e)))
+threads = [threading.Thread(target=run) for _ in range(3)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+report(lambda: errors)
+"""
+    )
+    errors = out["value"]
+    assert errors, "three threads stepping one env for 200 steps each never collided"
+    for name, msg in errors:
+        assert name == "RuntimeError", (name, msg)
+        assert "another thread" in msg and "not allowed" in msg, msg
+
+
+# -- interrupts (item 10) -----------------------------------------------------------------------
+def test_ctrl_c_stops_a_long_camera_build(tmp_path: Path):
+    # A 300 m radius circle, 6 m wide: its camera lists take far longer to build than the
+    # second this test waits before sending SIGINT.
+    track = _write(tmp_path, "big.toml", _toml(_circle_rows(n=2000, r=300.0, w=3.0)))
+    code = SETUP + textwrap.dedent(
+        f"""
+        import sys, time
+        t = Track.load({track!r})
+        print("READY", flush=True)
+        start = time.perf_counter()
+        try:
+            RaceVectorEnv(1, track=t, sensors=["camera"])
+        except KeyboardInterrupt:
+            print("INTERRUPTED", flush=True)
+            sys.exit(0)
+        print(f"BUILT {{time.perf_counter() - start:.1f}}", flush=True)
+        """
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout.readline().strip() == "READY"
+        time.sleep(1.0)
+        sent = time.perf_counter()
+        os.kill(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=TIMEOUT_S)
+        latency = time.perf_counter() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert "INTERRUPTED" in out, f"not interrupted: {out!r} {err[-2000:]!r}"
+    print(f"Ctrl-C latency {latency:.2f} s")
