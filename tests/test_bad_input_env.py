@@ -48,14 +48,15 @@ def expect_error(body: str, exc: str, *needles: str, timeout: float = TIMEOUT_S)
     [
         ("RaceVectorEnv(10**9)", ["num_envs = 1000000000", "needs about", "memory"]),
         (
-            "gymnasium.make_vec('racesim/Race-v0', num_envs=10**6, "
+            # 10**8 environments need about 11 TB: more than any machine this runs on.
+            "gymnasium.make_vec('racesim/Race-v0', num_envs=10**8, "
             "vectorization_mode='vector_entry_point', sensors=['lidar', 'camera', 'occupancy'])",
-            ["num_envs = 1000000", "needs about"],
+            ["num_envs = 100000000", "needs about", "TB"],
         ),
         ("RaceVectorEnv(2, lidar={'num_rays': 2**40})", ["num_rays", "65536"]),
         ("RaceVectorEnv(2, lidar={'max_range_m': 1e30})", ["max_range_m", "100"]),
     ],
-    ids=["num_envs_1e9", "make_vec_1e6", "num_rays_2e40", "max_range_1e30"],
+    ids=["num_envs_1e9", "make_vec_1e8", "num_rays_2e40", "max_range_1e30"],
 )
 def test_sizes_beyond_the_machine_or_the_bounds_are_value_errors(call: str, needles: list[str]):
     expect_error(f"import gymnasium\n{call}", "ValueError", *needles)

@@ -231,6 +231,17 @@ fn one_lap_forward_counts_once_backward_counts_never() {
 }
 
 fn ring_batch(n: usize, scenario: ScenarioKind, autoreset: AutoReset, seed: u64) -> Batch {
+    ring_batch_with(n, scenario, autoreset, seed, |_| {})
+}
+
+/// [`ring_batch`] with `edit` applied to its configuration.
+fn ring_batch_with(
+    n: usize,
+    scenario: ScenarioKind,
+    autoreset: AutoReset,
+    seed: u64,
+    edit: impl FnOnce(&mut EnvConfig),
+) -> Batch {
     let track = Arc::new(common::ring(10.0, 1.5, 720));
     let mut cfg = EnvConfig {
         scenario: ScenarioConfig::preset(scenario),
@@ -243,6 +254,7 @@ fn ring_batch(n: usize, scenario: ScenarioKind, autoreset: AutoReset, seed: u64)
         occupancy: false,
     };
     cfg.lidar.num_rays = 61;
+    edit(&mut cfg);
     Batch::new(track, cfg, n, seed, autoreset).expect("batch")
 }
 
@@ -384,8 +396,12 @@ fn same_seed_same_episode_different_seed_different_start() {
 
 #[test]
 fn progress_reward_sums_to_100_per_lap_and_collision_terminates() {
-    // Drive the ring with a steering law that keeps the car centered; one lap's rewards sum to ~100.
-    let mut b = ring_batch(1, ScenarioKind::Single, AutoReset::Disabled, 0);
+    // Drive the ring with a steering law that keeps the car centered; one lap's rewards sum to
+    // ~100. The lap takes about 31 s at 2 m/s: the time limit is raised past it (with autoreset
+    // disabled, a step past the limit is an error).
+    let mut b = ring_batch_with(1, ScenarioKind::Single, AutoReset::Disabled, 0, |c| {
+        c.max_episode_steps = 10_000
+    });
     let mut o = Out::new(&b);
     o.reset(&mut b, Some(0));
     let track_len = b.world().track.length_m();

@@ -177,7 +177,7 @@ fn options_override_the_preset_and_bad_values_name_themselves() {
             lidar: vec![("num_rays".into(), 10.5)],
             ..Default::default()
         }),
-        "invalid config: lidar num_rays must be a whole number >= 0, got 10.5"
+        "invalid config: lidar num_rays must be a whole number in 1..=65536, got 10.5"
     );
     assert_eq!(
         err(EnvOptions {
