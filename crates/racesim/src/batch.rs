@@ -24,8 +24,13 @@ use crate::config::{RenderConfig, DT_S};
 use crate::drivers::Driver;
 use crate::env::{Env, EnvConfig, EnvInfo, ObsSlot, StepOutcome, World, STATE_DIM};
 use crate::error::SimError;
+use crate::interrupt;
+use crate::memory;
 use crate::track::Track;
 use crate::vehicle::{CarState, Control};
+
+/// Environments built between two polls for an interrupt in [`Batch::new`].
+const ENV_CHUNK: usize = 4096;
 
 /// Runs `op` (which uses rayon's parallel iterators) on the batch thread pool.
 ///
@@ -184,12 +189,23 @@ impl Batch {
         }
         // Camera lists are built in parallel: on this pool too, not on a second one.
         let world = Arc::new(in_pool(|| World::new(track, cfg))?);
-        let envs = in_pool(|| {
-            (0..num_envs)
-                .into_par_iter()
-                .map(|i| Env::new(&world, seed, i as u64))
-                .collect::<Result<Vec<_>, _>>()
+        memory::check_batch(&world, num_envs)?;
+        let mut envs = Vec::new();
+        envs.try_reserve_exact(num_envs).map_err(|e| {
+            SimError::Config(format!("cannot allocate {num_envs} environments: {e}"))
         })?;
+        // In chunks, polling for an interrupt between them (a large batch takes seconds).
+        for start in (0..num_envs).step_by(ENV_CHUNK) {
+            interrupt::poll()?;
+            let end = (start + ENV_CHUNK).min(num_envs);
+            let chunk = in_pool(|| {
+                (start..end)
+                    .into_par_iter()
+                    .map(|i| Env::new(&world, seed, i as u64))
+                    .collect::<Result<Vec<_>, _>>()
+            })?;
+            envs.extend(chunk);
+        }
         Ok(Batch {
             world,
             envs,
@@ -404,6 +420,17 @@ impl Batch {
                 }
             }
         }
+        if self.autoreset == AutoReset::Disabled && self.needs_reset.contains(&true) {
+            let done: Vec<usize> = (0..n).filter(|&i| self.needs_reset[i]).collect();
+            let shown: Vec<String> = done.iter().take(10).map(|i| i.to_string()).collect();
+            return Err(SimError::ResetNeeded(format!(
+                "{} environment(s) finished their episode ({}{}) and autoreset is disabled: \
+                 reset them (all, or those with a mask) before stepping again",
+                done.len(),
+                shown.join(", "),
+                if done.len() > 10 { ", ..." } else { "" }
+            )));
+        }
         let slots = self.slots(bufs.obs);
         let final_slots = self.slots(bufs.final_obs);
         let final_info_slots: Vec<Option<&mut EnvInfo>> = match bufs.final_info {
@@ -463,7 +490,8 @@ impl Batch {
                                 *fi = env.info(world);
                             }
                             env.reset(world, None)?;
-                        } else if done && autoreset == AutoReset::NextStep {
+                        } else if done {
+                            // NextStep resets it on the next step; Disabled refuses to step it.
                             *needs = true;
                         }
                         env.observe(world, slot);

@@ -13,6 +13,18 @@ pub enum TrackError {
         /// Underlying I/O error.
         source: std::io::Error,
     },
+    /// The file is not UTF-8 text.
+    #[error("cannot read track file {path}: it is not UTF-8 text (invalid byte 0x{byte:02x} at line {line}, column {column}); save it as UTF-8")]
+    Encoding {
+        /// Path of the file.
+        path: String,
+        /// The first byte that is not valid UTF-8.
+        byte: u8,
+        /// 1-based line of that byte.
+        line: usize,
+        /// 1-based column (in bytes) of that byte.
+        column: usize,
+    },
     /// The file's content does not follow its format.
     #[error("cannot parse {what}: {message}")]
     Parse {
@@ -24,6 +36,9 @@ pub enum TrackError {
     /// The geometry is parsed but not a valid closed circuit.
     #[error("invalid track geometry: {0}")]
     Geometry(String),
+    /// A coordinate or magnitude outside its documented bound (see [`crate::track::checks`]).
+    #[error("out of range: {0}")]
+    OutOfRange(String),
     /// No shipped track has this name.
     #[error("unknown track {name:?}; shipped tracks are: {available}")]
     UnknownTrack {
@@ -46,6 +61,12 @@ pub enum SimError {
     /// An action that cannot be applied (NaN, infinite, wrong length).
     #[error("invalid action: {0}")]
     Action(String),
+    /// A step of an environment whose episode ended, with autoreset disabled.
+    #[error("reset needed: {0}")]
+    ResetNeeded(String),
+    /// A long build stopped because its caller asked (Ctrl-C; see [`crate::interrupt`]).
+    #[error("interrupted while building the simulator")]
+    Interrupted,
     /// A caller-provided buffer or array of the wrong size.
     #[error("invalid buffer: {0}")]
     Buffer(String),

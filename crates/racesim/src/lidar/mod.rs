@@ -146,11 +146,17 @@ pub struct Lidar {
     walls_cullable: bool,
 }
 
+/// Most candidate-list cells; a larger track gets coarser cells (the scans stay exact).
+pub const MAX_LIST_CELLS: usize = 1 << 20;
+/// Most fine culling cells; a larger track scans without back-face culling (as exact).
+pub const MAX_FLAG_CELLS: usize = 1 << 24;
+
 fn validate(cfg: &LidarConfig) -> Result<(), SimError> {
-    if cfg.num_rays < 1 {
+    if !(1..=LidarConfig::MAX_RAYS).contains(&cfg.num_rays) {
         return Err(SimError::Config(format!(
-            "lidar num_rays is {}; it must be at least 1",
-            cfg.num_rays
+            "lidar num_rays is {}; it must be in 1..={}",
+            cfg.num_rays,
+            LidarConfig::MAX_RAYS
         )));
     }
     if !(cfg.fov_rad.is_finite() && cfg.fov_rad > 0.0 && cfg.fov_rad <= TAU * (1.0 + 1e-6)) {
@@ -159,10 +165,11 @@ fn validate(cfg: &LidarConfig) -> Result<(), SimError> {
             cfg.fov_rad
         )));
     }
-    if !(cfg.max_range_m.is_finite() && cfg.max_range_m > 0.0) {
+    if !(cfg.max_range_m > 0.0 && cfg.max_range_m <= LidarConfig::MAX_RANGE_M) {
         return Err(SimError::Config(format!(
-            "lidar max_range_m is {}; it must be positive and finite",
-            cfg.max_range_m
+            "lidar max_range_m is {}; it must be in (0, {}] meters",
+            cfg.max_range_m,
+            LidarConfig::MAX_RANGE_M
         )));
     }
     if !(cfg.noise_std_m.is_finite() && cfg.noise_std_m >= 0.0) {
@@ -191,8 +198,9 @@ fn opts_error(opts: &LidarOptions) -> Option<String> {
 }
 
 impl Lidar {
-    /// Validates `cfg` (num_rays >= 1, 0 < fov_rad <= 2*pi, max_range_m > 0 and
-    /// finite, noise_std_m >= 0 and finite) and precomputes the track's lists.
+    /// Validates `cfg` (1 <= num_rays <= [`LidarConfig::MAX_RAYS`], 0 < fov_rad <= 2*pi,
+    /// 0 < max_range_m <= [`LidarConfig::MAX_RANGE_M`], noise_std_m >= 0 and finite) and
+    /// precomputes the track's lists.
     pub fn new(track: &Track, cfg: LidarConfig) -> Result<Lidar, SimError> {
         Self::with_options(track, cfg, LidarOptions::default())
     }
@@ -239,8 +247,19 @@ impl Lidar {
         }
         let pad = Vector::splat(1.0);
         let (lo, hi) = (lo - pad, hi + pad);
-        let walls_cullable =
-            opts.cull_back_faces && closed.iter().all(|&c| c) && !walls_cross(track);
+        let flags = GridGeom::new(lo, hi, FLAG_CELL_M);
+        let walls_cullable = opts.cull_back_faces
+            && flags.nx.saturating_mul(flags.ny) <= MAX_FLAG_CELLS
+            && closed.iter().all(|&c| c)
+            && !walls_cross(track)?;
+        let cells = |c: f32| {
+            let g = GridGeom::new(lo, hi, c);
+            g.nx.saturating_mul(g.ny)
+        };
+        let mut cell_m = opts.cell_m;
+        while cells(cell_m) > MAX_LIST_CELLS {
+            cell_m *= 2.0;
+        }
 
         let mut lidar = Lidar {
             dir_x,
@@ -252,25 +271,25 @@ impl Lidar {
             vx,
             vy,
             all_runs,
-            grid: GridGeom::new(lo, hi, opts.cell_m),
+            grid: GridGeom::new(lo, hi, cell_m),
             full_off: vec![0],
             full_runs: Vec::new(),
             cull_off: vec![0],
             cull_runs: Vec::new(),
-            flags: GridGeom::new(lo, hi, FLAG_CELL_M),
+            flags,
             cull_ok: Vec::new(),
             walls_cullable,
             cfg,
             opts,
         };
         if lidar.opts.use_grid {
-            let lists = CellLists::build(&lidar, &chains);
+            let lists = CellLists::build(&lidar, &chains)?;
             lidar.full_off = lists.full_off;
             lidar.full_runs = lists.full_runs;
             lidar.cull_off = lists.cull_off;
             lidar.cull_runs = lists.cull_runs;
             if walls_cullable {
-                lidar.cull_ok = classify_fine_cells(track.segments(), &lidar.flags);
+                lidar.cull_ok = classify_fine_cells(track.segments(), &lidar.flags)?;
             }
         }
         // Padding, so the sweep can read whole lanes of vertices past a run's end.
