@@ -153,10 +153,10 @@ impl PyOptions<'_> {
             o.vehicle_model = parse(s)?;
         }
         if let Some(d) = &self.vehicle_params {
-            o.vehicle_params = numbers("vehicle parameter", d)?;
+            o.vehicle_params = numbers("vehicle parameter", d, &[])?;
         }
         if let Some(d) = &self.sim_to_real {
-            o.sim_to_real = numbers("sim_to_real option", d)?;
+            o.sim_to_real = numbers("sim_to_real option", d, &["actuator_delay_steps"])?;
         }
         Ok(o)
     }

@@ -139,7 +139,7 @@ proptest! {
     ) {
         let w = world();
         let mut env = Env::new(&w, 0, 0).unwrap();
-        let c = CarState { x, y, yaw, speed, steer: 0.0 };
+        let c = CarState { speed, ..CarState::at(x, y, yaw) };
         if env.reset(&w, Some(&[c])).is_ok() {
             let s = env.cars()[0];
             prop_assert!(s.x.is_finite() && s.y.is_finite() && (-PI..=PI).contains(&s.yaw));
