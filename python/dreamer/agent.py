@@ -16,10 +16,13 @@ from dreamer.config import DECODED_TARGETS, ENCODED_SENSORS, POE_AGENTS, Config
 from dreamer.fusion import product_of_experts
 from dreamer.networks import (
     CameraEncoder,
+    ConvDecoder,
     DenseHead,
     LidarDecoder,
     LidarEncoder,
+    bf16_autocast,
     camera_decoder,
+    half_squared_error,
     occupancy_decoder,
     scale_image,
     scale_lidar,
@@ -33,11 +36,17 @@ ACT_DIM = 2
 
 
 class WorldModel(nn.Module):
-    """Encoders (+ PoE fusion for the multimodal agents), the RSSM, decoders, reward/continue."""
+    """Encoders (+ PoE fusion for the multimodal agents), the RSSM, decoders, reward/continue.
 
-    def __init__(self, cfg: Config) -> None:
+    With `amp`, the encoders, decoders and heads (the wide matmuls and convolutions over all
+    B x T steps) run in bfloat16 autocast and return fp32; the RSSM recurrence, the PoE, the
+    distributions and the losses stay fp32.
+    """
+
+    def __init__(self, cfg: Config, amp: bool = False) -> None:
         super().__init__()
         self.cfg = cfg
+        self.amp = amp
         self.sensors = ENCODED_SENSORS[cfg.agent]
         self.targets = DECODED_TARGETS[cfg.agent]
         self.poe = cfg.agent in POE_AGENTS
@@ -83,16 +92,25 @@ class WorldModel(nn.Module):
         )
 
     # -- encoding -------------------------------------------------------------------------------
+    def _autocast(self) -> Any:
+        """bf16 autocast where `amp` (see the class doc), else a no-op."""
+        return bf16_autocast(self.amp, next(self.parameters()).device)
+
+    def _encode(self, name: str, obs: dict[str, Tensor]) -> Tensor:
+        """One modality's encoder output (..., E_m) in fp32 (PoE: its expert's 2 z_pi)."""
+        with self._autocast():
+            x = self.encoders[name](obs[name])  # (..., E)
+            if name in self.experts:
+                x = self.experts[name](x)  # (..., 2 z)
+        return x.float()
+
     def experts_of(self, obs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         """PoE agents: per-modality Gaussian experts, means and stds each (K, ..., z_pi)."""
         means, stds = [], []
         for name in self.sensors:
-            x = self.encoders[name](obs[name])  # (..., E)
-            if name in self.experts:
-                x = self.experts[name](x)  # (..., 2 z)
-            mean, std = x.chunk(2, -1)  # (..., z) each
+            mean, std = self._encode(name, obs).chunk(2, -1)  # (..., z) each
             means.append(mean)
-            stds.append(F.softplus(std) + self.cfg.min_std)
+            stds.append(F.softplus(std.contiguous()) + self.cfg.min_std)
         return torch.stack(means), torch.stack(stds)  # (K, ..., z)
 
     def embed(self, obs: dict[str, Tensor], only: tuple[str, ...] | None = None) -> Tensor:
@@ -100,6 +118,7 @@ class WorldModel(nn.Module):
 
         PoE agents: z_pi sampled from the product of the present experts and the prior expert.
         Other agents: absent modalities are zeroed in the concatenated embedding.
+        obs["camera"] is uint8 pixels or their `scale_image` (the ELBO scales them once).
         """
         if self.poe:
             means, stds = self.experts_of(obs)  # (K, ..., z)
@@ -111,19 +130,32 @@ class WorldModel(nn.Module):
             return mean + std * torch.randn_like(std)  # (..., z) z_pi
         parts = []
         for name in self.sensors:
-            e = self.encoders[name](obs[name])  # (..., E_m)
+            e = self._encode(name, obs)  # (..., E_m)
             parts.append(e if only is None or name in only else torch.zeros_like(e))
         return torch.cat(parts, -1)  # (..., E)
 
     def reward(self, feat: Tensor) -> Tensor:
         """Predicted reward mean, (...)."""
-        return self.reward_head(feat)
+        with self._autocast():
+            return self.reward_head(feat).float()
+
+    def cont_logit(self, feat: Tensor) -> Tensor:
+        """Logit of the probability that the episode continues, (...) (needs the cont head)."""
+        with self._autocast():
+            return self.cont_head(feat).float()
 
     def cont(self, feat: Tensor) -> Tensor:
         """Predicted probability that the episode continues, (...)."""
         if self.cont_head is None:
             return torch.ones(feat.shape[:-1], device=feat.device)
-        return torch.sigmoid(self.cont_head(feat))
+        return torch.sigmoid(self.cont_logit(feat))
+
+    def decode(self, name: str, feat: Tensor, fp32: bool = True) -> Tensor:
+        """Decoder `name` on (..., F) model states; fp32 output, or bf16 under `amp` when not
+        `fp32` (for `half_squared_error`, which promotes it on the fly)."""
+        with self._autocast():
+            out = self.decoders[name](feat)
+        return out.float() if fp32 else out
 
     def img_step(self, state: State, action: Tensor) -> State:
         """One imagined step of the prior."""
@@ -137,37 +169,39 @@ class WorldModel(nn.Module):
     def elbo_terms(self, batch: dict[str, Tensor], only: tuple[str, ...] | None = None):
         """Negative ELBO terms for one modality subset; returns (loss, post, metrics)."""
         cfg = self.cfg
+        if "camera" in batch and batch["camera"].dtype == torch.uint8:
+            # Scale the pixels once for the encoder and the reconstruction target.
+            batch = {**batch, "camera": scale_image(batch["camera"])}  # (B, T, 3, 64, 64)
         embed = self.embed(batch, only)  # (B, T, E)
         post, prior = self.rssm.observe(embed, batch["action"], batch["is_first"])
         feat = RSSM.feat(post)  # (B, T, S + D)
         kl, raw_kl = kl_loss(post, prior, cfg.free_nats)
         metrics = {"kl": raw_kl}
         loss = cfg.kl_scale * kl
+        steps = feat.shape[0] * feat.shape[1]  # B T: the losses are sums per step, mean over steps
         # Unit-variance Normal log-likelihoods, written as 0.5 * squared error (constants dropped).
         if "lidar" in self.decoders:
-            pred = self.decoders["lidar"](feat)  # (B, T, 1080)
-            nll = 0.5 * (pred - scale_lidar(batch["lidar"])).pow(2).sum(-1).mean()
+            pred = self.decode("lidar", feat, fp32=False)  # (B, T, 1080)
+            nll = half_squared_error(pred, scale_lidar(batch["lidar"])) / steps
             metrics["lidar_loss"] = nll
             loss = loss + cfg.beta_lidar * nll
         if "camera" in self.decoders:
-            pred = self.decoders["camera"](feat)  # (B, T, 3, 64, 64)
-            target = scale_image(batch["camera"])  # (B, T, 3, 64, 64)
-            nll = 0.5 * (pred - target).pow(2).sum((-3, -2, -1)).mean()
+            pred = self.decode("camera", feat, fp32=False)  # (B, T, 3, 64, 64)
+            nll = half_squared_error(pred, batch["camera"]) / steps
             metrics["camera_loss"] = nll
             loss = loss + cfg.beta_camera * nll
         if "occupancy" in self.decoders:
-            logits = self.decoders["occupancy"](feat).squeeze(-3)  # (B, T, 64, 64)
+            logits = self.decode("occupancy", feat).squeeze(-3)  # (B, T, 64, 64)
             target = batch["occupancy"].float()  # (B, T, 64, 64)
-            nll = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
-            nll = nll.sum((-2, -1)).mean()
+            nll = F.binary_cross_entropy_with_logits(logits, target, reduction="sum") / steps
             metrics["occupancy_loss"] = nll
             loss = loss + cfg.beta_occupancy * nll
-        reward_nll = 0.5 * (self.reward_head(feat) - batch["reward"]).pow(2).mean()
+        reward_nll = 0.5 * (self.reward(feat) - batch["reward"]).pow(2).mean()
         metrics["reward_loss"] = reward_nll
         loss = loss + reward_nll
         if self.cont_head is not None:
             target = 1.0 - batch["is_terminal"].float()  # (B, T)
-            cont_nll = F.binary_cross_entropy_with_logits(self.cont_head(feat), target)
+            cont_nll = F.binary_cross_entropy_with_logits(self.cont_logit(feat), target)
             metrics["cont_loss"] = cont_nll
             loss = loss + cfg.pcont_scale * cont_nll
         return loss, post, metrics
@@ -184,16 +218,44 @@ class WorldModel(nn.Module):
         return loss, post, metrics
 
 
+def resolve_precision(precision: str, device: torch.device) -> str:
+    """The learner's arithmetic for `precision` on `device`: `auto` is bf16 where bfloat16 is
+    fast (a CPU with AVX512-BF16 or AMX, a CUDA GPU that supports bf16), fp32 elsewhere."""
+    if precision != "auto":
+        return precision
+    if device.type == "cuda":
+        return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
+    cpu = torch.cpu
+    fast = (
+        getattr(cpu, "_is_avx512_bf16_supported", lambda: False)()
+        or getattr(cpu, "_is_amx_tile_supported", lambda: False)()
+    )
+    return "bf16" if fast else "fp32"
+
+
 class Agent(nn.Module):
-    """World model + actor-critic, their optimizers, and the acting policy."""
+    """World model + actor-critic, their optimizers, and the acting policy.
+
+    Speed options (Config; each off gives the reference path, eager fp32 as written):
+    `precision` (bf16 autocast of the wide matmuls and convolutions, see WorldModel) and
+    `channels_last` (the camera CNNs' memory layout).
+    """
 
     def __init__(self, cfg: Config, device: torch.device | str = "cpu") -> None:
         super().__init__()
         self.cfg = cfg
         self.device = torch.device(device)
-        self.wm = WorldModel(cfg)
-        self.behavior = Behavior(cfg, self.wm.rssm.feat_dim, ACT_DIM)
+        self.precision = resolve_precision(cfg.precision, self.device)
+        amp = self.precision == "bf16"
+        self.wm = WorldModel(cfg, amp=amp)
+        self.behavior = Behavior(cfg, self.wm.rssm.feat_dim, ACT_DIM, amp=amp)
         self.to(self.device)
+        if cfg.channels_last:
+            for module in (*self.wm.encoders.values(), *self.wm.decoders.values()):
+                if isinstance(module, CameraEncoder | ConvDecoder):
+                    module.to(memory_format=torch.channels_last)
+                if isinstance(module, ConvDecoder):
+                    module.channels_last = True
         eps = cfg.adam_eps
         self.model_opt = torch.optim.Adam(self.wm.parameters(), cfg.model_lr, eps=eps)
         self.actor_opt = torch.optim.Adam(self.behavior.actor.parameters(), cfg.actor_lr, eps=eps)
@@ -204,12 +266,26 @@ class Agent(nn.Module):
         self.updates = 0
 
     def to_tensors(self, batch: dict[str, np.ndarray]) -> dict[str, Tensor]:
-        """Numpy replay batch -> tensors on the agent's device (images stay uint8)."""
-        return {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
+        """Numpy replay batch -> tensors on the agent's device (images stay uint8).
 
-    def train_step(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
-        """One world-model update and one actor-critic update; returns scalar metrics."""
-        data = self.to_tensors(batch)
+        On CUDA the arrays go through pinned host memory and copy asynchronously.
+        """
+        if self.device.type != "cuda":
+            return {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
+        return {
+            k: torch.from_numpy(np.ascontiguousarray(v))
+            .pin_memory()
+            .to(self.device, non_blocking=True)
+            for k, v in batch.items()
+        }
+
+    def train_step(self, batch: dict[str, np.ndarray] | dict[str, Tensor]) -> dict[str, float]:
+        """One world-model update and one actor-critic update; returns scalar metrics.
+
+        `batch` is a replay sample (numpy) or one already on the device (`to_tensors`).
+        """
+        tensors = all(isinstance(v, Tensor) for v in batch.values())
+        data = batch if tensors else self.to_tensors(batch)
         try:
             loss, post, metrics = self._wm_loss(data)
         except Exception:  # torch.compile failure: fall back to eager for good
@@ -226,7 +302,9 @@ class Agent(nn.Module):
         start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}  # (B*T, .)
         metrics.update(self.behavior.update(start, self.wm, self.actor_opt, self.value_opt))
         self.updates += 1
-        return {k: float(v.detach()) for k, v in metrics.items()}
+        # One device-to-host transfer for all the scalars (one sync on CUDA, not one each).
+        values = torch.stack([v.detach().float() for v in metrics.values()]).tolist()
+        return dict(zip(metrics, values, strict=True))
 
     def initial_policy_state(self, n: int) -> tuple[State, Tensor]:
         """Zero latent and previous action for `n` environments."""

@@ -10,7 +10,7 @@ import torch
 from torch import Tensor, nn
 
 from dreamer.config import Config
-from dreamer.networks import Actor, DenseHead
+from dreamer.networks import Actor, DenseHead, bf16_autocast
 
 State = dict[str, Tensor]
 """Latent state of the dynamics (see rssm.State)."""
@@ -65,11 +65,13 @@ def _no_param_grads(*modules: nn.Module) -> Iterator[None]:
 
 
 class Behavior(nn.Module):
-    """Tanh-Gaussian actor and value critic."""
+    """Tanh-Gaussian actor and value critic; with `amp` the value head on the imagined states
+    runs in bf16 autocast (fp32 out), the rollout and the losses in fp32."""
 
-    def __init__(self, cfg: Config, feat_dim: int, act_dim: int) -> None:
+    def __init__(self, cfg: Config, feat_dim: int, act_dim: int, amp: bool = False) -> None:
         super().__init__()
         self.cfg = cfg
+        self.amp = amp
         self.actor = Actor(
             feat_dim, act_dim, cfg.units, cfg.actor_layers, cfg.act, init_std=cfg.actor_init_std
         )
@@ -81,11 +83,10 @@ class Behavior(nn.Module):
         feats = [dyn.feat(state)]  # [(N, F)]
         logps = []
         for _ in range(horizon):
-            dist = self.actor(feats[-1].detach())
-            action = dist.rsample()  # (N, A)
-            if self.cfg.actor_entropy:
-                logps.append(dist.log_prob(action))
-            state = dyn.img_step(state, action)
+            action, logp = self.actor.rsample(feats[-1].detach(), bool(self.cfg.actor_entropy))
+            if logp is not None:
+                logps.append(logp)  # (N,)
+            state = dyn.img_step(state, action)  # action (N, A)
             feats.append(dyn.feat(state))
         logp = torch.stack(logps) if logps else torch.zeros(horizon, 1)
         return torch.stack(feats), logp  # (H + 1, N, F), (H, N)
@@ -97,29 +98,43 @@ class Behavior(nn.Module):
         actor_opt: torch.optim.Optimizer,
         value_opt: torch.optim.Optimizer,
     ) -> dict[str, Tensor]:
-        """One actor and one value step from (N, ...) start states; returns metrics."""
+        """One actor and one value step from (N, ...) start states; returns metrics.
+
+        The returns read reward and continue at the imagined states 1..H only, so the heads
+        skip the start states. One value forward over states 0..H serves both losses: the
+        actor's gradient reaches it through states 1..H (the value's parameters are not asked
+        for), the value's through its parameters at states 0..H-1 (the path into the dynamics
+        is not asked for), so each backward computes exactly what two separate forwards would.
+        """
         cfg = self.cfg
         modules = [m for m in (dyn,) if isinstance(m, nn.Module)]
-        with _no_param_grads(*modules, self.value):
+        with _no_param_grads(*modules):
             feats, logp = self.imagine(start, dyn, cfg.horizon)  # (H + 1, N, F)
-            reward = dyn.reward(feats)  # (H + 1, N)
-            discount = cfg.gamma * dyn.cont(feats)  # (H + 1, N)
-            value = self.value(feats)  # (H + 1, N)
-            returns = lambda_returns(reward, value, discount, cfg.lambda_)  # (H, N)
-            ones = torch.ones_like(discount[:1])
-            weights = torch.cumprod(torch.cat([ones, discount[1:-1]], 0), 0).detach()  # (H, N)
-            actor_loss = -(weights * returns).mean()
-            if cfg.actor_entropy:
-                actor_loss = actor_loss + cfg.actor_entropy * (weights * logp).mean()
-        actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        actor_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip)
+            ahead = feats[1:]  # (H, N, F) the imagined states
+            reward = dyn.reward(ahead)  # (H, N)
+            discount = cfg.gamma * dyn.cont(ahead)  # (H, N)
+        with bf16_autocast(self.amp, feats.device):
+            value = self.value(feats).float()  # (H + 1, N)
+        pad = torch.zeros_like(reward[:1])  # (1, N): state 0's reward and discount are unread
+        returns = lambda_returns(
+            torch.cat([pad, reward]), value, torch.cat([pad, discount]), cfg.lambda_
+        )  # (H, N)
+        ones = torch.ones_like(discount[:1])
+        weights = torch.cumprod(torch.cat([ones, discount[:-1]], 0), 0).detach()  # (H, N)
+        actor_loss = -(weights * returns).mean()
+        if cfg.actor_entropy:
+            actor_loss = actor_loss + cfg.actor_entropy * (weights * logp).mean()
+        value_loss = (weights * 0.5 * (value[:-1] - returns.detach()).pow(2)).mean()
+        actor_params = list(self.actor.parameters())
+        value_params = list(self.value.parameters())
+        actor_grads = torch.autograd.grad(actor_loss, actor_params, retain_graph=True)
+        value_grads = torch.autograd.grad(value_loss, value_params)
+        for params, grads in ((actor_params, actor_grads), (value_params, value_grads)):
+            for p, g in zip(params, grads, strict=True):
+                p.grad = g
+        actor_norm = nn.utils.clip_grad_norm_(actor_params, cfg.grad_clip)
         actor_opt.step()
-        pred = self.value(feats[:-1].detach())  # (H, N)
-        value_loss = (weights * 0.5 * (pred - returns.detach()).pow(2)).mean()
-        value_opt.zero_grad(set_to_none=True)
-        value_loss.backward()
-        value_norm = nn.utils.clip_grad_norm_(self.value.parameters(), cfg.grad_clip)
+        value_norm = nn.utils.clip_grad_norm_(value_params, cfg.grad_clip)
         value_opt.step()
         return {
             "actor_loss": actor_loss.detach(),

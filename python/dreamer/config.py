@@ -39,6 +39,9 @@ DECODED_TARGETS = {
 POE_AGENTS = ("multimodal", "multimodal-map")
 """Variants that fuse the modalities with a product of Gaussian experts."""
 
+PRECISIONS = ("auto", "fp32", "bf16")
+"""Learner arithmetic choices (`--precision`)."""
+
 
 def _f(default: Any, help: str) -> Any:
     """A dataclass field carrying its help text."""
@@ -67,6 +70,15 @@ class Config:
     threads: int = _f(0, "torch intra-op threads (0: measured best, see resolved_threads)")
     omp_passive: bool = _f(True, "set OMP_WAIT_POLICY=PASSIVE before torch is imported")
     compile: bool = _f(False, "torch.compile the world model (CUDA only; falls back on error)")
+    # learner speed options; all off (--precision fp32 --no-channels-last --no-prefetch) is the
+    # reference path, eager fp32 as written (see dreamer/README.md, "Performance")
+    precision: str = _f(
+        "auto",
+        "fp32 | bf16 (encoders, decoders and heads in bfloat16 autocast; recurrences, PoE and "
+        "losses fp32) | auto (bf16 on CPUs with AVX512-BF16 or AMX and bf16 GPUs, else fp32)",
+    )
+    channels_last: bool = _f(True, "camera CNNs in channels-last memory layout")
+    prefetch: bool = _f(True, "sample the next replay batch on a background thread")
     # env
     action_repeat: int = _f(0, "physics steps per action (0: 8 for lidar agents, 4 otherwise)")
     max_episode_steps: int = _f(2000, "physics steps per training episode (20 s)")
@@ -154,6 +166,8 @@ class Config:
             raise ValueError(f"env {self.env!r} is not one of ('auto', 'racesim', 'fake')")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"device {self.device!r} is not one of ('auto', 'cpu', 'cuda')")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision {self.precision!r} is not one of {PRECISIONS}")
         if self.act not in ("elu", "silu", "relu"):
             raise ValueError(f"act {self.act!r} is not one of ('elu', 'silu', 'relu')")
         if self.mvae and self.agent not in POE_AGENTS:
