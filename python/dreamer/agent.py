@@ -22,6 +22,7 @@ from dreamer.networks import (
     LidarEncoder,
     bf16_autocast,
     camera_decoder,
+    full_precision,
     half_squared_error,
     occupancy_decoder,
     scale_image,
@@ -93,8 +94,9 @@ class WorldModel(nn.Module):
 
     # -- encoding -------------------------------------------------------------------------------
     def _autocast(self) -> Any:
-        """bf16 autocast where `amp` (see the class doc), else a no-op."""
-        return bf16_autocast(self.amp, next(self.parameters()).device)
+        """bf16 autocast where `amp` (see the class doc) in gradient-recording (training) passes,
+        else a no-op: acting and evaluation batches are too small to gain from bf16."""
+        return bf16_autocast(self.amp and torch.is_grad_enabled(), next(self.parameters()).device)
 
     def _encode(self, name: str, obs: dict[str, Tensor]) -> Tensor:
         """One modality's encoder output (..., E_m) in fp32 (PoE: its expert's 2 z_pi)."""
@@ -102,7 +104,7 @@ class WorldModel(nn.Module):
             x = self.encoders[name](obs[name])  # (..., E)
             if name in self.experts:
                 x = self.experts[name](x)  # (..., 2 z)
-        return x.float()
+        return full_precision(x)
 
     def experts_of(self, obs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         """PoE agents: per-modality Gaussian experts, means and stds each (K, ..., z_pi)."""
@@ -137,12 +139,12 @@ class WorldModel(nn.Module):
     def reward(self, feat: Tensor) -> Tensor:
         """Predicted reward mean, (...)."""
         with self._autocast():
-            return self.reward_head(feat).float()
+            return full_precision(self.reward_head(feat))
 
     def cont_logit(self, feat: Tensor) -> Tensor:
         """Logit of the probability that the episode continues, (...) (needs the cont head)."""
         with self._autocast():
-            return self.cont_head(feat).float()
+            return full_precision(self.cont_head(feat))
 
     def cont(self, feat: Tensor) -> Tensor:
         """Predicted probability that the episode continues, (...)."""
@@ -155,7 +157,7 @@ class WorldModel(nn.Module):
         `fp32` (for `half_squared_error`, which promotes it on the fly)."""
         with self._autocast():
             out = self.decoders[name](feat)
-        return out.float() if fp32 else out
+        return full_precision(out) if fp32 else out
 
     def img_step(self, state: State, action: Tensor) -> State:
         """One imagined step of the prior."""
@@ -169,7 +171,8 @@ class WorldModel(nn.Module):
     def elbo_terms(self, batch: dict[str, Tensor], only: tuple[str, ...] | None = None):
         """Negative ELBO terms for one modality subset; returns (loss, post, metrics)."""
         cfg = self.cfg
-        if "camera" in batch and batch["camera"].dtype == torch.uint8:
+        uses_camera = "camera" in self.sensors or "camera" in self.decoders
+        if uses_camera and batch["camera"].dtype == torch.uint8:
             # Scale the pixels once for the encoder and the reconstruction target.
             batch = {**batch, "camera": scale_image(batch["camera"])}  # (B, T, 3, 64, 64)
         embed = self.embed(batch, only)  # (B, T, E)
@@ -265,27 +268,35 @@ class Agent(nn.Module):
             self._wm_loss = torch.compile(self.wm.loss)
         self.updates = 0
 
-    def to_tensors(self, batch: dict[str, np.ndarray]) -> dict[str, Tensor]:
-        """Numpy replay batch -> tensors on the agent's device (images stay uint8).
+    def host_tensors(self, batch: dict[str, np.ndarray]) -> dict[str, Tensor]:
+        """Numpy replay batch -> CPU tensors sharing its memory, copied into pinned memory when
+        the agent is on CUDA (for asynchronous copies). Safe on a background thread."""
+        tensors = {k: torch.as_tensor(v) for k, v in batch.items()}
+        if self.device.type == "cuda":
+            tensors = {k: v.pin_memory() for k, v in tensors.items()}
+        return tensors
 
-        On CUDA the arrays go through pinned host memory and copy asynchronously.
-        """
-        if self.device.type != "cuda":
-            return {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
-        return {
-            k: torch.from_numpy(np.ascontiguousarray(v))
-            .pin_memory()
-            .to(self.device, non_blocking=True)
-            for k, v in batch.items()
-        }
+    def to_tensors(self, batch: dict[str, np.ndarray] | dict[str, Tensor]) -> dict[str, Tensor]:
+        """Replay batch (numpy or `host_tensors`) -> tensors on the agent's device (images stay
+        uint8); host-to-device copies are asynchronous from pinned memory."""
+        if any(isinstance(v, np.ndarray) for v in batch.values()):
+            batch = self.host_tensors(batch)
+        return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
 
     def train_step(self, batch: dict[str, np.ndarray] | dict[str, Tensor]) -> dict[str, float]:
         """One world-model update and one actor-critic update; returns scalar metrics.
 
-        `batch` is a replay sample (numpy) or one already on the device (`to_tensors`).
+        `batch`: a replay sample (numpy), its `host_tensors`, or tensors on the device.
         """
-        tensors = all(isinstance(v, Tensor) for v in batch.values())
-        data = batch if tensors else self.to_tensors(batch)
+        post, metrics = self.update_world_model(self.to_tensors(batch))
+        metrics.update(self.update_behavior(post))
+        self.updates += 1
+        # One device-to-host transfer for all the scalars (one sync on CUDA, not one each).
+        values = torch.stack([v.detach().float() for v in metrics.values()]).tolist()
+        return dict(zip(metrics, values, strict=True))
+
+    def update_world_model(self, data: dict[str, Tensor]) -> tuple[State, dict[str, Tensor]]:
+        """One world-model step on a device batch; returns the posterior (B, T, ...) and metrics."""
         try:
             loss, post, metrics = self._wm_loss(data)
         except Exception:  # torch.compile failure: fall back to eager for good
@@ -299,12 +310,12 @@ class Agent(nn.Module):
             self.wm.parameters(), self.cfg.grad_clip
         )
         self.model_opt.step()
+        return post, metrics
+
+    def update_behavior(self, post: State) -> dict[str, Tensor]:
+        """One actor and value step imagining from every posterior state (B T starts)."""
         start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}  # (B*T, .)
-        metrics.update(self.behavior.update(start, self.wm, self.actor_opt, self.value_opt))
-        self.updates += 1
-        # One device-to-host transfer for all the scalars (one sync on CUDA, not one each).
-        values = torch.stack([v.detach().float() for v in metrics.values()]).tolist()
-        return dict(zip(metrics, values, strict=True))
+        return self.behavior.update(start, self.wm, self.actor_opt, self.value_opt)
 
     def initial_policy_state(self, n: int) -> tuple[State, Tensor]:
         """Zero latent and previous action for `n` environments."""

@@ -10,7 +10,7 @@ import torch
 from torch import Tensor, nn
 
 from dreamer.config import Config
-from dreamer.networks import Actor, DenseHead, bf16_autocast
+from dreamer.networks import Actor, DenseHead, bf16_autocast, full_precision
 
 State = dict[str, Tensor]
 """Latent state of the dynamics (see rssm.State)."""
@@ -113,8 +113,8 @@ class Behavior(nn.Module):
             ahead = feats[1:]  # (H, N, F) the imagined states
             reward = dyn.reward(ahead)  # (H, N)
             discount = cfg.gamma * dyn.cont(ahead)  # (H, N)
-        with bf16_autocast(self.amp, feats.device):
-            value = self.value(feats).float()  # (H + 1, N)
+        with bf16_autocast(self.amp and torch.is_grad_enabled(), feats.device):
+            value = full_precision(self.value(feats))  # (H + 1, N)
         pad = torch.zeros_like(reward[:1])  # (1, N): state 0's reward and discount are unread
         returns = lambda_returns(
             torch.cat([pad, reward]), value, torch.cat([pad, discount]), cfg.lambda_

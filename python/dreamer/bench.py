@@ -1,13 +1,19 @@
-"""`python -m dreamer.bench`: world-model and imagination time per update, updates/s, peak memory.
+"""`python -m dreamer.bench`: the learner's time per update and the collection policy's per step.
 
-Each (agent, preset, threading) runs in a fresh subprocess so that OMP_WAIT_POLICY applies
-before torch is imported and peak memory (RSS on CPU, max allocated on CUDA) is per run.
+Columns: world-model and imagination (behavior) ms per update through the training code path
+(Agent.update_world_model / update_behavior), updates/s, the update's CPU ms (all threads; on a
+shared machine the steadier number), peak memory, the acting policy's ms per vector-env step
+(Agent.policy on the preset's num_envs) and the host ms of one replay sample (what --prefetch
+overlaps with the update). Each (agent, preset, threading) runs in a fresh subprocess so that
+OMP_WAIT_POLICY applies before torch is imported and peak memory (RSS on CPU, max allocated on
+CUDA) is per run. `--reference` turns every speed option off (fp32, no channels-last).
 A benchmark, not a test: numbers depend on the machine and its load; quote medians.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import subprocess
@@ -41,18 +47,48 @@ def _synthetic_batch(cfg: Config, rng) -> dict:
     }
 
 
-def worker(agent: str, preset: str, updates: int, device: str, threads: int) -> dict:
+def _synthetic_obs(cfg: Config, n: int, rng) -> dict:
+    import numpy as np
+
+    return {
+        "lidar": rng.uniform(0.0, 15.0, (n, 1080)).astype(np.float32),  # (N, 1080)
+        "camera": rng.integers(0, 256, (n, 64, 64, 3), dtype=np.uint8),  # (N, 64, 64, 3)
+    }
+
+
+def _synthetic_replay(cfg: Config, rng):
+    """A memory-only Replay of random episodes (20 x 250 steps) with the agent's keys."""
+    from dreamer.replay import Replay
+    from dreamer.train import needed_sensors
+
+    keys = (*needed_sensors(cfg), "action", "reward", "is_first", "is_terminal")
+    replay = Replay(None)
+    for _ in range(20):
+        one = dataclasses.replace(cfg, batch_size=1, batch_length=250)
+        episode = {k: v[0] for k, v in _synthetic_batch(one, rng).items()}
+        replay.add({k: episode[k] for k in keys})
+    return replay
+
+
+def worker(
+    agent: str, preset: str, updates: int, device: str, threads: int, reference: bool = False
+) -> dict:
     """Time `updates` updates of one configuration in this process; returns the measurements."""
     import numpy as np
     import torch
 
     from dreamer.agent import Agent
+    from dreamer.prefetch import keep_freed_memory
     from dreamer.train import resolve_device
 
+    keep_freed_memory()
     if threads > 0:
         torch.set_num_threads(threads)
     device = resolve_device(device)
-    cfg = Config(**{**PRESETS[preset], "agent": agent, "preset": preset, "device": device})
+    options = {"precision": "fp32", "channels_last": False} if reference else {}
+    cfg = Config(
+        **{**PRESETS[preset], "agent": agent, "preset": preset, "device": device, **options}
+    )
     torch.manual_seed(0)
     ag = Agent(cfg, device)
     rng = np.random.default_rng(0)
@@ -63,36 +99,52 @@ def worker(agent: str, preset: str, updates: int, device: str, threads: int) -> 
         if cuda:
             torch.cuda.synchronize()
 
-    wm_times, beh_times = [], []
+    wm_times, beh_times, cpu_times = [], [], []
     for i in range(updates + 2):  # two warm-up updates
         sync()
-        t0 = time.perf_counter()
-        loss, post, _ = ag.wm.loss(batch)
-        ag.model_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(ag.wm.parameters(), cfg.grad_clip)
-        ag.model_opt.step()
+        t0, c0 = time.perf_counter(), time.process_time()
+        post, _ = ag.update_world_model(batch)
         sync()
         t1 = time.perf_counter()
-        start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}
-        ag.behavior.update(start, ag.wm, ag.actor_opt, ag.value_opt)
+        ag.update_behavior(post)
         sync()
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         if i >= 2:
             wm_times.append(t1 - t0)
             beh_times.append(t2 - t1)
+            cpu_times.append(c2 - c0)
     if cuda:
         peak_mb = torch.cuda.max_memory_allocated() / 2**20
     else:
         import resource
 
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    # Collection: one policy call per vector-env step for the preset's num_envs.
+    n = cfg.num_envs
+    obs = {k: v for k, v in _synthetic_obs(cfg, n, rng).items() if k in ag.wm.sensors}
+    state, first, policy_times = None, np.ones(n, bool), []
+    for i in range(60):
+        sync()
+        t0 = time.perf_counter()
+        _, state = ag.policy(obs, state, first, explore=True)
+        sync()
+        if i >= 10:
+            policy_times.append(time.perf_counter() - t0)
+        first = np.zeros(n, bool)
+    # Host side of one update: a replay sample and its host tensors (what --prefetch overlaps).
+    replay, sample_times = _synthetic_replay(cfg, rng), []
+    for _ in range(10):
+        t0 = time.perf_counter()
+        ag.host_tensors(replay.sample(cfg.batch_size, cfg.batch_length, rng))
+        sample_times.append(time.perf_counter() - t0)
     wm_s, beh_s = float(np.median(wm_times)), float(np.median(beh_times))
     params = sum(p.numel() for p in ag.parameters())
     return {
         "agent": agent,
         "preset": preset,
         "device": device,
+        "precision": ag.precision,
+        "channels_last": cfg.channels_last,
         "threads": torch.get_num_threads(),
         "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
         "params": params,
@@ -100,12 +152,22 @@ def worker(agent: str, preset: str, updates: int, device: str, threads: int) -> 
         "world_model_s": wm_s,
         "imagination_s": beh_s,
         "updates_per_s": 1.0 / (wm_s + beh_s),
+        "update_cpu_s": float(np.median(cpu_times)),
         "peak_memory_mb": peak_mb,
+        "num_envs": n,
+        "policy_step_s": float(np.median(policy_times)),
+        "replay_sample_s": float(np.median(sample_times)),
     }
 
 
 def _run_subprocess(
-    agent: str, preset: str, updates: int, device: str, threads: int, passive: bool | None
+    agent: str,
+    preset: str,
+    updates: int,
+    device: str,
+    threads: int,
+    passive: bool | None,
+    reference: bool = False,
 ) -> dict:
     env = dict(os.environ)
     if passive is None:
@@ -129,6 +191,7 @@ def _run_subprocess(
         device,
         "--threads",
         str(threads),
+        *(["--reference"] if reference else []),
     ]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
     if out.returncode != 0:
@@ -153,6 +216,11 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="compare 1 thread, 2 spinning threads, 2 passive threads",
     )
+    parser.add_argument(
+        "--reference",
+        action="store_true",
+        help="the reference path: every speed option off (--precision fp32 --no-channels-last)",
+    )
     parser.add_argument("--json", default="", help="also write the rows to this JSON file")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -161,14 +229,21 @@ def main(argv: list[str] | None = None) -> None:
             **{**PRESETS[args.presets[0]], "agent": args.agents[0], "preset": args.presets[0]}
         )
         threads = args.threads or cfg.resolved_threads()
-        print(
-            json.dumps(worker(args.agents[0], args.presets[0], args.updates, args.device, threads))
+        row = worker(
+            args.agents[0], args.presets[0], args.updates, args.device, threads, args.reference
         )
+        print(json.dumps(row))
         return
+    if args.device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            parser.error("--device cuda: torch.cuda.is_available() is False (no GPU or driver)")
     rows = []
     header = (
-        f"{'agent':15} {'preset':6} {'threading':18} {'params':>9} {'batch':>6} "
-        f"{'wm ms':>8} {'imag ms':>8} {'upd/s':>6} {'peak MB':>8}"
+        f"{'agent':15} {'preset':6} {'prec':5} {'threading':18} {'params':>9} {'batch':>6} "
+        f"{'wm ms':>8} {'imag ms':>8} {'upd/s':>6} {'cpu ms':>7} {'peak MB':>8} "
+        f"{'policy ms':>9} {'sample ms':>9}"
     )
     print(header)
     for preset in args.presets:
@@ -179,15 +254,23 @@ def main(argv: list[str] | None = None) -> None:
                 settings = [("default", {"threads": args.threads, "passive": None})]
             for name, s in settings:
                 row = _run_subprocess(
-                    agent, preset, args.updates, args.device, s["threads"], s["passive"]
+                    agent,
+                    preset,
+                    args.updates,
+                    args.device,
+                    s["threads"],
+                    s["passive"],
+                    args.reference,
                 )
                 row["threading"] = name
                 rows.append(row)
                 label = f"{row['threads']}t/{row['omp_wait_policy']}" if name == "default" else name
                 print(
-                    f"{agent:15} {preset:6} {label:18} {row['params']:>9} {row['batch']:>6} "
-                    f"{1e3 * row['world_model_s']:8.1f} {1e3 * row['imagination_s']:8.1f} "
-                    f"{row['updates_per_s']:6.2f} {row['peak_memory_mb']:8.0f}",
+                    f"{agent:15} {preset:6} {row['precision']:5} {label:18} {row['params']:>9} "
+                    f"{row['batch']:>6} {1e3 * row['world_model_s']:8.1f} "
+                    f"{1e3 * row['imagination_s']:8.1f} {row['updates_per_s']:6.2f} "
+                    f"{1e3 * row['update_cpu_s']:7.0f} {row['peak_memory_mb']:8.0f} "
+                    f"{1e3 * row['policy_step_s']:9.2f} {1e3 * row['replay_sample_s']:9.2f}",
                     flush=True,
                 )
     if args.json:

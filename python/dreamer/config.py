@@ -147,14 +147,13 @@ class Config:
         return 8 if self.agent in ("lidar", "lidar-map") else 4
 
     def resolved_threads(self) -> int:
-        """Torch threads: the explicit value; else (measured on 2 shared cores, passive OMP)
-        2 for the MLP-only LiDAR agents and 1 for agents with a camera CNN; 0 keeps torch's
-        default with a GPU (paper preset)."""
+        """Torch threads: the explicit value; else 1 on CPU presets and 0 (torch's default) for
+        the paper preset (a GPU). One thread was measured fastest for the fast learner on 2
+        shared cores, for the MLP-only and the camera agents alike (passive 2 threads 1.5x and
+        spinning ones 18x slower per update; dreamer/README.md, "Performance")."""
         if self.threads > 0:
             return self.threads
-        if self.preset == "paper":
-            return 0
-        return 2 if "camera" not in ENCODED_SENSORS[self.agent] else 1
+        return 0 if self.preset == "paper" else 1
 
     def validate(self) -> None:
         """Raise ValueError naming the first option with a value outside what is allowed."""

@@ -50,6 +50,11 @@ def bf16_autocast(enabled: bool, device: torch.device) -> contextlib.AbstractCon
     return torch.autocast(device.type, dtype=torch.bfloat16)
 
 
+def full_precision(x: Tensor) -> Tensor:
+    """An autocast result back in fp32 (a bf16 / fp16 tensor); other dtypes unchanged."""
+    return x.float() if x.dtype in (torch.bfloat16, torch.float16) else x
+
+
 class _HalfSquaredError(torch.autograd.Function):
     """0.5 * sum((pred - target)^2) in fp32; backward (pred - target) * g from the saved error."""
 

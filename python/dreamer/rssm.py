@@ -50,14 +50,16 @@ class RSSM(nn.Module):
         """Size of the model state fed to decoders and heads: stoch + deter."""
         return self.stoch + self.deter
 
-    def initial(self, batch: int, device: torch.device | str) -> State:
+    def initial(
+        self, batch: int, device: torch.device | str, dtype: torch.dtype = torch.float32
+    ) -> State:
         """All-zero state for `batch` sequences."""
-        z = torch.zeros(batch, self.stoch, device=device)
+        z = torch.zeros(batch, self.stoch, device=device, dtype=dtype)
         return {
             "mean": z,
             "std": z + 1.0,
             "stoch": z,
-            "deter": torch.zeros(batch, self.deter, device=device),
+            "deter": torch.zeros(batch, self.deter, device=device, dtype=dtype),
         }
 
     def _stats(self, x: Tensor) -> tuple[Tensor, Tensor]:
@@ -99,7 +101,7 @@ class RSSM(nn.Module):
         the KL, never the next step). The loop keeps h_{t-1}, s_{t-1} -> h_t -> q(s_t) only.
         """
         if state is None:
-            state = self.initial(embed.shape[0], embed.device)
+            state = self.initial(embed.shape[0], embed.device, embed.dtype)
         keep = (1.0 - is_first.float()).t().unsqueeze(-1)  # (T, B, 1)
         img_lin, img_act = self.img_in[0], self.img_in[1]
         w_stoch, w_action = img_lin.weight.split([self.stoch, self.act_dim], 1)

@@ -19,12 +19,14 @@ import numpy as np
 
 from dreamer.config import DECODED_TARGETS, ENCODED_SENSORS, Config, parse_config
 from dreamer.fileio import atomic_write_text
+from dreamer.prefetch import keep_freed_memory, prefetched
 
 
 def configure_threads(cfg: Config) -> None:
     """Apply the preset's measured threading choice; OMP_WAIT_POLICY must precede `import torch`."""
     if cfg.omp_passive and "torch" not in sys.modules:
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    keep_freed_memory()  # malloc reuses freed tensor memory (see dreamer/prefetch.py)
     import torch
 
     if cfg.resolved_threads() > 0:
@@ -209,6 +211,10 @@ def train(cfg: Config) -> dict[str, Any]:
             },
         )
 
+    def sample_batch() -> dict:
+        """One replay sample as host tensors (prefetched: drawn during the previous update)."""
+        return agent.host_tensors(replay.sample(cfg.batch_size, cfg.batch_length, rng))
+
     keys = sensors
     obs, _ = env.reset(seed=cfg.seed + step)
     builders = [EpisodeBuilder({k: obs[k][i] for k in keys}, keys) for i in range(cfg.num_envs)]
@@ -269,13 +275,11 @@ def train(cfg: Config) -> dict[str, Any]:
             if step < cfg.prefill or not replay.episodes:
                 last_train = step  # no catch-up for the prefill phase
             elif agent.updates == 0 and cfg.pretrain > 0:  # Dreamer v1: pretrain after prefill
-                for _ in range(cfg.pretrain):
-                    batch = replay.sample(cfg.batch_size, cfg.batch_length, rng)
+                for batch in prefetched(sample_batch, cfg.pretrain, cfg.prefetch):
                     train_metrics.append(agent.train_step(batch))
                 last_train = step
             while step - last_train >= cfg.train_every:
-                for _ in range(cfg.train_steps):
-                    batch = replay.sample(cfg.batch_size, cfg.batch_length, rng)
+                for batch in prefetched(sample_batch, cfg.train_steps, cfg.prefetch):
                     train_metrics.append(agent.train_step(batch))
                 last_train += cfg.train_every
             if step >= next_log:
