@@ -168,13 +168,17 @@ class WorldModel(nn.Module):
         return RSSM.feat(state)
 
     # -- the ELBO ------------------------------------------------------------------------------
+    def _scale_camera(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The batch with its camera pixels scaled once, for the encoder and the target."""
+        uses_camera = "camera" in self.sensors or "camera" in self.decoders
+        if uses_camera and batch["camera"].dtype == torch.uint8:
+            batch = {**batch, "camera": scale_image(batch["camera"])}  # (B, T, 3, 64, 64)
+        return batch
+
     def elbo_terms(self, batch: dict[str, Tensor], only: tuple[str, ...] | None = None):
         """Negative ELBO terms for one modality subset; returns (loss, post, metrics)."""
         cfg = self.cfg
-        uses_camera = "camera" in self.sensors or "camera" in self.decoders
-        if uses_camera and batch["camera"].dtype == torch.uint8:
-            # Scale the pixels once for the encoder and the reconstruction target.
-            batch = {**batch, "camera": scale_image(batch["camera"])}  # (B, T, 3, 64, 64)
+        batch = self._scale_camera(batch)
         embed = self.embed(batch, only)  # (B, T, E)
         post, prior = self.rssm.observe(embed, batch["action"], batch["is_first"])
         feat = RSSM.feat(post)  # (B, T, S + D)
@@ -211,6 +215,7 @@ class WorldModel(nn.Module):
 
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, State, dict[str, Tensor]]:
         """World-model loss: -ELBO(all), plus -ELBO(each modality alone) with MVAE subsampling."""
+        batch = self._scale_camera(batch)
         loss, post, metrics = self.elbo_terms(batch)
         if self.cfg.mvae:
             for name in self.sensors:

@@ -88,7 +88,7 @@ class Behavior(nn.Module):
                 logps.append(logp)  # (N,)
             state = dyn.img_step(state, action)  # action (N, A)
             feats.append(dyn.feat(state))
-        logp = torch.stack(logps) if logps else torch.zeros(horizon, 1)
+        logp = torch.stack(logps) if logps else feats[0].new_zeros(horizon, 1)
         return torch.stack(feats), logp  # (H + 1, N, F), (H, N)
 
     def update(
@@ -142,5 +142,5 @@ class Behavior(nn.Module):
             "actor_grad_norm": actor_norm,
             "value_grad_norm": value_norm,
             "imag_return": returns.mean().detach(),
-            "imag_reward": reward.mean().detach(),
+            "imag_reward": reward.mean().detach(),  # over the imagined states 1..H
         }

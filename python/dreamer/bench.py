@@ -22,6 +22,11 @@ import time
 
 from dreamer.config import AGENTS, PRESETS, Config
 
+GOAL_UPDATES = 200_000
+"""The paper's 2M-step run at 100 updates per 1000 physics steps."""
+GOAL_SECONDS = 2 * 3600
+"""... in at most 2 hours on one GPU (issue 13): >= 27.8 updates/s."""
+
 THREADINGS = {
     "1-thread": {"threads": 1, "passive": False},
     "2-threads-spin": {"threads": 2, "passive": False},
@@ -160,6 +165,54 @@ def worker(
     }
 
 
+def timed_run(agent: str, preset: str, updates: int, device: str, threads: int) -> dict:
+    """`updates` training updates end to end as train.py runs them: replay samples drawn on the
+    background thread (prefetch), host-to-device copies, Agent.train_step; wall time."""
+    import numpy as np
+    import torch
+
+    from dreamer.agent import Agent
+    from dreamer.prefetch import keep_freed_memory, prefetched
+    from dreamer.train import resolve_device
+
+    keep_freed_memory()
+    if threads > 0:
+        torch.set_num_threads(threads)
+    device = resolve_device(device)
+    cfg = Config(**{**PRESETS[preset], "agent": agent, "preset": preset, "device": device})
+    torch.manual_seed(0)
+    ag = Agent(cfg, device)
+    rng = np.random.default_rng(0)
+    replay = _synthetic_replay(cfg, rng)
+
+    def sample() -> dict:
+        return ag.host_tensors(replay.sample(cfg.batch_size, cfg.batch_length, rng))
+
+    for batch in prefetched(sample, 3, cfg.prefetch):  # warm-up (cuDNN / oneDNN choices)
+        ag.train_step(batch)
+    if device == "cuda":
+        torch.cuda.synchronize()
+    t0 = time.perf_counter()
+    for batch in prefetched(sample, updates, cfg.prefetch):
+        metrics = ag.train_step(batch)  # its scalars reach the host: the last one syncs
+    seconds = time.perf_counter() - t0
+    rate = updates / seconds
+    goal = GOAL_UPDATES / GOAL_SECONDS
+    return {
+        "agent": agent,
+        "preset": preset,
+        "device": device,
+        "precision": ag.precision,
+        "updates": updates,
+        "seconds": seconds,
+        "updates_per_s": rate,
+        "goal_updates_per_s": goal,
+        "meets_goal": rate >= goal,
+        "hours_for_goal_updates": GOAL_UPDATES / rate / 3600,
+        "final_model_loss": metrics["model_loss"],
+    }
+
+
 def _run_subprocess(
     agent: str,
     preset: str,
@@ -168,6 +221,7 @@ def _run_subprocess(
     threads: int,
     passive: bool | None,
     reference: bool = False,
+    timed: int = 0,
 ) -> dict:
     env = dict(os.environ)
     if passive is None:
@@ -192,6 +246,7 @@ def _run_subprocess(
         "--threads",
         str(threads),
         *(["--reference"] if reference else []),
+        *(["--timed-run", str(timed)] if timed else []),
     ]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
     if out.returncode != 0:
@@ -221,6 +276,15 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="the reference path: every speed option off (--precision fp32 --no-channels-last)",
     )
+    parser.add_argument(
+        "--timed-run",
+        type=int,
+        default=0,
+        metavar="N",
+        help="instead of the table: N updates end to end (replay sampling, prefetch, copies) "
+        f"per agent and preset, against the goal of {GOAL_UPDATES:,} updates in "
+        f"{GOAL_SECONDS // 3600} h",
+    )
     parser.add_argument("--json", default="", help="also write the rows to this JSON file")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -229,9 +293,12 @@ def main(argv: list[str] | None = None) -> None:
             **{**PRESETS[args.presets[0]], "agent": args.agents[0], "preset": args.presets[0]}
         )
         threads = args.threads or cfg.resolved_threads()
-        row = worker(
-            args.agents[0], args.presets[0], args.updates, args.device, threads, args.reference
-        )
+        if args.timed_run:
+            row = timed_run(args.agents[0], args.presets[0], args.timed_run, args.device, threads)
+        else:
+            row = worker(
+                args.agents[0], args.presets[0], args.updates, args.device, threads, args.reference
+            )
         print(json.dumps(row))
         return
     if args.device == "cuda":
@@ -240,6 +307,25 @@ def main(argv: list[str] | None = None) -> None:
         if not torch.cuda.is_available():
             parser.error("--device cuda: torch.cuda.is_available() is False (no GPU or driver)")
     rows = []
+    if args.timed_run:
+        for preset in args.presets:
+            for agent in args.agents:
+                row = _run_subprocess(
+                    agent, preset, 0, args.device, args.threads, None, timed=args.timed_run
+                )
+                rows.append(row)
+                verdict = "meets" if row["meets_goal"] else "BELOW"
+                print(
+                    f"{agent} {preset} {row['device']} {row['precision']}: {row['updates']} "
+                    f"updates in {row['seconds']:.1f} s = {row['updates_per_s']:.2f} updates/s "
+                    f"({verdict} the goal of {row['goal_updates_per_s']:.1f}; "
+                    f"{GOAL_UPDATES:,} updates would take {row['hours_for_goal_updates']:.2f} h)",
+                    flush=True,
+                )
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(rows, f, indent=2)
+        return
     header = (
         f"{'agent':15} {'preset':6} {'prec':5} {'threading':18} {'params':>9} {'batch':>6} "
         f"{'wm ms':>8} {'imag ms':>8} {'upd/s':>6} {'cpu ms':>7} {'peak MB':>8} "
