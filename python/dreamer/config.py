@@ -149,8 +149,8 @@ class Config:
     def resolved_threads(self) -> int:
         """Torch threads: the explicit value; else 1 on CPU presets and 0 (torch's default) for
         the paper preset (a GPU). One thread was measured fastest for the fast learner on 2
-        shared cores, for the MLP-only and the camera agents alike (passive 2 threads 1.5x and
-        spinning ones 18x slower per update; dreamer/README.md, "Performance")."""
+        shared cores, for the MLP-only and the camera agents alike (2 passive threads 1.3-1.5x
+        and 2 spinning ones 13-18x slower per update; dreamer/README.md, "Performance")."""
         if self.threads > 0:
             return self.threads
         return 0 if self.preset == "paper" else 1
