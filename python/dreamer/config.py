@@ -49,6 +49,10 @@ POE_AGENTS = ("multimodal", "multimodal-map")
 ACTIVATIONS = ("elu", "silu", "relu")
 """Activation names of `act` and `cnn_act` (dreamer.networks.ACTIVATIONS maps them to modules)."""
 
+PRECISIONS = ("auto", "fp32", "bf16")
+"""Learner arithmetic choices (`--precision`)."""
+
+
 SEED_MAX = 2**62
 """Largest `--seed`: the evaluation envs add offsets and racesim takes seeds below 2**63."""
 
@@ -109,6 +113,16 @@ class Config:
     threads: int = _f(0, "torch intra-op threads (0: measured best, see resolved_threads)", ge=0)
     omp_passive: bool = _f(True, "set OMP_WAIT_POLICY=PASSIVE before torch is imported")
     compile: bool = _f(False, "torch.compile the world model (CUDA only; falls back on error)")
+    # learner speed options; all off (--precision fp32 --no-channels-last --no-prefetch) is the
+    # reference path, eager fp32 as written (see dreamer/README.md, "Performance")
+    precision: str = _f(
+        "auto",
+        "fp32 | bf16 (encoders, decoders and heads in bfloat16 autocast; recurrences, PoE and "
+        "losses fp32) | auto (bf16 on CPUs with AVX512-BF16 or AMX and bf16 GPUs, else fp32)",
+        choices=PRECISIONS,
+    )
+    channels_last: bool = _f(True, "camera CNNs in channels-last memory layout")
+    prefetch: bool = _f(True, "sample the next replay batch on a background thread")
     # env
     action_repeat: int = _f(
         0, "physics steps per action (0: 8 for lidar agents, 4 otherwise)", ge=0
@@ -216,14 +230,13 @@ class Config:
         return 8 if self.agent in ("lidar", "lidar-map") else 4
 
     def resolved_threads(self) -> int:
-        """Torch threads: the explicit value; else (measured on 2 shared cores, passive OMP)
-        2 for the MLP-only LiDAR agents and 1 for agents with a camera CNN; 0 keeps torch's
-        default with a GPU (paper preset)."""
+        """Torch threads: the explicit value; else 1 on CPU presets and 0 (torch's default) for
+        the paper preset (a GPU). One thread was measured fastest for the fast learner on 2
+        shared cores, for the MLP-only and the camera agents alike (2 passive threads 1.3-1.5x
+        and 2 spinning ones 13-18x slower per update; dreamer/README.md, "Performance")."""
         if self.threads > 0:
             return self.threads
-        if self.preset == "paper":
-            return 0
-        return 2 if "camera" not in ENCODED_SENSORS[self.agent] else 1
+        return 0 if self.preset == "paper" else 1
 
     def reward_overrides(self) -> dict[str, float]:
         """The reward terms set explicitly, as racesim.RaceVectorEnv's `reward=` option."""

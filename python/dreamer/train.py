@@ -33,6 +33,7 @@ from dreamer.config import (
     run_files,
 )
 from dreamer.fileio import atomic_write, atomic_write_text, check_archive, read_jsonl, reading
+from dreamer.prefetch import keep_freed_memory, prefetched
 
 SELECT_SEED_OFFSET = 20_000
 """The selection env's seed is the run's plus this (the side evaluation's is plus 10,000)."""
@@ -42,6 +43,7 @@ def configure_threads(cfg: Config) -> None:
     """Apply the preset's measured threading choice; OMP_WAIT_POLICY must precede `import torch`."""
     if cfg.omp_passive and "torch" not in sys.modules:
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    keep_freed_memory()  # malloc reuses freed tensor memory (see dreamer/prefetch.py)
     import torch
 
     if cfg.resolved_threads() > 0:
@@ -486,6 +488,10 @@ def run_loop(run: Run) -> dict[str, Any]:
             },
         )
 
+    def sample_batch() -> dict:
+        """One replay sample as host tensors (prefetched: drawn during the previous update)."""
+        return agent.host_tensors(replay.sample(cfg.batch_size, cfg.batch_length, rng))
+
     if run.resumed:
         log("resume", run.resumed)
     keys = sensors
@@ -548,13 +554,11 @@ def run_loop(run: Run) -> dict[str, Any]:
             if step < cfg.prefill or not replay.episodes:
                 last_train = step  # no catch-up for the prefill phase
             elif agent.updates == 0 and cfg.pretrain > 0:  # Dreamer v1: pretrain after prefill
-                for _ in range(cfg.pretrain):
-                    batch = replay.sample(cfg.batch_size, cfg.batch_length, rng)
+                for batch in prefetched(sample_batch, cfg.pretrain, cfg.prefetch):
                     train_metrics.append(agent.train_step(batch))
                 last_train = step
             while step - last_train >= cfg.train_every:
-                for _ in range(cfg.train_steps):
-                    batch = replay.sample(cfg.batch_size, cfg.batch_length, rng)
+                for batch in prefetched(sample_batch, cfg.train_steps, cfg.prefetch):
                     train_metrics.append(agent.train_step(batch))
                 last_train += cfg.train_every
             if step >= next_log:
