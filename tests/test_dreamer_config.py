@@ -10,7 +10,7 @@ from dreamer.config import PRESETS, Config, build_parser, load_config, parse_con
 STR_FLAGS = {
     "--agent": "agent", "--preset": "preset", "--track": "track", "--eval-track": "eval_track",
     "--scenario": "scenario", "--logdir": "logdir", "--device": "device", "--act": "act",
-    "--cnn-act": "cnn_act", "--vehicle-model": "vehicle_model",
+    "--cnn-act": "cnn_act", "--vehicle-model": "vehicle_model", "--precision": "precision",
 }  # fmt: skip
 INT_FLAGS = {
     "--steps": "steps", "--num-envs": "num_envs", "--seed": "seed", "--threads": "threads",
@@ -42,7 +42,8 @@ FLOAT_FLAGS = {
 }  # fmt: skip
 BOOL_FLAGS = {
     "--resume": "resume", "--omp-passive": "omp_passive", "--compile": "compile",
-    "--pcont": "pcont", "--mvae": "mvae",
+    "--pcont": "pcont", "--mvae": "mvae", "--channels-last": "channels_last",
+    "--prefetch": "prefetch",
 }  # fmt: skip
 LIST_FLAGS = {"--lidar-dec-units": "lidar_dec_units"}
 
