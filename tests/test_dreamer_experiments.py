@@ -70,3 +70,30 @@ def test_tiny_study_end_to_end(tmp_path, capsys):
     main(args)  # the finished runs are not trained again
     out = capsys.readouterr().out
     assert out.count("finished") == 2 and "dreamer.train" not in out
+
+
+def test_jobs_train_trials_at_once_with_the_same_result_as_one_after_another(tmp_path, capsys):
+    """`--jobs 2`: both trials train in their own processes, each logging to ROOT/<trial>.log,
+    and a trial's model is the one it gets trained alone (same seed, same weights)."""
+    pytest.importorskip("racesim")
+    torch = pytest.importorskip("torch")
+    common = ["single-agent", "--agents", "lidar", "--preset", "tiny", "--steps", "300",
+              "--episodes", "1", "--max-episode-steps", "100"]  # fmt: skip
+    main(common + ["--seeds", "0-1", "--jobs", "2", "--root", str(tmp_path / "par")])
+    main(common + ["--seeds", "1", "--root", str(tmp_path / "seq")])
+    out = capsys.readouterr().out
+    for seed in (0, 1):
+        log = tmp_path / "par" / f"lidar_s{seed}.log"
+        assert f"> {log}" in out and "plan:" in log.read_text()
+
+    def weights(run):
+        return torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)["agent"]
+
+    par, seq = weights(tmp_path / "par" / "lidar_s1"), weights(tmp_path / "seq" / "lidar_s1")
+    assert par.keys() == seq.keys()
+    assert all(torch.equal(par[k], seq[k]) for k in par if torch.is_tensor(par[k]))
+
+
+def test_jobs_must_be_positive():
+    with pytest.raises(SystemExit):
+        main(["multi-agent", "--dry-run", "--jobs", "0"])

@@ -17,8 +17,10 @@ track or race; `--checkpoint last` takes the final checkpoint instead) and the d
 evaluated with `dreamer.evaluate` (30 episodes each), the learning curves over seeds are
 drawn with `dreamer.analyze curves`, and ROOT gets `evaluation.json`, `results.md` (one row
 per run, plus each variant's mean over seeds and best seed, as in the paper) and
-`curves.png`. The trials run one after another here; `dreamer.sweep`
-runs the same grid in parallel and across machines.
+`curves.png`. `--jobs N` trains N trials at once, each in its own process with its output in
+`ROOT/<variant>_s<seed>.log` (on 2 cores, two runs at one torch thread each collect more per
+hour than one run after another; dreamer/README.md, "Performance"); `dreamer.sweep` runs the
+same grid across machines.
 
 Compute, honestly (2M physics steps per run, the paper's budget): racing_dreamer reported about
 48 h per run on a V100, so the single-agent study (6 variants x 5 seeds = 30 runs) is ~60
@@ -36,6 +38,7 @@ import json
 import shlex
 import subprocess
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -224,6 +227,42 @@ def _run(cmd: list, dry_run: bool) -> None:
         subprocess.run([str(c) for c in cmd], check=True)
 
 
+def _run_parallel(jobs: list[tuple[list, Path]], width: int, dry_run: bool) -> None:
+    """Run the commands, at most `width` at a time, each one's output into its log file.
+
+    Every command runs to its end even when another fails; then a failure raises
+    CalledProcessError naming the first failed command and its log."""
+    pending = list(jobs)
+    running: list[tuple[subprocess.Popen, list, Path, Any]] = []
+    failed: list[tuple[int, list, Path]] = []
+    while pending or running:
+        while pending and len(running) < width:
+            cmd, log = pending.pop(0)
+            print(f"$ {' '.join(str(c) for c in cmd)} > {log}", flush=True)
+            if dry_run:
+                continue
+            log.parent.mkdir(parents=True, exist_ok=True)
+            fh = open(log, "a")  # appended: a resumed trial keeps its earlier output
+            proc = subprocess.Popen([str(c) for c in cmd], stdout=fh, stderr=subprocess.STDOUT)
+            running.append((proc, cmd, log, fh))
+        if not running:
+            continue
+        time.sleep(0.5)
+        for item in list(running):
+            proc, cmd, log, fh = item
+            if proc.poll() is None:
+                continue
+            fh.close()
+            running.remove(item)
+            print(f"# exit {proc.returncode}: {log}", flush=True)
+            if proc.returncode != 0:
+                failed.append((proc.returncode, cmd, log))
+    if failed:
+        code, cmd, log = failed[0]
+        print(f"# {len(failed)} trial(s) failed; first: see {log}", file=sys.stderr, flush=True)
+        raise subprocess.CalledProcessError(code, [str(c) for c in cmd])
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.experiments`."""
     p = argparse.ArgumentParser(
@@ -248,6 +287,13 @@ def build_parser() -> argparse.ArgumentParser:
         "the mean progress of deterministic episodes on the training track and scenario) or "
         "last (checkpoint.pt)",
     )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="trials trained at once, each a process logging to ROOT/<trial>.log (1: one "
+        "after another, output to the terminal)",
+    )
     p.add_argument("--skip-train", action="store_true", help="only evaluate existing runs")
     p.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
     p.add_argument("--train-args", default="", help='more dreamer.train flags, e.g. "--num-envs 8"')
@@ -267,6 +313,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
             ("--steps", args.steps),
             ("--episodes", args.episodes),
             ("--max-episode-steps", args.max_episode_steps),
+            ("--jobs", args.jobs),
         ):
             if value < 1:
                 raise ValueError(f"{flag} must be >= 1, got {value}")
@@ -277,6 +324,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
     root = args.root or Path("runs") / args.study
     trials = [Trial(a, s, root / f"{a}_s{s}") for a in agents for s in seeds]
     if not args.skip_train:
+        todo = []
         for t in trials:
             try:
                 done = 0 if args.dry_run else trial_steps(t.logdir)
@@ -285,7 +333,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
             if done >= args.steps:
                 print(f"# {t.name}: finished ({done} steps), skipped", flush=True)
                 continue
-            _run(train_command(study, t, args.steps, args.preset, extra), args.dry_run)
+            todo.append((train_command(study, t, args.steps, args.preset, extra), t))
+        if args.jobs == 1:
+            for cmd, _ in todo:
+                _run(cmd, args.dry_run)
+        else:
+            logs = [(cmd, root / f"{t.name}.log") for cmd, t in todo]
+            _run_parallel(logs, args.jobs, args.dry_run)
     out = root / "evaluation.json"
     cmd = evaluate_command(
         study, trials, out, args.episodes, args.max_episode_steps, args.eval_seed, args.checkpoint
