@@ -67,3 +67,19 @@ def test_lap_time_is_nan_until_the_first_lap_then_the_best_lap():
     assert lap_time(info, 0) == pytest.approx(info["last_lap_time"][0])
     assert 0.0 < lap_time(info, 0) <= info["time"][0]
     env.close()
+
+
+def test_the_agents_lidar_size_and_scale_are_the_envs_space():
+    """The encoder's input size, the [-0.5, 0.5] scaling and the video's LiDAR panel use the
+    simulator's ray count and range, read from racesim, never re-typed (1080 rays, 15 m)."""
+    from dreamer.networks import LIDAR_MAX_M, scale_lidar
+    from dreamer.video import LIDAR_VIEW_M
+
+    env = make_env(1, sensors=("lidar",), action_repeat=1, max_episode_steps=10)
+    space = env.single_observation_space["lidar"]
+    env.close()
+    assert space.shape == (LIDAR_RAYS,) == (1080,)
+    assert float(space.high.max()) == LIDAR_MAX_M == LIDAR_VIEW_M == 15.0
+    torch = pytest.importorskip("torch")
+    ends = scale_lidar(torch.tensor([0.0, LIDAR_MAX_M]))
+    assert ends.tolist() == [-0.5, 0.5]

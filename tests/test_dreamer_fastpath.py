@@ -242,7 +242,9 @@ def test_fast_path_is_deterministic_and_thread_count_stays_within_tolerance():
 
 
 def test_precision_choice_is_validated():
-    with pytest.raises(ValueError, match="precision 'fp16'"):
+    with pytest.raises(
+        ValueError, match=r"precision .* must be one of \('auto', 'fp32', 'bf16'\), got 'fp16'"
+    ):
         Config(precision="fp16").validate()
 
 

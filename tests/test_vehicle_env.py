@@ -89,19 +89,27 @@ def test_actuator_delay_holds_the_car_for_n_physics_steps() -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "needle"),
+    ("kwargs", "error", "needle"),
     [
-        (dict(vehicle_model="dynamic"), "single_track"),
-        (dict(vehicle_model="single_track", vehicle_params={"mu": 1.0}), "friction"),
-        (dict(vehicle_model="single_track", vehicle_params={"friction": -1.0}), "friction"),
-        (dict(vehicle_params={"friction": 1.0}), "vehicle_model is kinematic"),
-        (dict(sim_to_real={"delay": 1}), "actuator_delay_steps"),
-        (dict(sim_to_real={"lidar_dropout_prob": 2.0}), "lidar_dropout_prob"),
-        (dict(sim_to_real={"actuator_delay_steps": 1.5}), "actuator_delay_steps"),
+        (dict(vehicle_model="dynamic"), ValueError, "single_track"),
+        (dict(vehicle_model="single_track", vehicle_params={"mu": 1.0}), ValueError, "friction"),
+        (
+            dict(vehicle_model="single_track", vehicle_params={"friction": -1.0}),
+            ValueError,
+            "friction",
+        ),
+        (dict(vehicle_params={"friction": 1.0}), ValueError, "vehicle_model is kinematic"),
+        (dict(sim_to_real={"delay": 1}), ValueError, "actuator_delay_steps"),
+        (dict(sim_to_real={"lidar_dropout_prob": 2.0}), ValueError, "lidar_dropout_prob"),
+        (
+            dict(sim_to_real={"actuator_delay_steps": 1.5}),
+            TypeError,  # a count given a float, as for every integer option
+            "actuator_delay_steps must be an integer, got 1.5",
+        ),
     ],
 )
-def test_bad_vehicle_options_raise_naming_the_value(kwargs: dict, needle: str) -> None:
-    with pytest.raises(ValueError, match=needle):
+def test_bad_vehicle_options_raise_naming_the_value(kwargs: dict, error: type, needle: str) -> None:
+    with pytest.raises(error, match=needle):
         RaceVectorEnv(1, **kwargs)
 
 

@@ -11,6 +11,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+import racesim
 from dreamer.behavior import Behavior
 from dreamer.config import DECODED_TARGETS, ENCODED_SENSORS, POE_AGENTS, Config
 from dreamer.fusion import product_of_experts
@@ -30,8 +31,8 @@ from dreamer.networks import (
 )
 from dreamer.rssm import RSSM, State, kl_loss
 
-LIDAR_RAYS = 1080
-"""Rays of the racesim LiDAR (the observation contract)."""
+LIDAR_RAYS: int = racesim.PRESETS["single"]["lidar"]["num_rays"]
+"""Rays of the racesim LiDAR, as the simulator defines them (the observation contract; 1080)."""
 ACT_DIM = 2
 """Action size: motor, steering."""
 

@@ -38,11 +38,14 @@ THREADINGS = {
 def _synthetic_batch(cfg: Config, rng) -> dict:
     import numpy as np
 
+    from dreamer.agent import LIDAR_RAYS as R
+    from dreamer.networks import LIDAR_MAX_M
+
     b, t = cfg.batch_size, cfg.batch_length
     first = np.zeros((b, t), bool)
     first[:, 0] = True
     return {
-        "lidar": rng.uniform(0.0, 15.0, (b, t, 1080)).astype(np.float32),  # (B, T, 1080)
+        "lidar": rng.uniform(0.0, LIDAR_MAX_M, (b, t, R)).astype(np.float32),  # (B, T, R)
         "camera": rng.integers(0, 256, (b, t, 64, 64, 3), dtype=np.uint8),  # (B, T, 64, 64, 3)
         "occupancy": rng.integers(0, 2, (b, t, 64, 64), dtype=np.uint8),  # (B, T, 64, 64)
         "action": rng.uniform(-1.0, 1.0, (b, t, 2)).astype(np.float32),  # (B, T, 2)
@@ -55,8 +58,11 @@ def _synthetic_batch(cfg: Config, rng) -> dict:
 def _synthetic_obs(cfg: Config, n: int, rng) -> dict:
     import numpy as np
 
+    from dreamer.agent import LIDAR_RAYS as R
+    from dreamer.networks import LIDAR_MAX_M
+
     return {
-        "lidar": rng.uniform(0.0, 15.0, (n, 1080)).astype(np.float32),  # (N, 1080)
+        "lidar": rng.uniform(0.0, LIDAR_MAX_M, (n, R)).astype(np.float32),  # (N, R)
         "camera": rng.integers(0, 256, (n, 64, 64, 3), dtype=np.uint8),  # (N, 64, 64, 3)
     }
 

@@ -38,7 +38,7 @@ CHECKPOINTS = ("best", "last")
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.evaluate`."""
     from dreamer.rollout import DRIVERS
-    from racesim import SCENARIOS
+    from racesim import PRESETS, SCENARIOS
 
     p = argparse.ArgumentParser(
         prog="python -m dreamer.evaluate",
@@ -86,9 +86,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="end an episode when the ego completes this many laps (default: 1 in "
         "head_to_head, 0 = play to the time limit otherwise)",
     )
-    p.add_argument("--opponent", default="waypoint-follower", choices=DRIVERS)
+    race = PRESETS["head_to_head"]  # the scenario's defaults, defined in the simulator
     p.add_argument(
-        "--opponent-gap", type=float, default=3.0, help="opponent's start ahead of the ego, m"
+        "--opponent",
+        default=race["opponents"][0],
+        choices=DRIVERS,
+        help="the opponent's driver in head_to_head",
+    )
+    p.add_argument(
+        "--opponent-gap",
+        type=float,
+        default=race["opponent_gap_m"],
+        help="opponent's start ahead of the ego, m",
     )
     p.add_argument("--num-obstacles", type=int, default=None, help="obstacles scenario")
     p.add_argument("--lidar-noise", type=float, default=0.0, help="LiDAR range noise std, m")

@@ -11,8 +11,11 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.distributions import Independent, Normal, TanhTransform, TransformedDistribution
 
-LIDAR_MAX_M = 15.0
-"""LiDAR range used for scaling, meters: the input is r / 15 - 0.5 (racing_dreamer)."""
+import racesim
+
+LIDAR_MAX_M: float = racesim.PRESETS["single"]["lidar"]["max_range_m"]
+"""LiDAR range used for scaling, meters, as the simulator defines it (15): the input is
+r / 15 - 0.5 (racing_dreamer)."""
 
 ACTIVATIONS = {"elu": nn.ELU, "silu": nn.SiLU, "relu": nn.ReLU}
 """Activation names accepted by the config."""

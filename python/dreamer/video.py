@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
+import racesim
+
 PANEL_PX = 256
 """Height of every frame, pixels."""
-LIDAR_VIEW_M = 15.0
-"""Half-width of the LiDAR panel's field of view around the car, meters."""
+LIDAR_VIEW_M: float = racesim.PRESETS["single"]["lidar"]["max_range_m"]
+"""Half-width of the LiDAR panel's field of view around the car, meters: the LiDAR's range."""
 TRUTH_RGB = (235, 235, 235)
 """Color of the measured LiDAR points."""
 RECON_RGB = (255, 140, 0)

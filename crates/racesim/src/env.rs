@@ -339,9 +339,10 @@ pub struct ObsSlot<'a> {
     pub state: &'a mut [f32],
 }
 
-/// Most cars in one environment: the ego plus the at most 15 opponents
-/// [`ScenarioConfig::validate`] allows (per-step scratch lives on the stack).
-const MAX_CARS: usize = 16;
+/// Most cars in one environment: the ego plus the at most
+/// [`crate::scenario::MAX_OPPONENTS`] opponents [`ScenarioConfig::validate`] allows
+/// (per-step scratch lives on the stack).
+const MAX_CARS: usize = crate::scenario::MAX_OPPONENTS + 1;
 
 /// The mutable state of one environment.
 #[derive(Clone, Debug)]

@@ -183,15 +183,18 @@ impl ScenarioConfig {
                 self.num_obstacles
             )));
         }
-        if self.opponents.len() > 15 {
+        if self.opponents.len() > MAX_OPPONENTS {
             return Err(SimError::Config(format!(
-                "at most 15 opponents are supported, got {}",
+                "at most {MAX_OPPONENTS} opponents are supported, got {}",
                 self.opponents.len()
             )));
         }
         Ok(())
     }
 }
+
+/// Most opponents in one environment (the per-step scratch of the cars lives on the stack).
+pub const MAX_OPPONENTS: usize = 15;
 
 /// Initial placement of one episode.
 #[derive(Clone, Debug, PartialEq)]
