@@ -77,8 +77,19 @@ def test_sizes_beyond_the_machine_or_the_bounds_are_value_errors(call: str, need
             "env = RaceEnv()\nenv.reset(options={'poses': np.array([[0.0, 0.0, np.inf]])})",
             ["finite"],
         ),
+        (
+            "env = RaceVectorEnv(1)\nenv.reset(options={'poses': np.array([[0.0, 0.0, 0.0]])})",
+            ["(num_envs, num_cars, 3) = (1, num_cars, 3)", "got (1, 3)"],
+        ),
     ],
-    ids=["progress_1e20", "progress_nan", "pose_at_inf", "reset_pose_1e20", "reset_yaw_inf"],
+    ids=[
+        "progress_1e20",
+        "progress_nan",
+        "pose_at_inf",
+        "reset_pose_1e20",
+        "reset_yaw_inf",
+        "reset_poses_2d",
+    ],
 )
 def test_huge_or_non_finite_positions_are_value_errors(body: str, needles: list[str]):
     out = expect_error(body, "ValueError", *needles)

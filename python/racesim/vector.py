@@ -310,6 +310,11 @@ class RaceVectorEnv(VectorEnv):
         poses = options.get("poses")
         if poses is not None:
             poses = np.ascontiguousarray(poses, dtype=np.float64)
+            if poses.ndim != 3 or poses.shape[0] != self.num_envs or poses.shape[2] != 3:
+                raise ValueError(
+                    f"reset poses must have shape (num_envs, num_cars, 3) = ({self.num_envs}, "
+                    f"num_cars, 3), one (x, y, yaw) per car, the ego first; got {poses.shape}"
+                )
             if not np.all(np.isfinite(poses)):
                 raise ValueError("reset poses must be finite")
         self._batch.reset(seed=seed, mask=mask, poses=poses)
