@@ -66,6 +66,7 @@ def test_tiny_study_end_to_end(tmp_path, capsys):
     assert set(summary["lidar"]) == set(STUDIES["single-agent"].eval_tracks)
     assert "lidar (mean of 2 seeds)" in (tmp_path / "results.md").read_text()
     assert (tmp_path / "curves.png").stat().st_size > 0
+    assert (tmp_path / "curves_select.png").read_bytes()[:4] == b"\x89PNG"
     capsys.readouterr()
     main(args)  # the finished runs are not trained again
     out = capsys.readouterr().out

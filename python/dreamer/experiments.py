@@ -16,8 +16,9 @@ progress of deterministic episodes on the training track and scenario, never on 
 track or race; `--checkpoint last` takes the final checkpoint instead) and the drivers are
 evaluated with `dreamer.evaluate` (30 episodes each), the learning curves over seeds are
 drawn with `dreamer.analyze curves`, and ROOT gets `evaluation.json`, `results.md` (one row
-per run, plus each variant's mean over seeds and best seed, as in the paper) and
-`curves.png`. `--jobs N` trains N trials at once, each in its own process with its output in
+per run, plus each variant's mean over seeds and best seed, as in the paper), `curves.png`
+(training episodes) and `curves_select.png` (the selection's deterministic episodes).
+`--jobs N` trains N trials at once, each in its own process with its output in
 `ROOT/<variant>_s<seed>.log` (on 2 cores, two runs at one torch thread each collect more per
 hour than one run after another; dreamer/README.md, "Performance"); `dreamer.sweep` runs the
 same grid across machines.
@@ -345,10 +346,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         study, trials, out, args.episodes, args.max_episode_steps, args.eval_seed, args.checkpoint
     )
     _run(cmd, args.dry_run)
-    curves_cmd = [sys.executable, "-m", "dreamer.analyze", "curves", "--out", root / "curves.png"]
-    for a in agents:
-        curves_cmd += ["--run", f"{a}={root}/{a}_s*"]
-    _run(curves_cmd, args.dry_run)
+    # training episodes (with exploration noise), then the selection's deterministic episodes
+    for kind, png in (("episode", "curves.png"), ("select", "curves_select.png")):
+        curves_cmd = [sys.executable, "-m", "dreamer.analyze", "curves", "--kind", kind]
+        curves_cmd += ["--out", root / png]
+        for a in agents:
+            curves_cmd += ["--run", f"{a}={root}/{a}_s*"]
+        _run(curves_cmd, args.dry_run)
     if args.dry_run:
         return None
     results = json.loads(out.read_text())

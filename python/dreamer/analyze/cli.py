@@ -78,7 +78,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--run", action="append", default=[], metavar="LABEL=GLOB", help="a variant")
     sp.add_argument("--out", type=Path, required=True, help="PNG output")
     sp.add_argument("--metric", default="progress", help="field of the rows to plot")
-    sp.add_argument("--kind", default="episode", choices=("episode", "eval"), help="row kind")
+    sp.add_argument(
+        "--kind",
+        default="episode",
+        choices=("episode", "eval", "select"),
+        help="row kind: training episodes (exploring), evaluation episodes on eval_track, or "
+        "the best-model selection's deterministic episodes on the training scenario",
+    )
     sp.add_argument("--bins", type=int, default=50, help="env-step bins")
     sp.add_argument("--json", type=Path, help="write the binned curves here")
 
