@@ -349,3 +349,16 @@ def test_a_dropped_sensor_has_no_influence_on_the_posterior(variant, sensor, dre
         assert torch.equal(same[0][key], same[1][key]), key
     moved = posterior(steps, ()), posterior(other, ())
     assert not torch.allclose(moved[0]["mean"], moved[1]["mean"])
+
+
+def test_an_agents_results_do_not_depend_on_the_agents_evaluated_before_it(tiny_multimodal_run):
+    """Each controller's episodes start from torch's generator seeded with the evaluation seed:
+    evaluating A alone and A after B (same process) gives the same episodes."""
+    from dreamer.evaluate import main
+
+    common = ["--episodes", "2", "--max-episode-steps", "120", "--checkpoint", "last"]
+    alone = main(["--agent", f"a={tiny_multimodal_run}", *common])
+    after = main(["--agent", f"b={tiny_multimodal_run}", "--agent", f"a={tiny_multimodal_run}",
+                  *common])  # fmt: skip
+    runs = lambda r: r["agents"]["a"]["tracks"]["training"]["runs"]  # noqa: E731
+    assert runs(alone) == runs(after)

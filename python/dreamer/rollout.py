@@ -274,7 +274,11 @@ def play(
     frames: bool = False,
     extra_sensors: tuple[str, ...] = (),
 ) -> tuple[list[Episode], Trace | None]:
-    """Play `spec.episodes` episodes with `controller`; optionally trace the first env."""
+    """Play `spec.episodes` episodes with `controller`; optionally trace the first env.
+
+    An agent's random draws (its posterior samples) come from torch's generator seeded with
+    `spec.seed` here, so an agent's episodes are the same whichever controllers were played
+    before it in the same process."""
     if spec.episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {spec.episodes}")
     if spec.race_laps < 0:
@@ -285,6 +289,10 @@ def play(
     record: Trace | None = Trace() if (trace or frames) else None
     lidar = {"noise_std_m": spec.lidar_noise_std_m} if spec.lidar_noise_std_m > 0 else None
     heads = spec.scenario == "head_to_head"
+    if isinstance(controller, AgentController):
+        import torch
+
+        torch.manual_seed(spec.seed)
     for chunk_start in range(0, spec.episodes, MAX_PARALLEL_ENVS):
         n = min(MAX_PARALLEL_ENVS, spec.episodes - chunk_start)
         env = racesim.RaceVectorEnv(

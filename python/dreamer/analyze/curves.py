@@ -126,9 +126,19 @@ def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> None:
             np.array([np.nan if y is None else y for y in v[key]]) for key in ("mean", "min", "max")
         )
         runs = len(v["runs"])
-        ax.plot(x, mean, color=color, lw=1.6, label=f"{label} ({runs} run{'s' * (runs > 1)})")
+        ok = np.isfinite(mean)  # bins without rows are skipped, the line joins their neighbours
+        sparse = ok.sum() <= 20  # e.g. the selection's few evaluations: mark each one
+        ax.plot(
+            x[ok],
+            mean[ok],
+            color=color,
+            lw=1.6,
+            marker="o" if sparse else None,
+            ms=4,
+            label=f"{label} ({runs} run{'s' * (runs > 1)})",
+        )
         if runs > 1:
-            ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
+            ax.fill_between(x[ok], lo[ok], hi[ok], color=color, alpha=0.2, lw=0)
     ax.set_xlabel("env steps (physics)")
     unit = " (laps)" if curves["metric"] == "progress" else ""
     ax.set_ylabel(f"mean {curves['metric']}{unit}")
