@@ -6,7 +6,15 @@ from pathlib import Path
 
 import pytest
 
-from dreamer.experiments import STUDIES, Trial, aggregate, main, parse_agents, parse_seeds
+from dreamer.experiments import (
+    STUDIES,
+    Trial,
+    aggregate,
+    collision_sites,
+    main,
+    parse_agents,
+    parse_seeds,
+)
 
 
 def test_parse_seeds_ranges_and_lists():
@@ -98,3 +106,15 @@ def test_jobs_train_trials_at_once_with_the_same_result_as_one_after_another(tmp
 def test_jobs_must_be_positive():
     with pytest.raises(SystemExit):
         main(["multi-agent", "--dry-run", "--jobs", "0"])
+
+
+def test_collision_sites_hand_computed():
+    def ep(progress, collided):
+        return {"progress_laps": progress, "collided": collided}
+
+    runs = [ep(0.05, True), ep(0.30, True), ep(0.50, True), ep(1.0, False)]
+    results = {"agents": {"a": {"tracks": {"t": {"runs": runs}}},
+                          "b": {"tracks": {"t": {"runs": [ep(1.0, False)]}}}}}  # fmt: skip
+    rows = collision_sites(results).splitlines()
+    assert rows[2] == "| a | t | 4 | 3 | 0.30 | 0.05 | 0.50 | 1 |"
+    assert rows[3] == "| b | t | 1 | 0 | n/a | n/a | n/a | n/a |"

@@ -222,6 +222,28 @@ def results_markdown(results: dict[str, Any], summary: dict[str, Any], race: boo
     return "\n".join(parts)
 
 
+def collision_sites(results: dict[str, Any], start_laps: float = 0.1) -> str:
+    """Where the collided episodes ended, per run and track: the progress (laps from the start)
+    at the collision, median / min / max, and how many were within `start_laps` of the start
+    (in a race: behind the opponent at the grid). From the per-episode records ("runs")."""
+    lines = [
+        "| agent | track | episodes | collisions | at (laps): median | min | max | "
+        f"within {start_laps:g} lap of the start |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, agent in results["agents"].items():
+        for track, row in agent["tracks"].items():
+            runs = row["runs"]
+            at = np.array([r["progress_laps"] for r in runs if r["collided"]], float)
+            if at.size == 0:
+                cells = ["0", "n/a", "n/a", "n/a", "n/a"]
+            else:
+                cells = [str(at.size), f"{np.median(at):.2f}", f"{at.min():.2f}",
+                         f"{at.max():.2f}", str(int((at < start_laps).sum()))]  # fmt: skip
+            lines.append(f"| {name} | {track} | {len(runs)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _run(cmd: list, dry_run: bool) -> None:
     print("$ " + " ".join(str(c) for c in cmd), flush=True)
     if not dry_run:
@@ -358,6 +380,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
     results = json.loads(out.read_text())
     summary = aggregate(results, trials)
     text = results_markdown(results, summary, study.eval_scenario == "head_to_head")
+    text += "\n### Where the collisions happen\n\n" + collision_sites(results)
     atomic_write_text(root / "results.md", text)
     print(text)
     return summary
