@@ -43,7 +43,7 @@ FLOAT_FLAGS = {
 BOOL_FLAGS = {
     "--resume": "resume", "--omp-passive": "omp_passive", "--compile": "compile",
     "--pcont": "pcont", "--mvae": "mvae", "--channels-last": "channels_last",
-    "--prefetch": "prefetch",
+    "--prefetch": "prefetch", "--overlap": "overlap",
 }  # fmt: skip
 LIST_FLAGS = {"--lidar-dec-units": "lidar_dec_units"}
 

@@ -5,13 +5,16 @@ so only the algebra can differ), and one update of every variant on the fast pat
 autocast, channels-last) against the reference path (eager fp32, every speed option off).
 """
 
+import contextlib
+import copy
+
 import numpy as np
 import pytest
 import torch
 from torch import nn
 
 from dreamer.agent import Agent
-from dreamer.behavior import Behavior, _no_param_grads, lambda_returns
+from dreamer.behavior import Behavior, lambda_returns
 from dreamer.config import AGENTS, PRESETS, Config
 from dreamer.networks import Actor, ConvDecoder, camera_decoder, half_squared_error
 from dreamer.prefetch import prefetched
@@ -19,7 +22,7 @@ from dreamer.rssm import RSSM
 
 torch.set_num_threads(1)
 
-REFERENCE = {"precision": "fp32", "channels_last": False}
+REFERENCE = {"precision": "fp32", "channels_last": False, "overlap": False}
 """Every speed option off."""
 FAST = {"precision": "bf16", "channels_last": True}
 """The fast path as on a CPU with AVX512-BF16 (what `precision auto` picks there)."""
@@ -126,6 +129,20 @@ def test_half_squared_error_value_and_gradient():
     assert loss.dtype == torch.float32
     loss.backward()
     assert low.grad.dtype == torch.bfloat16
+
+
+@contextlib.contextmanager
+def _no_param_grads(*modules: nn.Module):
+    """The modules' parameters frozen (requires_grad off) inside the block."""
+    params = [p for m in modules for p in m.parameters()]
+    flags = [p.requires_grad for p in params]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, f in zip(params, flags, strict=True):
+            p.requires_grad_(f)
 
 
 def _two_pass_update(beh: Behavior, start, dyn, cfg: Config):
@@ -239,6 +256,64 @@ def test_fast_path_is_deterministic_and_thread_count_stays_within_tolerance():
     for key in WORLD_MODEL_TERMS:
         if key in first:
             assert two[key] == pytest.approx(first[key], rel=BF16_RTOL), key
+
+
+def _updates(agent_name: str, overlap: bool, n: int = 2):
+    """n updates of a fresh agent on the fast path: their metrics and the final parameters."""
+    cfg = _cfg(agent_name, **FAST, overlap=overlap)
+    torch.manual_seed(0)
+    agent = Agent(cfg)
+    metrics = [agent.train_step(_batch(cfg, seed)) for seed in range(n)]
+    return metrics, [p.detach().clone() for p in agent.parameters()]
+
+
+@pytest.mark.parametrize("agent_name", ["lidar", "multimodal"])
+def test_overlapped_backward_gives_the_sequential_update_bit_for_bit(agent_name):
+    # The world model's backward on the second thread reads the parameters the actor-critic
+    # reads and writes gradients it never touches: no number may change.
+    metrics, params = _updates(agent_name, overlap=True)
+    sequential_metrics, sequential_params = _updates(agent_name, overlap=False)
+    assert metrics == sequential_metrics
+    for a, b in zip(params, sequential_params, strict=True):
+        assert torch.equal(a, b)
+
+
+def test_the_actor_imagines_through_the_world_model_before_its_step():
+    # Dreamer's order: the three losses from the same parameters, then the three steps. The
+    # reference: the actor-critic's loss from a copy of the agent taken before the update, with
+    # the same random draws (the world model's filter draws first, then the imagination).
+    cfg = _cfg("lidar", **REFERENCE)
+    torch.manual_seed(0)
+    agent = Agent(cfg)
+    before = copy.deepcopy(agent)
+    batch = agent.to_tensors(_batch(cfg))
+    torch.manual_seed(7)
+    metrics = agent.update(batch)
+    torch.manual_seed(7)
+    _, post, _ = before.world_model_loss(batch)
+    start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}
+    expected = before.behavior.gradients(start, before.wm)
+    assert metrics["actor_loss"] == expected["actor_loss"]
+    assert metrics["value_loss"] == expected["value_loss"]
+    assert all(p.grad is not None for p in agent.wm.parameters())  # and it learned too
+
+
+def test_an_error_in_the_actor_critic_waits_for_the_backward_and_changes_nothing(monkeypatch):
+    cfg = _cfg("lidar", **FAST, overlap=True)
+    torch.manual_seed(0)
+    agent = Agent(cfg)
+    params = [p.detach().clone() for p in agent.parameters()]
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("broken imagination")
+
+    monkeypatch.setattr(agent.behavior, "gradients", broken)
+    with pytest.raises(RuntimeError, match="broken imagination"):
+        agent.train_step(_batch(cfg))
+    # the backward had finished (every world-model gradient is there) and nothing stepped
+    assert all(p.grad is not None for p in agent.wm.parameters())
+    for p, q in zip(agent.parameters(), params, strict=True):
+        assert torch.equal(p.detach(), q)
 
 
 def test_precision_choice_is_validated():

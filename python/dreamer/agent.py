@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -242,12 +243,24 @@ def resolve_precision(precision: str, device: torch.device) -> str:
     return "bf16" if fast else "fp32"
 
 
+_BACKWARD_THREAD: ThreadPoolExecutor | None = None
+
+
+def _backward_thread() -> ThreadPoolExecutor:
+    """The one worker thread that runs world-model backwards for `Agent.update` (`overlap`)."""
+    global _BACKWARD_THREAD
+    if _BACKWARD_THREAD is None:
+        _BACKWARD_THREAD = ThreadPoolExecutor(1, thread_name_prefix="dreamer-backward")
+    return _BACKWARD_THREAD
+
+
 class Agent(nn.Module):
     """World model + actor-critic, their optimizers, and the acting policy.
 
     Speed options (Config; each off gives the reference path, eager fp32 as written):
-    `precision` (bf16 autocast of the wide matmuls and convolutions, see WorldModel) and
-    `channels_last` (the camera CNNs' memory layout).
+    `precision` (bf16 autocast of the wide matmuls and convolutions, see WorldModel),
+    `channels_last` (the camera CNNs' memory layout) and `overlap` (the world model's backward
+    on a second thread, see `update`; the same numbers either way).
     """
 
     def __init__(self, cfg: Config, device: torch.device | str = "cpu") -> None:
@@ -272,6 +285,7 @@ class Agent(nn.Module):
         self._wm_loss = self.wm.loss
         if cfg.compile and self.device.type == "cuda":
             self._wm_loss = torch.compile(self.wm.loss)
+        self.overlap = cfg.overlap and self.device.type == "cpu"
         self.updates = 0
 
     def host_tensors(self, batch: dict[str, np.ndarray]) -> dict[str, Tensor]:
@@ -290,38 +304,53 @@ class Agent(nn.Module):
         return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
 
     def train_step(self, batch: dict[str, np.ndarray] | dict[str, Tensor]) -> dict[str, float]:
-        """One world-model update and one actor-critic update; returns scalar metrics.
+        """One update (`update`); returns scalar metrics.
 
         `batch`: a replay sample (numpy), its `host_tensors`, or tensors on the device.
         """
-        post, metrics = self.update_world_model(self.to_tensors(batch))
-        metrics.update(self.update_behavior(post))
+        metrics = self.update(self.to_tensors(batch))
         self.updates += 1
         # One device-to-host transfer for all the scalars (one sync on CUDA, not one each).
         values = torch.stack([v.detach().float() for v in metrics.values()]).tolist()
         return dict(zip(metrics, values, strict=True))
 
-    def update_world_model(self, data: dict[str, Tensor]) -> tuple[State, dict[str, Tensor]]:
-        """One world-model step on a device batch; returns the posterior (B, T, ...) and metrics."""
+    def world_model_loss(self, data: dict[str, Tensor]) -> tuple[Tensor, State, dict[str, Tensor]]:
+        """The world model's loss on a device batch: (loss, posterior (B, T, ...), metrics)."""
         try:
-            loss, post, metrics = self._wm_loss(data)
+            return self._wm_loss(data)
         except Exception:  # torch.compile failure: fall back to eager for good
             if self._wm_loss is self.wm.loss:
                 raise
             self._wm_loss = self.wm.loss
-            loss, post, metrics = self._wm_loss(data)
+            return self._wm_loss(data)
+
+    def update(self, data: dict[str, Tensor]) -> dict[str, Tensor]:
+        """One world-model step and one actor-critic step on a device batch; returns metrics.
+
+        Dreamer's order (danijar/dreamer, racing_dreamer): all three losses come from the same
+        parameters before any optimizer steps, so the actor imagines from every posterior state
+        (B T starts) through the world model that inferred them. The world model's backward
+        and the actor-critic's gradients read the same parameters and write disjoint gradients,
+        so with `overlap` (CPU) the backward runs on a second thread meanwhile: the same
+        numbers, bit for bit, in about the time of the longer of the two.
+        """
+        loss, post, metrics = self.world_model_loss(data)
         self.model_opt.zero_grad(set_to_none=True)
-        loss.backward()
+        start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}  # (B*T, .)
+        backward = _backward_thread().submit(loss.backward) if self.overlap else None
+        try:
+            if backward is None:
+                loss.backward()
+            metrics.update(self.behavior.gradients(start, self.wm))
+        finally:
+            if backward is not None:
+                backward.result()  # waits (and re-raises) before any parameter changes
         metrics["model_grad_norm"] = nn.utils.clip_grad_norm_(
             self.wm.parameters(), self.cfg.grad_clip
         )
         self.model_opt.step()
-        return post, metrics
-
-    def update_behavior(self, post: State) -> dict[str, Tensor]:
-        """One actor and value step imagining from every posterior state (B T starts)."""
-        start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}  # (B*T, .)
-        return self.behavior.update(start, self.wm, self.actor_opt, self.value_opt)
+        metrics.update(self.behavior.step(self.actor_opt, self.value_opt))
+        return metrics
 
     def initial_policy_state(self, n: int) -> tuple[State, Tensor]:
         """Zero latent and previous action for `n` environments."""

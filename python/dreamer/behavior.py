@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterator
 from typing import Protocol
 
 import torch
@@ -51,19 +49,6 @@ def lambda_returns(reward: Tensor, value: Tensor, discount: Tensor, lam: float) 
     return torch.stack(out[::-1])  # (H, N)
 
 
-@contextlib.contextmanager
-def _no_param_grads(*modules: nn.Module) -> Iterator[None]:
-    params = [p for m in modules for p in m.parameters()]
-    flags = [p.requires_grad for p in params]
-    for p in params:
-        p.requires_grad_(False)
-    try:
-        yield
-    finally:
-        for p, f in zip(params, flags, strict=True):
-            p.requires_grad_(f)
-
-
 class Behavior(nn.Module):
     """Tanh-Gaussian actor and value critic; with `amp` the value head on the imagined states
     runs in bf16 autocast (fp32 out), the rollout and the losses in fp32."""
@@ -98,7 +83,16 @@ class Behavior(nn.Module):
         actor_opt: torch.optim.Optimizer,
         value_opt: torch.optim.Optimizer,
     ) -> dict[str, Tensor]:
-        """One actor and one value step from (N, ...) start states; returns metrics.
+        """One actor and one value step from (N, ...) start states; returns metrics."""
+        metrics = self.gradients(start, dyn)
+        metrics.update(self.step(actor_opt, value_opt))
+        return metrics
+
+    def gradients(self, start: State, dyn: Dynamics) -> dict[str, Tensor]:
+        """The actor's and the value's gradients (set as their `.grad`) from (N, ...) start
+        states; returns the loss metrics. Reads the dynamics' parameters and writes no gradient
+        of theirs (`torch.autograd.grad` on the actor's and the value's parameters only), so it
+        may run while another thread backpropagates the world model's loss (`Agent.update`).
 
         The returns read reward and continue at the imagined states 1..H only, so the heads
         skip the start states. One value forward over states 0..H serves both losses: the
@@ -107,12 +101,10 @@ class Behavior(nn.Module):
         is not asked for), so each backward computes exactly what two separate forwards would.
         """
         cfg = self.cfg
-        modules = [m for m in (dyn,) if isinstance(m, nn.Module)]
-        with _no_param_grads(*modules):
-            feats, logp = self.imagine(start, dyn, cfg.horizon)  # (H + 1, N, F)
-            ahead = feats[1:]  # (H, N, F) the imagined states
-            reward = dyn.reward(ahead)  # (H, N)
-            discount = cfg.gamma * dyn.cont(ahead)  # (H, N)
+        feats, logp = self.imagine(start, dyn, cfg.horizon)  # (H + 1, N, F)
+        ahead = feats[1:]  # (H, N, F) the imagined states
+        reward = dyn.reward(ahead)  # (H, N)
+        discount = cfg.gamma * dyn.cont(ahead)  # (H, N)
         with bf16_autocast(self.amp and torch.is_grad_enabled(), feats.device):
             value = full_precision(self.value(feats))  # (H + 1, N)
         pad = torch.zeros_like(reward[:1])  # (1, N): state 0's reward and discount are unread
@@ -132,15 +124,19 @@ class Behavior(nn.Module):
         for params, grads in ((actor_params, actor_grads), (value_params, value_grads)):
             for p, g in zip(params, grads, strict=True):
                 p.grad = g
-        actor_norm = nn.utils.clip_grad_norm_(actor_params, cfg.grad_clip)
-        actor_opt.step()
-        value_norm = nn.utils.clip_grad_norm_(value_params, cfg.grad_clip)
-        value_opt.step()
         return {
             "actor_loss": actor_loss.detach(),
             "value_loss": value_loss.detach(),
-            "actor_grad_norm": actor_norm,
-            "value_grad_norm": value_norm,
             "imag_return": returns.mean().detach(),
             "imag_reward": reward.mean().detach(),  # over the imagined states 1..H
         }
+
+    def step(
+        self, actor_opt: torch.optim.Optimizer, value_opt: torch.optim.Optimizer
+    ) -> dict[str, Tensor]:
+        """Clip the gradients `gradients` set and step both optimizers; returns the norms."""
+        actor_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), self.cfg.grad_clip)
+        actor_opt.step()
+        value_norm = nn.utils.clip_grad_norm_(self.value.parameters(), self.cfg.grad_clip)
+        value_opt.step()
+        return {"actor_grad_norm": actor_norm, "value_grad_norm": value_norm}

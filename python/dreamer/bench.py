@@ -1,12 +1,13 @@
 """`python -m dreamer.bench`: the learner's time per update and the collection policy's per step.
 
-Columns: world-model and imagination (behavior) ms per update through the training code path
-(Agent.update_world_model / update_behavior), updates/s, the update's CPU ms (all threads; on a
-shared machine the steadier number), peak memory, the acting policy's ms per vector-env step
-(Agent.policy on the preset's num_envs) and the host ms of one replay sample (what --prefetch
-overlaps with the update). Each (agent, preset, threading) runs in a fresh subprocess so that
-OMP_WAIT_POLICY applies before torch is imported and peak memory (RSS on CPU, max allocated on
-CUDA) is per run. `--reference` turns every speed option off (fp32, no channels-last).
+Columns: world-model and imagination (behavior) ms per update (the two halves of Agent.update,
+timed one after the other), updates/s (Agent.update as training runs it, with `--overlap` by
+default), the update's CPU ms (all threads; on a shared machine the steadier number), peak
+memory, the acting policy's ms per vector-env step (Agent.policy on the preset's num_envs) and
+the host ms of one replay sample (what --prefetch overlaps with the update). Each (agent,
+preset, threading) runs in a fresh subprocess so that OMP_WAIT_POLICY applies before torch is
+imported and peak memory (RSS on CPU, max allocated on CUDA) is per run. `--reference` turns
+every speed option off (fp32, no channels-last, no overlap).
 A benchmark, not a test: numbers depend on the machine and its load; quote medians.
 """
 
@@ -82,7 +83,13 @@ def _synthetic_replay(cfg: Config, rng):
 
 
 def worker(
-    agent: str, preset: str, updates: int, device: str, threads: int, reference: bool = False
+    agent: str,
+    preset: str,
+    updates: int,
+    device: str,
+    threads: int,
+    reference: bool = False,
+    overlap: bool = True,
 ) -> dict:
     """Time `updates` updates of one configuration in this process; returns the measurements."""
     import numpy as np
@@ -97,6 +104,7 @@ def worker(
         torch.set_num_threads(threads)
     device = resolve_device(device)
     options = {"precision": "fp32", "channels_last": False} if reference else {}
+    options["overlap"] = overlap and not reference
     cfg = Config(
         **{**PRESETS[preset], "agent": agent, "preset": preset, "device": device, **options}
     )
@@ -110,20 +118,33 @@ def worker(
         if cuda:
             torch.cuda.synchronize()
 
-    wm_times, beh_times, cpu_times = [], [], []
+    update_times, cpu_times = [], []
     for i in range(updates + 2):  # two warm-up updates
         sync()
         t0, c0 = time.perf_counter(), time.process_time()
-        post, _ = ag.update_world_model(batch)
+        ag.update(batch)  # the training code path, with the configured overlap
+        sync()
+        if i >= 2:
+            update_times.append(time.perf_counter() - t0)
+            cpu_times.append(time.process_time() - c0)
+    # The two parts one after the other: the world model (loss, backward, step) and the
+    # actor-critic (imagination, gradients, steps), the same calls `Agent.update` makes.
+    wm_times, beh_times = [], []
+    for i in range(updates + 1):
+        sync()
+        t0 = time.perf_counter()
+        loss, post, _ = ag.world_model_loss(batch)
+        ag.model_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        ag.model_opt.step()
         sync()
         t1 = time.perf_counter()
-        ag.update_behavior(post)
+        start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}
+        ag.behavior.update(start, ag.wm, ag.actor_opt, ag.value_opt)
         sync()
-        t2, c2 = time.perf_counter(), time.process_time()
-        if i >= 2:
+        if i >= 1:
             wm_times.append(t1 - t0)
-            beh_times.append(t2 - t1)
-            cpu_times.append(c2 - c0)
+            beh_times.append(time.perf_counter() - t1)
     if cuda:
         peak_mb = torch.cuda.max_memory_allocated() / 2**20
     else:
@@ -149,6 +170,7 @@ def worker(
         ag.host_tensors(replay.sample(cfg.batch_size, cfg.batch_length, rng))
         sample_times.append(time.perf_counter() - t0)
     wm_s, beh_s = float(np.median(wm_times)), float(np.median(beh_times))
+    update_s = float(np.median(update_times))
     params = sum(p.numel() for p in ag.parameters())
     return {
         "agent": agent,
@@ -162,7 +184,9 @@ def worker(
         "batch": f"{cfg.batch_size}x{cfg.batch_length}",
         "world_model_s": wm_s,
         "imagination_s": beh_s,
-        "updates_per_s": 1.0 / (wm_s + beh_s),
+        "overlap": ag.overlap,
+        "update_s": update_s,
+        "updates_per_s": 1.0 / update_s,
         "update_cpu_s": float(np.median(cpu_times)),
         "peak_memory_mb": peak_mb,
         "num_envs": n,
@@ -228,6 +252,7 @@ def _run_subprocess(
     passive: bool | None,
     reference: bool = False,
     timed: int = 0,
+    overlap: bool = True,
 ) -> dict:
     env = dict(os.environ)
     if passive is None:
@@ -252,6 +277,7 @@ def _run_subprocess(
         "--threads",
         str(threads),
         *(["--reference"] if reference else []),
+        *([] if overlap else ["--no-overlap"]),
         *(["--timed-run", str(timed)] if timed else []),
     ]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
@@ -280,7 +306,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--reference",
         action="store_true",
-        help="the reference path: every speed option off (--precision fp32 --no-channels-last)",
+        help="the reference path: every speed option off (--precision fp32 --no-channels-last "
+        "--no-overlap)",
+    )
+    parser.add_argument(
+        "--overlap",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the world model's backward on a second thread during the actor-critic's "
+        "gradients (CPU; Agent.update)",
     )
     parser.add_argument(
         "--timed-run",
@@ -303,7 +337,13 @@ def main(argv: list[str] | None = None) -> None:
             row = timed_run(args.agents[0], args.presets[0], args.timed_run, args.device, threads)
         else:
             row = worker(
-                args.agents[0], args.presets[0], args.updates, args.device, threads, args.reference
+                args.agents[0],
+                args.presets[0],
+                args.updates,
+                args.device,
+                threads,
+                args.reference,
+                args.overlap,
             )
         print(json.dumps(row))
         return
@@ -353,10 +393,12 @@ def main(argv: list[str] | None = None) -> None:
                     s["threads"],
                     s["passive"],
                     args.reference,
+                    overlap=args.overlap,
                 )
                 row["threading"] = name
                 rows.append(row)
                 label = f"{row['threads']}t/{row['omp_wait_policy']}" if name == "default" else name
+                label += "+overlap" if row["overlap"] else ""
                 print(
                     f"{agent:15} {preset:6} {row['precision']:5} {label:18} {row['params']:>9} "
                     f"{row['batch']:>6} {1e3 * row['world_model_s']:8.1f} "

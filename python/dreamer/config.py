@@ -123,6 +123,11 @@ class Config:
     )
     channels_last: bool = _f(True, "camera CNNs in channels-last memory layout")
     prefetch: bool = _f(True, "sample the next replay batch on a background thread")
+    overlap: bool = _f(
+        True,
+        "CPU: backpropagate the world model on a second thread while the actor and value "
+        "learn (the same numbers, bit for bit; see Agent.update)",
+    )
     # env
     action_repeat: int = _f(
         0, "physics steps per action (0: 8 for lidar agents, 4 otherwise)", ge=0
@@ -425,6 +430,7 @@ RESUME_MUTABLE = (
     "threads",
     "omp_passive",
     "compile",
+    "overlap",
     "log_every",
     "checkpoint_every",
     "eval_every",
