@@ -11,7 +11,7 @@ from conftest import make_tiny_run
 
 from dreamer.analyze import cli
 from dreamer.analyze.curves import bin_curves, read_metrics, resolve_runs
-from dreamer.analyze.inputs import lidar_spec, load_track
+from dreamer.analyze.inputs import AnalyzeError, lidar_spec, load_track
 from dreamer.analyze.points import nearest_steps, parse_points
 from dreamer.analyze.reconstruction import METRIC_KEYS, point_metrics
 from dreamer.analyze.turns import find_turns
@@ -65,6 +65,32 @@ def test_curves_of_different_lengths_count_only_runs_with_data(tmp_path):
     for xi, mean in zip(x[long_only], np.array(v["mean"])[long_only], strict=True):
         assert abs(mean - xi / 10_000) <= 0.05 + 1e-12  # seed 0 alone
     assert v["n"][3] == 2
+
+
+def test_curves_against_minutes_sum_the_invocations_of_a_resumed_run(tmp_path):
+    # Two invocations: the first logs rows at 60 s and 120 s, a kill, a resume (time_s starts
+    # again from 0), then rows at 30 s and 90 s of the second: 1, 2, then 2.5 and 3.5 minutes.
+    run = tmp_path / "run"
+    run.mkdir()
+    rows = [
+        {"kind": "episode", "step": 100, "time_s": 60.0, "progress": 0.1},
+        {"kind": "train", "step": 150, "time_s": 120.0, "model_loss": 1.0},
+        {"kind": "episode", "step": 200, "time_s": 120.0, "progress": 0.2},
+        {"kind": "resume", "step": 200, "time_s": 0.0},
+        {"kind": "episode", "step": 300, "time_s": 30.0, "progress": 0.3},
+        {"kind": "episode", "step": 400, "time_s": 90.0, "progress": 0.4},
+    ]
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    minutes, values = read_metrics(run, "episode", "progress", x="minutes")
+    np.testing.assert_allclose(minutes, [1.0, 2.0, 2.5, 3.5])
+    np.testing.assert_allclose(values, [0.1, 0.2, 0.3, 0.4])
+    steps, _ = read_metrics(run, "episode", "progress")
+    assert steps.tolist() == [100, 200, 300, 400]
+    binned = bin_curves({"run": [run]}, bins=7, x="minutes")  # 0.5-minute bins over [0, 3.5]
+    assert binned["x_axis"] == "minutes" and binned["bin_edges"][-1] == 3.5
+    assert binned["variants"]["run"]["n"] == [0, 0, 1, 0, 1, 1, 1]
+    with pytest.raises(AnalyzeError, match=r"--x must be one of \['minutes', 'steps'\], got 'h'"):
+        read_metrics(run, "episode", "progress", x="h")
 
 
 def test_a_torn_metrics_line_is_skipped_with_a_warning_naming_the_file(tmp_path):

@@ -20,7 +20,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from dreamer.analyze.curves import bin_curves, plot_curves, resolve_runs
+from dreamer.analyze.curves import X_AXES, bin_curves, plot_curves, resolve_runs
 from dreamer.analyze.inputs import AnalyzeError, load_track, parse_agent
 from dreamer.analyze.latent_map import latent_map
 from dreamer.analyze.points import parse_points
@@ -85,7 +85,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="row kind: training episodes (exploring), evaluation episodes on eval_track, or "
         "the best-model selection's deterministic episodes on the training scenario",
     )
-    sp.add_argument("--bins", type=int, default=50, help="env-step bins")
+    sp.add_argument("--bins", type=int, default=50, help="bins of the horizontal axis")
+    sp.add_argument(
+        "--x",
+        default="steps",
+        choices=tuple(X_AXES),
+        help="horizontal axis: physics steps, or the minutes the run trained (time_s, summed "
+        "over resumes)",
+    )
     sp.add_argument("--json", type=Path, help="write the binned curves here")
 
     sp = sub.add_parser("recon-grid", help="truth vs reconstruction at evaluation points")
@@ -104,7 +111,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             raise AnalyzeError(f"--max-steps must be >= 1, got {args.max_steps}")
         if args.command == "curves":
             variants = resolve_runs(args.run, args.runs)
-            curves = bin_curves(variants, args.metric, args.kind, args.bins)
+            curves = bin_curves(variants, args.metric, args.kind, args.bins, args.x)
         else:
             agents = [
                 parse_agent(a)

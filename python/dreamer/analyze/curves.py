@@ -1,5 +1,5 @@
 """`curves`: learning curves over seeds, the mean and min/max band per variant of a metric of
-the runs' metrics.jsonl rows on a common env-step grid."""
+the runs' metrics.jsonl rows on a common grid of env steps or of training wall minutes."""
 
 from __future__ import annotations
 
@@ -17,22 +17,42 @@ from dreamer.analyze.figures import FIG_DPI, save_figure
 from dreamer.analyze.inputs import AnalyzeError, parse_named
 from dreamer.fileio import read_jsonl
 
+X_AXES = {"steps": "env steps (physics)", "minutes": "training wall time (minutes)"}
+"""What `--x` may put on the horizontal axis, with its label."""
 
-def read_metrics(run: Path, kind: str, metric: str) -> tuple[np.ndarray, np.ndarray]:
-    """(steps, values) of the `kind` rows of run/metrics.jsonl that carry `metric`.
+
+def read_metrics(
+    run: Path, kind: str, metric: str, x: str = "steps"
+) -> tuple[np.ndarray, np.ndarray]:
+    """(x, values) of the `kind` rows of run/metrics.jsonl that carry `metric`; x is the row's
+    physics `step`, or with x="minutes" the run's wall time in minutes (each invocation logs
+    `time_s` from its own start, so after a `resume` row the times continue from the last time
+    logged before it: the minutes the run trained, not the pause between invocations).
 
     A torn last line (dreamer.train killed with SIGKILL) and any other line that is not JSON
     are skipped with a warning naming the file and the line (dreamer.fileio.read_jsonl).
     """
+    if x not in X_AXES:
+        raise AnalyzeError(f"--x must be one of {sorted(X_AXES)}, got {x!r}")
     path = Path(run) / "metrics.jsonl"
     if not path.is_file():
         raise AnalyzeError(f"run {str(run)!r} has no metrics.jsonl")
-    steps, values = [], []
+    xs, values = [], []
+    offset_s = last_s = 0.0  # seconds trained by the earlier invocations; the last time seen
     for row in read_jsonl(path, skip_bad=True):
+        if row.get("kind") == "resume":
+            offset_s = last_s
+        if "time_s" in row:
+            last_s = offset_s + float(row["time_s"])
         if row.get("kind") == kind and row.get(metric) is not None:
-            steps.append(float(row["step"]))
+            if x == "steps":
+                xs.append(float(row["step"]))
+            elif "time_s" in row:
+                xs.append(last_s / 60.0)
+            else:
+                raise AnalyzeError(f"{path}: a {kind!r} row has no time_s for --x minutes")
             values.append(float(row[metric]))
-    return np.asarray(steps), np.asarray(values)
+    return np.asarray(xs), np.asarray(values)
 
 
 def resolve_runs(specs: Sequence[str], dirs: Sequence[str]) -> dict[str, list[Path]]:
@@ -58,15 +78,20 @@ def resolve_runs(specs: Sequence[str], dirs: Sequence[str]) -> dict[str, list[Pa
 
 
 def bin_curves(
-    variants: dict[str, list[Path]], metric: str = "progress", kind: str = "episode", bins: int = 50
+    variants: dict[str, list[Path]],
+    metric: str = "progress",
+    kind: str = "episode",
+    bins: int = 50,
+    x: str = "steps",
 ) -> dict[str, Any]:
-    """Per run the mean `metric` per bin of a common env-step grid (bins over [0, the largest
-    step of any run]; a row at step x goes to bin floor(x / width), the last bin closed); per
-    variant the mean, min and max over the runs that have data in each bin (others are NaN)."""
+    """Per run the mean `metric` per bin of a common grid of `x` (env steps or minutes, see
+    `read_metrics`; bins over [0, the largest x of any run]; a row at x goes to bin
+    floor(x / width), the last bin closed); per variant the mean, min and max over the runs that
+    have data in each bin (others are NaN)."""
     if bins < 1:
         raise AnalyzeError(f"--bins must be >= 1, got {bins}")
     data = {
-        label: [(run, *read_metrics(run, kind, metric)) for run in runs]
+        label: [(run, *read_metrics(run, kind, metric, x)) for run in runs]
         for label, runs in variants.items()
     }
     for runs in data.values():
@@ -78,6 +103,7 @@ def bin_curves(
     out: dict[str, Any] = {
         "metric": metric,
         "kind": kind,
+        "x_axis": x,
         "bin_edges": edges.tolist(),
         "x": (0.5 * (edges[:-1] + edges[1:])).tolist(),
         "variants": {},
@@ -112,7 +138,7 @@ def _nan_list(x: np.ndarray) -> list[float | None]:
 
 
 def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> None:
-    """Mean line and min/max band per variant against env steps (800 x 500 px)."""
+    """Mean line and min/max band per variant against env steps or minutes (800 x 500 px)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -139,7 +165,7 @@ def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> None:
         )
         if runs > 1:
             ax.fill_between(x[ok], lo[ok], hi[ok], color=color, alpha=0.2, lw=0)
-    ax.set_xlabel("env steps (physics)")
+    ax.set_xlabel(X_AXES[curves.get("x_axis", "steps")])
     unit = " (laps)" if curves["metric"] == "progress" else ""
     ax.set_ylabel(f"mean {curves['metric']}{unit}")
     ax.set_title(title or f"{curves['kind']} {curves['metric']}: mean and min/max over seeds")
