@@ -113,8 +113,9 @@ class Config:
     threads: int = _f(0, "torch intra-op threads (0: measured best, see resolved_threads)", ge=0)
     omp_passive: bool = _f(True, "set OMP_WAIT_POLICY=PASSIVE before torch is imported")
     compile: bool = _f(False, "torch.compile the world model (CUDA only; falls back on error)")
-    # learner speed options; all off (--precision fp32 --no-channels-last --no-prefetch) is the
-    # reference path, eager fp32 as written (see dreamer/README.md, "Performance")
+    # learner speed options; all off (--precision fp32 --no-channels-last --no-prefetch
+    # --no-overlap) is the reference path, eager fp32 as written (see dreamer/README.md,
+    # "Performance")
     precision: str = _f(
         "auto",
         "fp32 | bf16 (encoders, decoders and heads in bfloat16 autocast; recurrences, PoE and "
