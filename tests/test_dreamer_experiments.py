@@ -94,6 +94,9 @@ def test_jobs_train_trials_at_once_with_the_same_result_as_one_after_another(tmp
     for seed in (0, 1):
         log = tmp_path / "par" / f"lidar_s{seed}.log"
         assert f"> {log}" in out and "plan:" in log.read_text()
+    # the parallel trials run without the backward thread, the sequential one with it: the
+    # same weights all the same (the overlap changes no number)
+    assert out.count("--no-overlap") == 2
 
     def weights(run):
         return torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)["agent"]

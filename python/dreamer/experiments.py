@@ -20,7 +20,8 @@ per run, plus each variant's mean over seeds and best seed, as in the paper), `c
 (training episodes) and `curves_select.png` (the selection's deterministic episodes).
 `--jobs N` trains N trials at once, each in its own process with its output in
 `ROOT/<variant>_s<seed>.log` (on 2 cores, two runs at one torch thread each collect more per
-hour than one run after another; dreamer/README.md, "Performance"); `dreamer.sweep` runs the
+hour than one run after another; dreamer/README.md, "Performance") and without the overlapped
+backward thread (`--no-overlap`, unless `--train-args` sets it); `dreamer.sweep` runs the
 same grid across machines.
 
 Compute, honestly (2M physics steps per run, the paper's budget): racing_dreamer reported about
@@ -344,6 +345,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
             raise ValueError(f"--eval-seed must be >= 0, got {args.eval_seed}")
     except ValueError as err:
         parser.error(str(err))
+    if args.jobs > 1 and not {"--overlap", "--no-overlap"} & set(extra):
+        # Processes already fill the cores: a second thread per run only contends (two runs at
+        # once collect 0.84-0.94x with it; dreamer/README.md, "Performance").
+        extra.append("--no-overlap")
     root = args.root or Path("runs") / args.study
     trials = [Trial(a, s, root / f"{a}_s{s}") for a in agents for s in seeds]
     if not args.skip_train:
