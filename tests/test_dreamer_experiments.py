@@ -112,12 +112,16 @@ def test_jobs_must_be_positive():
 
 
 def test_collision_sites_hand_computed():
-    def ep(progress, collided):
-        return {"progress_laps": progress, "collided": collided}
+    def ep(progress, collided, touched=()):
+        return {"progress_laps": progress, "collided": collided, "collided_with": list(touched)}
 
-    runs = [ep(0.05, True), ep(0.30, True), ep(0.50, True), ep(1.0, False)]
+    runs = [ep(0.05, True, ["car"]), ep(0.30, True, ["wall"]), ep(0.50, True, ["wall", "car"]),
+            ep(1.0, False)]  # fmt: skip
+    old = {"progress_laps": 0.4, "collided": True}  # a record from before collided_with
     results = {"agents": {"a": {"tracks": {"t": {"runs": runs}}},
-                          "b": {"tracks": {"t": {"runs": [ep(1.0, False)]}}}}}  # fmt: skip
+                          "b": {"tracks": {"t": {"runs": [ep(1.0, False)]}}},
+                          "c": {"tracks": {"t": {"runs": [old]}}}}}  # fmt: skip
     rows = collision_sites(results).splitlines()
-    assert rows[2] == "| a | t | 4 | 3 | 0.30 | 0.05 | 0.50 | 1 |"
-    assert rows[3] == "| b | t | 1 | 0 | n/a | n/a | n/a | n/a |"
+    assert rows[2] == "| a | t | 4 | 3 | 0.30 | 0.05 | 0.50 | 1 | wall 2, car 2 |"
+    assert rows[3] == "| b | t | 1 | 0 | n/a | n/a | n/a | n/a | n/a |"
+    assert rows[4] == "| c | t | 1 | 1 | 0.40 | 0.40 | 0.40 | 0 | n/a |"

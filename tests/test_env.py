@@ -269,6 +269,27 @@ def test_poses_option_places_cars():
         env.reset(options={"poses": poses[:, :1]})
 
 
+def test_a_collision_says_what_it_touched():
+    # env 0 rear-ends an opponent parked 1 m ahead; env 1 turns into the wall with the
+    # opponent 20 m away. The footprints say independently which one each should report.
+    env = RaceVectorEnv(2, scenario="head_to_head", sensors=("state",))
+    track = env.track
+    ego, near, far = (track.pose_at(s) for s in (10.0, 11.0, 30.0))
+    env.reset(seed=0, options={"poses": np.array([[ego, near], [ego, far]])})
+    actions = np.array([[1.0, 0.0], [1.0, 0.3]], np.float32)  # straight on; a 30% left turn
+    touched = [None, None]
+    for _ in range(300):
+        live = np.array([t is None for t in touched])
+        _, _, term, _, info = env.step(np.where(live[:, None], actions, 0.0))
+        kinds = {k: info[f"collision_{k}"] for k in ("wall", "car", "obstacle")}
+        assert (info["collision"] == (kinds["wall"] | kinds["car"] | kinds["obstacle"])).all()
+        for i in np.flatnonzero(term & live):
+            touched[i] = {k for k, v in kinds.items() if v[i]}
+        if all(t is not None for t in touched):
+            break
+    assert touched == [{"car"}, {"wall"}]
+
+
 def test_single_env_passes_gymnasium_checker_without_warnings():
     sensors = ("lidar", "camera", "occupancy", "state")
     env = gym.make(

@@ -225,24 +225,38 @@ def results_markdown(results: dict[str, Any], summary: dict[str, Any], race: boo
 
 def collision_sites(results: dict[str, Any], start_laps: float = 0.1) -> str:
     """Where the collided episodes ended, per run and track: the progress (laps from the start)
-    at the collision, median / min / max, and how many were within `start_laps` of the start
-    (in a race: behind the opponent at the grid). From the per-episode records ("runs")."""
+    at the collision, median / min / max, how many were within `start_laps` of the start (in a
+    race: behind the opponent at the grid), and what they touched (a wall, the other car, an
+    obstacle; "n/a" in records written before the env reported it). From the per-episode
+    records ("runs")."""
     lines = [
         "| agent | track | episodes | collisions | at (laps): median | min | max | "
-        f"within {start_laps:g} lap of the start |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
+        f"within {start_laps:g} lap of the start | touched |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for name, agent in results["agents"].items():
         for track, row in agent["tracks"].items():
             runs = row["runs"]
-            at = np.array([r["progress_laps"] for r in runs if r["collided"]], float)
+            crashed = [r for r in runs if r["collided"]]
+            at = np.array([r["progress_laps"] for r in crashed], float)
             if at.size == 0:
-                cells = ["0", "n/a", "n/a", "n/a", "n/a"]
+                cells = ["0", "n/a", "n/a", "n/a", "n/a", "n/a"]
             else:
                 cells = [str(at.size), f"{np.median(at):.2f}", f"{at.min():.2f}",
-                         f"{at.max():.2f}", str(int((at < start_laps).sum()))]  # fmt: skip
+                         f"{at.max():.2f}", str(int((at < start_laps).sum())),
+                         _touched(crashed)]  # fmt: skip
             lines.append(f"| {name} | {track} | {len(runs)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _touched(crashed: list[dict[str, Any]]) -> str:
+    """How many of the collided episodes touched each thing, e.g. "wall 3, car 1"."""
+    from dreamer.rollout import CONTACTS
+
+    if any("collided_with" not in r for r in crashed):
+        return "n/a"
+    counts = [(c, sum(c in r["collided_with"] for r in crashed)) for c in CONTACTS]
+    return ", ".join(f"{c} {k}" for c, k in counts if k) or "n/a"
 
 
 def _run(cmd: list, dry_run: bool) -> None:

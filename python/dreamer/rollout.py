@@ -204,6 +204,10 @@ class AgentController:
         return out
 
 
+CONTACTS = ("wall", "car", "obstacle")
+"""What a collision can touch: the env's `collision_<contact>` info keys."""
+
+
 @dataclass
 class Episode:
     """Outcome of one evaluation episode (the ego car's)."""
@@ -220,6 +224,9 @@ class Episode:
     """Head-to-head: 1 won, -1 lost, 0 undecided; None without opponents."""
     physics_steps: int
     """Physics steps played."""
+    collided_with: list[str] = field(default_factory=list)
+    """What that collision touched, of `CONTACTS` (several when it touched several in one
+    agent step; empty without a collision)."""
 
 
 @dataclass
@@ -371,6 +378,7 @@ def _play_batch(controller, env, spec: EvalSpec, seed: int, record: Trace | None
                 progress_laps=float(info["progress"][i]),
                 lap_times_s=lap_times[i],
                 collided=bool(term[i] or info["collision"][i]),
+                collided_with=[c for c in CONTACTS if info[f"collision_{c}"][i]],
                 reward=float(reward_sum[i]),
                 race_result=int(info["race_result"][i]) if heads else None,
                 physics_steps=int(round(float(info["time"][i]) / racesim.DT_S)),

@@ -29,7 +29,7 @@ pub(crate) enum Field {
 /// Every per-env info field the Python layer sees, by key (and the key of its Gymnasium
 /// `_key` mask): the one list that the internal arrays, their fill and the fresh arrays of a
 /// copying step all follow.
-pub(crate) const INFO_FIELDS: [(&str, &str, Field); 11] = [
+pub(crate) const INFO_FIELDS: [(&str, &str, Field); 14] = [
     ("progress", "_progress", Field::F64(|i| i.progress)),
     (
         "track_fraction",
@@ -48,6 +48,22 @@ pub(crate) const INFO_FIELDS: [(&str, &str, Field); 11] = [
         Field::F64(|i| or_zero(i.best_lap_time_s)),
     ),
     ("collision", "_collision", Field::Bool(|i| i.collision)),
+    // What the collision touched (several may be true; all false without one).
+    (
+        "collision_wall",
+        "_collision_wall",
+        Field::Bool(|i| i.contact.wall),
+    ),
+    (
+        "collision_car",
+        "_collision_car",
+        Field::Bool(|i| i.contact.car),
+    ),
+    (
+        "collision_obstacle",
+        "_collision_obstacle",
+        Field::Bool(|i| i.contact.obstacle),
+    ),
     ("wrong_way", "_wrong_way", Field::Bool(|i| i.wrong_way)),
     ("time", "_time", Field::F64(|i| i.time_s)),
     (

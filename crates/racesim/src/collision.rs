@@ -50,6 +50,15 @@ impl Contact {
     }
 }
 
+impl std::ops::BitOrAssign for Contact {
+    /// Adds `other`'s contacts (what a body touched over several physics steps).
+    fn bitor_assign(&mut self, other: Contact) {
+        self.wall |= other.wall;
+        self.car |= other.car;
+        self.obstacle |= other.obstacle;
+    }
+}
+
 /// Contacts of car `index` among `cars` (all footprints) and `obstacles`.
 pub fn car_contacts(track: &Track, cars: &[Obb], index: usize, obstacles: &[Obb]) -> Contact {
     let me = &cars[index];

@@ -7,6 +7,7 @@
 use std::sync::Arc;
 
 use crate::camera::Camera;
+use crate::collision::Contact;
 use crate::config::{
     CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, SimToRealConfig,
     VehicleParams, DT_S,
@@ -302,8 +303,11 @@ pub struct EnvInfo {
     pub last_lap_time_s: f64,
     /// Best lap time this episode, seconds (NaN before the first).
     pub best_lap_time_s: f64,
-    /// The ego collided during this step.
+    /// The ego collided during this step (`contact.any()`).
     pub collision: bool,
+    /// What the ego touched during this step: a wall, another car, a static obstacle (all
+    /// false without a collision; several when it touched several in the step's physics steps).
+    pub contact: Contact,
     /// The ego faces against the driving direction.
     pub wrong_way: bool,
     /// Simulated time since the episode's start, seconds.
@@ -364,7 +368,8 @@ pub struct Env {
     physics_steps: u32,
     agent_steps: u32,
     prev_steer: f32,
-    collided: bool,
+    /// What the ego touched during the current agent step.
+    ego_contact: Contact,
     episode_return: f64,
     race: RaceResult,
     scratch_bodies: Vec<Obb>,
@@ -454,7 +459,7 @@ impl Env {
             physics_steps: 0,
             agent_steps: 0,
             prev_steer: 0.0,
-            collided: false,
+            ego_contact: Contact::default(),
             episode_return: 0.0,
             race: RaceResult::Undecided,
             scratch_bodies: Vec::new(),
@@ -526,7 +531,7 @@ impl Env {
         self.physics_steps = 0;
         self.agent_steps = 0;
         self.prev_steer = 0.0;
-        self.collided = false;
+        self.ego_contact = Contact::default();
         self.episode_return = 0.0;
         self.race = RaceResult::Undecided;
         Ok(())
@@ -559,7 +564,7 @@ impl Env {
         let ego = action.clipped(&world.cfg.vehicle);
         let progress_before = self.progress[0].progress_laps(&world.track);
         let mut out = StepOutcome::default();
-        self.collided = false;
+        self.ego_contact = Contact::default();
         for _ in 0..world.cfg.action_repeat {
             let controls = self.drive(world, ego);
             let before = self.integrate(world, &controls);
@@ -685,7 +690,8 @@ impl Env {
             laps: p.laps(),
             last_lap_time_s: p.last_lap_s(),
             best_lap_time_s: p.best_lap_s(),
-            collision: self.collided,
+            collision: self.ego_contact.any(),
+            contact: self.ego_contact,
             wrong_way: p.wrong_way(),
             time_s: self.physics_steps as f64 * DT_S,
             agent_steps: self.agent_steps,

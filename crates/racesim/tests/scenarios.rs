@@ -4,7 +4,7 @@ mod common;
 
 use std::sync::Arc;
 
-use racesim::collision::{bodies_overlap, hits_wall};
+use racesim::collision::{bodies_overlap, hits_wall, Contact};
 use racesim::config::{VehicleParams, DT_S};
 use racesim::drivers::{Driver, DriverInput, DriverKind, WaypointParams};
 use racesim::env::{Env, EnvConfig, ObsSlot, RaceResult, Sensors, World};
@@ -372,6 +372,14 @@ fn an_ego_that_rear_ends_the_opponent_collides_and_terminates() {
     let (step, reward) = terminated_at.expect("the ego hits the opponent");
     let info = env.info(&world);
     assert!(info.collision);
+    // It touched the car and nothing else (the footprints say so independently).
+    let only_car = Contact {
+        wall: false,
+        car: true,
+        obstacle: false,
+    };
+    assert_eq!(info.contact, only_car);
+    assert!(!hits_wall(track, &env.cars()[0].footprint(vehicle)));
     // The collision penalty (-1) outweighs the last step's few centimeters of progress.
     assert!(reward < -0.5, "reward {reward}");
     // It stopped where the bumpers met: the ego drove the gap plus what the opponent crept.
@@ -396,6 +404,47 @@ fn an_ego_that_rear_ends_the_opponent_collides_and_terminates() {
     for _ in 0..200 {
         assert!(!env.step(&world, stay).terminated);
     }
+}
+
+#[test]
+fn an_ego_that_steers_into_the_wall_reports_the_wall_alone() {
+    let creep = WaypointParams {
+        speed_mps: 0.0,
+        ..Default::default()
+    };
+    let world = duel("head_to_head", creep);
+    let track = &world.track;
+    let vehicle = &world.cfg.vehicle;
+    let poses = [centerline_car(track, 0.0), centerline_car(track, 20.0)];
+    let mut env = Env::new(&world, 0, 0).unwrap();
+    env.reset(&world, Some(&poses)).unwrap();
+    // A 30% left turn: a circle of ~5 m diameter, wider than the 3.6 m track (full lock would
+    // circle within it).
+    let turn = Control {
+        motor: 1.0,
+        steer: 0.3,
+    };
+    let mut ended = false;
+    for _ in 0..200 {
+        let out = env.step(&world, turn);
+        let info = env.info(&world);
+        assert_eq!(info.collision, info.contact.any());
+        if out.terminated {
+            ended = true;
+            break;
+        }
+    }
+    assert!(ended, "the turn leaves the 3.6 m wide track");
+    let info = env.info(&world);
+    let only_wall = Contact {
+        wall: true,
+        car: false,
+        obstacle: false,
+    };
+    assert_eq!(info.contact, only_wall);
+    let ego = env.cars()[0].footprint(vehicle);
+    assert!(hits_wall(track, &ego));
+    assert!(!bodies_overlap(&ego, &env.cars()[1].footprint(vehicle)));
 }
 
 /// A head-to-head world on the ring with camera `colors`, its environment at the start of an

@@ -67,10 +67,11 @@ impl Env {
         }
         let mut touched = [false; MAX_CARS];
         for i in 0..n {
-            if car_contacts(&world.track, &footprints[..n], i, &self.obstacles).any() {
+            let contact = car_contacts(&world.track, &footprints[..n], i, &self.obstacles);
+            if contact.any() {
                 touched[i] = true;
                 if i == 0 {
-                    self.collided = true;
+                    self.ego_contact |= contact;
                 }
                 if cfg.collision == CollisionMode::Terminate {
                     self.crashed[i] = true;
@@ -105,7 +106,7 @@ impl Env {
     /// ego's collision in terminate mode first, then the time limit.
     pub(super) fn episode_end(&self, world: &World) -> (bool, bool) {
         let cfg = &world.cfg;
-        if self.collided && cfg.collision == CollisionMode::Terminate {
+        if self.ego_contact.any() && cfg.collision == CollisionMode::Terminate {
             (true, false)
         } else {
             (false, self.physics_steps >= cfg.max_episode_steps)
@@ -120,7 +121,7 @@ impl Env {
         let reward = step_reward(
             &world.cfg.reward,
             delta,
-            self.collided,
+            self.ego_contact.any(),
             ego.steer - self.prev_steer,
         );
         self.prev_steer = ego.steer;
