@@ -291,7 +291,7 @@ def test_the_actor_imagines_through_the_world_model_before_its_step():
     metrics = agent.update(batch)
     torch.manual_seed(7)
     _, post, _ = before.world_model_loss(batch)
-    start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}
+    start = Behavior.starts(post)
     expected = before.behavior.gradients(start, before.wm)
     assert metrics["actor_loss"] == expected["actor_loss"]
     assert metrics["value_loss"] == expected["value_loss"]

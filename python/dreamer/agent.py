@@ -336,7 +336,7 @@ class Agent(nn.Module):
         """
         loss, post, metrics = self.world_model_loss(data)
         self.model_opt.zero_grad(set_to_none=True)
-        start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}  # (B*T, .)
+        start = Behavior.starts(post)  # (B T, ...)
         backward = _backward_thread().submit(loss.backward) if self.overlap else None
         try:
             if backward is None:

@@ -62,6 +62,11 @@ class Behavior(nn.Module):
         )
         self.value = DenseHead(feat_dim, cfg.units, cfg.value_layers, cfg.act)
 
+    @staticmethod
+    def starts(post: State) -> State:
+        """Every posterior state (B, T, ...) as an imagination start (B T, ...), detached."""
+        return {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}
+
     def imagine(self, start: State, dyn: Dynamics, horizon: int) -> tuple[Tensor, Tensor]:
         """Roll the actor through the dynamics: features (H + 1, N, F), log-probs (H, N)."""
         state = start

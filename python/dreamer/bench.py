@@ -139,7 +139,7 @@ def worker(
         ag.model_opt.step()
         sync()
         t1 = time.perf_counter()
-        start = {k: v.detach().reshape(-1, v.shape[-1]) for k, v in post.items()}
+        start = ag.behavior.starts(post)
         ag.behavior.update(start, ag.wm, ag.actor_opt, ag.value_opt)
         sync()
         if i >= 1:

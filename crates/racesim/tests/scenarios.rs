@@ -13,7 +13,7 @@ use racesim::rng::Rng;
 use racesim::scenario::{centerline_car, place, ScenarioConfig, ScenarioKind, StartMode};
 use racesim::spec::{EnvOptions, Sensor};
 use racesim::track::{list_shipped, Track};
-use racesim::vehicle::Control;
+use racesim::vehicle::{CarState, Control};
 use racesim::Vector;
 
 fn shipped(name: &str) -> Arc<Track> {
@@ -340,22 +340,31 @@ fn without_opponents_the_race_stays_undecided() {
     assert_eq!(info.race, RaceResult::Undecided);
 }
 
-#[test]
-fn an_ego_that_rear_ends_the_opponent_collides_and_terminates() {
-    // The opponent creeps (motor at its floor) 1.0 m ahead on the start straight; the
-    // bumpers are 1.0 - 0.58 = 0.42 m apart.
+/// A `head_to_head` duel reset with the ego at the start line and an opponent that creeps
+/// (motor at its floor) `gap_m` ahead along the centerline: the world, the env, the poses.
+fn creeping_opponent_ahead(gap_m: f64) -> (World, Env, [CarState; 2]) {
     let creep = WaypointParams {
         speed_mps: 0.0,
         ..Default::default()
     };
     let world = duel("head_to_head", creep);
-    let track = &world.track;
-    let vehicle = &world.cfg.vehicle;
-    let poses = [centerline_car(track, 0.0), centerline_car(track, 1.0)];
-    let bumper_gap = 1.0 - vehicle.length_m as f64;
-
+    let poses = [
+        centerline_car(&world.track, 0.0),
+        centerline_car(&world.track, gap_m),
+    ];
     let mut env = Env::new(&world, 0, 0).unwrap();
     env.reset(&world, Some(&poses)).unwrap();
+    (world, env, poses)
+}
+
+#[test]
+fn an_ego_that_rear_ends_the_opponent_collides_and_terminates() {
+    // The opponent creeps (motor at its floor) 1.0 m ahead on the start straight; the
+    // bumpers are 1.0 - 0.58 = 0.42 m apart.
+    let (world, mut env, poses) = creeping_opponent_ahead(1.0);
+    let track = &world.track;
+    let vehicle = &world.cfg.vehicle;
+    let bumper_gap = 1.0 - vehicle.length_m as f64;
     let full = Control {
         motor: 1.0,
         steer: 0.0,
@@ -408,16 +417,9 @@ fn an_ego_that_rear_ends_the_opponent_collides_and_terminates() {
 
 #[test]
 fn an_ego_that_steers_into_the_wall_reports_the_wall_alone() {
-    let creep = WaypointParams {
-        speed_mps: 0.0,
-        ..Default::default()
-    };
-    let world = duel("head_to_head", creep);
+    let (world, mut env, _) = creeping_opponent_ahead(20.0);
     let track = &world.track;
     let vehicle = &world.cfg.vehicle;
-    let poses = [centerline_car(track, 0.0), centerline_car(track, 20.0)];
-    let mut env = Env::new(&world, 0, 0).unwrap();
-    env.reset(&world, Some(&poses)).unwrap();
     // A 30% left turn: a circle of ~5 m diameter, wider than the 3.6 m track (full lock would
     // circle within it).
     let turn = Control {
