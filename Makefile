@@ -1,6 +1,7 @@
 # One-command entry points. Every target sets up what it needs (idempotently) first.
 #   make train   set up, then train the multimodal Dreamer (python -m dreamer.train)
-#   make test    set up, then run every test (cargo test --workspace + pytest)
+#   make test    set up, then run every test (cargo test --workspace + pytest, then the
+#                determinism tests again with the ISA capped: test-portable)
 #   make bench   set up, then run the simulator and agent benchmarks
 #   make lint    cargo fmt --check, cargo clippy -D warnings, ruff
 #   make lock    re-resolve uv.lock to the newest versions pyproject.toml allows
@@ -30,7 +31,7 @@ ARGS ?=
 # The extension is rebuilt when any of these change (and only then).
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml Cargo.lock
 
-.PHONY: setup train test test-rust test-python bench lint lock clean
+.PHONY: setup train test test-rust test-python test-portable bench lint lock clean
 
 # uv, in a venv of our own. Falls back to `pip install --target` for a python3 without ensurepip.
 $(UV):
@@ -68,7 +69,14 @@ test-rust:
 test-python: setup
 	$(PY) -m pytest -q
 
-test: setup test-rust test-python
+# The bit-for-bit tests again with the ISA capped as on a CPU without AVX-512, AVX512-BF16 or AMX
+# (oneDNN, ATen and MKL each read their cap; `--precision auto` then picks fp32, as there): a
+# claim that holds only on the developers' CPU fails here (issue 28).
+PORTABLE_ISA := ONEDNN_MAX_CPU_ISA=AVX2 ATEN_CPU_CAPABILITY=avx2 MKL_ENABLE_INSTRUCTIONS=AVX2
+test-portable: setup
+	$(PORTABLE_ISA) $(PY) -m pytest -q -m determinism
+
+test: setup test-rust test-python test-portable
 
 bench: setup
 	cargo bench -p racesim

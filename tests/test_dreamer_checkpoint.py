@@ -27,6 +27,7 @@ def _cfg(tmp_path, **kw):
     )
 
 
+@pytest.mark.determinism
 def test_checkpoint_roundtrip_gives_identical_parameters_and_optimizer(tmp_path, dreamer_replay):
     torch.manual_seed(0)
     cfg = _cfg(tmp_path)
@@ -121,6 +122,7 @@ def test_replay_capacity_evicts_oldest_first_and_never_overwrites_files(tmp_path
         Replay(None, capacity=0)
 
 
+@pytest.mark.determinism
 def test_resume_continues_with_identical_parameters_and_replay(tmp_path):
     cfg = _cfg(tmp_path, steps=300)
     first = train(cfg)

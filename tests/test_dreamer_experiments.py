@@ -81,13 +81,16 @@ def test_tiny_study_end_to_end(tmp_path, capsys):
     assert out.count("finished") == 2 and "dreamer.train" not in out
 
 
+@pytest.mark.determinism
 def test_jobs_train_trials_at_once_with_the_same_result_as_one_after_another(tmp_path, capsys):
     """`--jobs 2`: both trials train in their own processes, each logging to ROOT/<trial>.log,
-    and a trial's model is the one it gets trained alone (same seed, same weights)."""
+    and a trial's model is the one it gets trained alone (same seed, same weights), in fp32
+    (MKL's matmuls, whose reduction order followed the thread count in issue 28) as in what
+    `auto` picks on this CPU."""
     pytest.importorskip("racesim")
     torch = pytest.importorskip("torch")
     common = ["single-agent", "--agents", "lidar", "--preset", "tiny", "--steps", "300",
-              "--episodes", "1", "--max-episode-steps", "100"]  # fmt: skip
+              "--train-only", "--train-args", "--precision fp32"]  # fmt: skip
     main(common + ["--seeds", "0-1", "--jobs", "2", "--root", str(tmp_path / "par")])
     main(common + ["--seeds", "1", "--root", str(tmp_path / "seq")])
     out = capsys.readouterr().out
@@ -97,6 +100,7 @@ def test_jobs_train_trials_at_once_with_the_same_result_as_one_after_another(tmp
     # the parallel trials run without the backward thread, the sequential one with it: the
     # same weights all the same (the overlap changes no number)
     assert out.count("--no-overlap") == 2
+    assert "dreamer.evaluate" not in out  # --train-only
 
     def weights(run):
         return torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)["agent"]

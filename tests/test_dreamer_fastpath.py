@@ -7,13 +7,17 @@ autocast, channels-last) against the reference path (eager fp32, every speed opt
 
 import contextlib
 import copy
+import ctypes
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from torch import nn
 
-from dreamer.agent import Agent
+import dreamer.agent as agent_module
+from dreamer.agent import Agent, on_backward_thread, resolve_precision
 from dreamer.behavior import Behavior, lambda_returns
 from dreamer.config import AGENTS, PRESETS, Config
 from dreamer.networks import Actor, ConvDecoder, camera_decoder, half_squared_error
@@ -248,6 +252,7 @@ def test_channels_last_layout_gives_the_reference_losses_in_fp32(agent_name):
         assert layout[key] == pytest.approx(ref[key], rel=1e-5, abs=1e-7), key
 
 
+@pytest.mark.determinism
 def test_fast_path_is_deterministic_and_thread_count_stays_within_tolerance():
     first = _one_update("multimodal", FAST)
     again = _one_update("multimodal", FAST)
@@ -258,26 +263,78 @@ def test_fast_path_is_deterministic_and_thread_count_stays_within_tolerance():
             assert two[key] == pytest.approx(first[key], rel=BF16_RTOL), key
 
 
-def _updates(agent_name: str, overlap: bool, n: int = 2):
+def _updates(agent_name: str, overlap: bool, n: int = 2, **kw):
     """n updates of a fresh agent on the fast path: their metrics and the final parameters."""
-    cfg = _cfg(agent_name, **FAST, overlap=overlap)
+    cfg = _cfg(agent_name, **{**FAST, **kw}, overlap=overlap)
     torch.manual_seed(0)
     agent = Agent(cfg)
     metrics = [agent.train_step(_batch(cfg, seed)) for seed in range(n)]
     return metrics, [p.detach().clone() for p in agent.parameters()]
 
 
+@pytest.fixture
+def fresh_backward_thread(monkeypatch):
+    """A new backward thread for the test (the failure of issue 28 showed on a fresh one)."""
+    monkeypatch.setattr(agent_module, "_BACKWARD_THREAD", None)
+    yield
+    if agent_module._BACKWARD_THREAD is not None:
+        agent_module._BACKWARD_THREAD.shutdown()
+
+
+def _thread_counts() -> tuple[int, int]:
+    """(OpenMP, MKL) thread counts of the calling thread, read from torch's own libraries
+    without running a torch op (an op would apply torch's count to the thread)."""
+    lib = ctypes.CDLL(str(Path(torch.__file__).parent / "lib" / "libtorch_cpu.so"))
+    try:
+        return lib.omp_get_max_threads(), lib.mkl_get_max_threads()
+    except AttributeError:
+        pytest.skip("this torch build has no OpenMP/MKL symbols to read")
+
+
+@pytest.mark.determinism
+def test_backward_thread_runs_with_the_callers_thread_count(fresh_backward_thread):
+    # OpenMP's and MKL's counts are per thread: a fresh worker starts at the hardware default,
+    # which on this machine differs from `first` (the cause of issue 28). It must run its job
+    # with the caller's count, also after the caller changes it.
+    first = 1 if (os.cpu_count() or 1) > 1 else 2
+    try:
+        for threads in (first, first + 1):
+            torch.set_num_threads(threads)
+            assert _thread_counts() == (threads, threads)
+            assert on_backward_thread(_thread_counts).result() == (threads, threads)
+    finally:
+        torch.set_num_threads(1)
+
+
+@pytest.mark.determinism
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
 @pytest.mark.parametrize("agent_name", ["lidar", "multimodal"])
-def test_overlapped_backward_gives_the_sequential_update_bit_for_bit(agent_name):
+def test_overlapped_backward_gives_the_sequential_update_bit_for_bit(
+    agent_name, precision, fresh_backward_thread
+):
     # The world model's backward on the second thread reads the parameters the actor-critic
-    # reads and writes gradients it never touches: no number may change.
-    metrics, params = _updates(agent_name, overlap=True)
-    sequential_metrics, sequential_params = _updates(agent_name, overlap=False)
+    # reads and writes gradients it never touches: no number may change. fp32 runs its
+    # matmuls in MKL, bf16 in oneDNN: each on a fresh backward thread.
+    metrics, params = _updates(agent_name, overlap=True, precision=precision)
+    sequential_metrics, sequential_params = _updates(agent_name, overlap=False, precision=precision)
     assert metrics == sequential_metrics
     for a, b in zip(params, sequential_params, strict=True):
         assert torch.equal(a, b)
 
 
+@pytest.mark.parametrize(
+    "var, value", [("ONEDNN_MAX_CPU_ISA", "AVX2"), ("ONEDNN_MAX_CPU_ISA", "avx512_core"),
+                   ("ATEN_CPU_CAPABILITY", "avx2")]
+)  # fmt: skip
+def test_auto_precision_is_fp32_under_an_isa_cap_without_bf16(monkeypatch, var, value):
+    # The portable test pass caps the ISA as a CPU without AVX512-BF16/AMX would have it; the
+    # project's own switch must follow, or that pass would still take the bf16 path on an AMX CPU.
+    monkeypatch.setenv(var, value)
+    assert resolve_precision("auto", torch.device("cpu")) == "fp32"
+    assert resolve_precision("bf16", torch.device("cpu")) == "bf16"  # explicit stays explicit
+
+
+@pytest.mark.determinism
 def test_the_actor_imagines_through_the_world_model_before_its_step():
     # Dreamer's order: the three losses from the same parameters, then the three steps. The
     # reference: the actor-critic's loss from a copy of the agent taken before the update, with

@@ -78,6 +78,7 @@ def test_selection_places_opponents_at_their_scenario_offsets():
     env.close()
 
 
+@pytest.mark.determinism
 def test_best_pt_is_the_model_of_the_best_logged_selection_and_reproduces_its_score(tmp_path):
     # eval_track differs: the selection must still play the training track (and it does, since
     # re-scoring best.pt there reproduces the logged value exactly).
@@ -123,6 +124,7 @@ def test_best_pt_follows_the_maximum_not_the_latest(tmp_path, monkeypatch):
     assert any(not torch.equal(best["agent"][k], v) for k, v in last["agent"].items())
 
 
+@pytest.mark.determinism
 def test_the_side_evaluation_does_not_change_what_is_learned(tmp_path):
     """Evaluations play on isolated random streams: with or without them, same parameters."""
     a = _cfg(tmp_path / "a", steps=600, select_every=0, eval_every=0)

@@ -333,6 +333,11 @@ def build_parser() -> argparse.ArgumentParser:
         "after another, output to the terminal)",
     )
     p.add_argument("--skip-train", action="store_true", help="only evaluate existing runs")
+    p.add_argument(
+        "--train-only",
+        action="store_true",
+        help="train (or resume) the trials and stop: no evaluation, curves or tables",
+    )
     p.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
     p.add_argument("--train-args", default="", help='more dreamer.train flags, e.g. "--num-envs 8"')
     return p
@@ -357,6 +362,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
                 raise ValueError(f"{flag} must be >= 1, got {value}")
         if args.eval_seed < 0:
             raise ValueError(f"--eval-seed must be >= 0, got {args.eval_seed}")
+        if args.train_only and args.skip_train:
+            raise ValueError("--train-only and --skip-train exclude each other")
     except ValueError as err:
         parser.error(str(err))
     if args.jobs > 1 and not {"--overlap", "--no-overlap"} & set(extra):
@@ -382,6 +389,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         else:
             logs = [(cmd, root / f"{t.name}.log") for cmd, t in todo]
             _run_parallel(logs, args.jobs, args.dry_run)
+    if args.train_only:
+        return None
     out = root / "evaluation.json"
     cmd = evaluate_command(
         study, trials, out, args.episodes, args.max_episode_steps, args.eval_seed, args.checkpoint
