@@ -125,6 +125,52 @@ def test_best_pt_follows_the_maximum_not_the_latest(tmp_path, monkeypatch):
 
 
 @pytest.mark.determinism
+def test_kept_models_are_the_model_and_the_best_so_far_at_each_budget(tmp_path):
+    cfg = _cfg(tmp_path, steps=1000, select_episodes=2, keep_every=400)
+    train_module.train(cfg)
+    logdir = tmp_path / "run"
+    rows = [r for r in read_jsonl(logdir / "metrics.jsonl") if r["kind"] == "select"]
+    kept = sorted(p.name for p in (logdir / "kept").iterdir())
+    assert kept == sorted(f"{w}_{b:09d}.pt" for b in (400, 800) for w in ("best", "checkpoint"))
+    for budget in (400, 800):
+        model = torch.load(train_module.kept_path(logdir, "checkpoint", budget), weights_only=True)
+        best = torch.load(train_module.kept_path(logdir, "best", budget), weights_only=True)
+        assert model["step"] == budget  # the step of the budget's selection (stride 16)
+        # the best by selection among the selections up to this budget, not the run's best
+        so_far = [r for r in rows if r["step"] <= budget]
+        peak = max(so_far, key=lambda r: r["progress"])
+        assert best["step"] == peak["step"] == model["best_select_step"]
+
+
+@pytest.mark.parametrize("stopped_in", ["select_evaluate", "keep_models"])
+def test_a_stop_inside_a_budgets_step_is_made_up_on_resume(tmp_path, monkeypatch, stopped_in):
+    # A stop (Ctrl-C, SIGTERM) during the selection of step 400, or between its checkpoint and
+    # the kept copies: the final checkpoint is that step's, and the resume makes up what the
+    # stop skipped before it goes on.
+    cfg = _cfg(tmp_path, steps=1000, select_episodes=2, keep_every=400)
+    real = getattr(train_module, stopped_in)
+    calls = []
+    stop_at_call = 1 if stopped_in == "keep_models" else 2  # the call at step 400
+
+    def stopped_at_400(*args, **kw):
+        calls.append(1)
+        if len(calls) == stop_at_call:
+            raise KeyboardInterrupt
+        return real(*args, **kw)
+
+    monkeypatch.setattr(train_module, stopped_in, stopped_at_400)
+    with pytest.raises(KeyboardInterrupt):
+        train_module.train(cfg)
+    logdir = tmp_path / "run"
+    assert torch.load(logdir / "checkpoint.pt", weights_only=True)["step"] == 400
+    assert not (logdir / "kept").exists()
+    train_module.train(dataclasses.replace(cfg, resume=True))
+    model = torch.load(train_module.kept_path(logdir, "checkpoint", 400), weights_only=True)
+    assert model["step"] == 400
+    selects = [r["step"] for r in read_jsonl(logdir / "metrics.jsonl") if r["kind"] == "select"]
+    assert selects == [208, 400, 608, 800, 1008]  # none repeated, none lost
+
+
 def test_the_side_evaluation_does_not_change_what_is_learned(tmp_path):
     """Evaluations play on isolated random streams: with or without them, same parameters."""
     a = _cfg(tmp_path / "a", steps=600, select_every=0, eval_every=0)

@@ -226,7 +226,17 @@ class Config:
         ge=0,
     )
     select_episodes: int = _f(
-        5, "selection episodes, deterministic actor, starts spread evenly along the track", ge=1
+        10,
+        "selection episodes, deterministic actor, starts spread evenly along the track, each "
+        "env its own obstacle layout, the same set for every candidate",
+        ge=1,
+    )
+    keep_every: int = _f(
+        0,
+        "physics steps between kept models: at each multiple, after that step's selection, "
+        "checkpoint.pt and best.pt are copied to kept/checkpoint_<step>.pt and "
+        "kept/best_<step>.pt (the model and the best by selection at that budget; 0: none)",
+        ge=0,
     )
 
     def resolved_action_repeat(self) -> int:
@@ -382,7 +392,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "log_every": 2000,
         "eval_every": 50_000,
         "checkpoint_every": 20_000,
-        "select_every": 20_000,
+        "select_every": 5_000,
     },
     # For tests and smoke runs: a few hundred env steps in seconds.
     "tiny": {
@@ -434,6 +444,7 @@ RESUME_MUTABLE = (
     "overlap",
     "log_every",
     "checkpoint_every",
+    "keep_every",
     "eval_every",
     "eval_episodes",
     "eval_track",

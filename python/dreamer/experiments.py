@@ -38,8 +38,10 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -265,39 +267,79 @@ def _run(cmd: list, dry_run: bool) -> None:
         subprocess.run([str(c) for c in cmd], check=True)
 
 
-def _run_parallel(jobs: list[tuple[list, Path]], width: int, dry_run: bool) -> None:
-    """Run the commands, at most `width` at a time, each one's output into its log file.
+def _run_parallel(jobs: list[tuple[list, Path | None]], width: int, dry_run: bool) -> None:
+    """Run the commands, at most `width` at a time, each one's output into its log file (None:
+    to the terminal).
 
     Every command runs to its end even when another fails; then a failure raises
-    CalledProcessError naming the first failed command and its log."""
+    CalledProcessError naming the first failed command and its log. SIGTERM or Ctrl-C stops
+    the study cleanly: no trial is started any more, each running one gets one SIGTERM (it
+    writes its checkpoint and exits), and when all have, SystemExit(143) with a line saying how
+    to go on. The trials run in sessions of their own, so a terminal's Ctrl-C reaches them only
+    through this (a second SIGINT in the middle of a checkpoint could cut it short).
+    """
     pending = list(jobs)
-    running: list[tuple[subprocess.Popen, list, Path, Any]] = []
-    failed: list[tuple[int, list, Path]] = []
-    while pending or running:
-        while pending and len(running) < width:
-            cmd, log = pending.pop(0)
-            print(f"$ {' '.join(str(c) for c in cmd)} > {log}", flush=True)
-            if dry_run:
+    running: list[tuple[subprocess.Popen, list, Path | None, Any]] = []
+    failed: list[tuple[int, list, Path | None]] = []
+    stopping: list[str] = []
+
+    def stop(signum, _frame) -> None:
+        if not stopping:
+            stopping.append(signal.Signals(signum).name)
+            for proc, *_ in running:
+                proc.send_signal(signal.SIGTERM)
+
+    handlers = {}
+    if threading.current_thread() is threading.main_thread() and not dry_run:
+        handlers = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        while (pending and not stopping) or running:
+            while pending and not stopping and len(running) < width:
+                cmd, log = pending.pop(0)
+                print(
+                    f"$ {' '.join(str(c) for c in cmd)}" + (f" > {log}" if log else ""), flush=True
+                )
+                if dry_run:
+                    continue
+                fh = None
+                if log is not None:
+                    log.parent.mkdir(parents=True, exist_ok=True)
+                    fh = open(log, "a")  # appended: a resumed trial keeps its earlier output
+                proc = subprocess.Popen(
+                    [str(c) for c in cmd],
+                    stdout=fh,
+                    stderr=subprocess.STDOUT if fh else None,
+                    start_new_session=True,
+                )
+                running.append((proc, cmd, log, fh))
+            if not running:
                 continue
-            log.parent.mkdir(parents=True, exist_ok=True)
-            fh = open(log, "a")  # appended: a resumed trial keeps its earlier output
-            proc = subprocess.Popen([str(c) for c in cmd], stdout=fh, stderr=subprocess.STDOUT)
-            running.append((proc, cmd, log, fh))
-        if not running:
-            continue
-        time.sleep(0.5)
-        for item in list(running):
-            proc, cmd, log, fh = item
-            if proc.poll() is None:
-                continue
-            fh.close()
-            running.remove(item)
-            print(f"# exit {proc.returncode}: {log}", flush=True)
-            if proc.returncode != 0:
-                failed.append((proc.returncode, cmd, log))
+            time.sleep(0.5)
+            for item in list(running):
+                proc, cmd, log, fh = item
+                if proc.poll() is None:
+                    continue
+                if fh is not None:
+                    fh.close()
+                running.remove(item)
+                print(f"# exit {proc.returncode}: {log or ' '.join(map(str, cmd[:3]))}", flush=True)
+                if proc.returncode != 0 and not stopping:
+                    failed.append((proc.returncode, cmd, log))
+    finally:
+        for sig, previous in handlers.items():
+            signal.signal(sig, previous)
+    if stopping:
+        print(
+            f"# {stopping[0]}: stopped; every started trial wrote its checkpoint, "
+            f"{len(pending)} not started; the same command resumes",
+            file=sys.stderr,
+            flush=True,
+        )
+        raise SystemExit(143)
     if failed:
         code, cmd, log = failed[0]
-        print(f"# {len(failed)} trial(s) failed; first: see {log}", file=sys.stderr, flush=True)
+        where = f"see {log}" if log else "its output is above"
+        print(f"# {len(failed)} trial(s) failed; first: {where}", file=sys.stderr, flush=True)
         raise subprocess.CalledProcessError(code, [str(c) for c in cmd])
 
 
@@ -332,6 +374,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="trials trained at once, each a process logging to ROOT/<trial>.log (1: one "
         "after another, output to the terminal)",
     )
+    p.add_argument(
+        "--keep-every",
+        type=int,
+        default=0,
+        help="physics steps between the models each run keeps (dreamer.train --keep-every: "
+        "kept/checkpoint_<step>.pt and kept/best_<step>.pt; 0: none)",
+    )
     p.add_argument("--skip-train", action="store_true", help="only evaluate existing runs")
     p.add_argument(
         "--train-only",
@@ -360,12 +409,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         ):
             if value < 1:
                 raise ValueError(f"{flag} must be >= 1, got {value}")
+        if args.keep_every < 0:
+            raise ValueError(f"--keep-every must be >= 0, got {args.keep_every}")
         if args.eval_seed < 0:
             raise ValueError(f"--eval-seed must be >= 0, got {args.eval_seed}")
         if args.train_only and args.skip_train:
             raise ValueError("--train-only and --skip-train exclude each other")
     except ValueError as err:
         parser.error(str(err))
+    if args.keep_every:
+        extra += ["--keep-every", str(args.keep_every)]
     if args.jobs > 1 and not {"--overlap", "--no-overlap"} & set(extra):
         # Processes already fill the cores: a second thread per run only contends (two runs at
         # once collect 0.84-0.94x with it; dreamer/README.md, "Performance").
@@ -374,7 +427,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
     trials = [Trial(a, s, root / f"{a}_s{s}") for a in agents for s in seeds]
     if not args.skip_train:
         todo = []
-        for t in trials:
+        # seed by seed (every variant's seed 0 first), so a study stopped early is balanced
+        for t in sorted(trials, key=lambda t: (seeds.index(t.seed), agents.index(t.agent))):
             try:
                 done = 0 if args.dry_run else trial_steps(t.logdir)
             except ValueError as err:
@@ -383,12 +437,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
                 print(f"# {t.name}: finished ({done} steps), skipped", flush=True)
                 continue
             todo.append((train_command(study, t, args.steps, args.preset, extra), t))
-        if args.jobs == 1:
-            for cmd, _ in todo:
-                _run(cmd, args.dry_run)
-        else:
-            logs = [(cmd, root / f"{t.name}.log") for cmd, t in todo]
-            _run_parallel(logs, args.jobs, args.dry_run)
+        # one trial at a time: its output to the terminal; several: each to ROOT/<trial>.log
+        logs = [(cmd, root / f"{t.name}.log" if args.jobs > 1 else None) for cmd, t in todo]
+        _run_parallel(logs, args.jobs, args.dry_run)
     if args.train_only:
         return None
     out = root / "evaluation.json"

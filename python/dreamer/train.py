@@ -222,6 +222,35 @@ def select_evaluate(agent, env, seed: int) -> dict[str, float]:
     }
 
 
+def next_multiple(step: int, every: int) -> int:
+    """The first multiple of `every` after `step` (`every` 0: never)."""
+    return (step // every + 1) * every if every > 0 else 0
+
+
+def last_multiple(step: int, every: int) -> int:
+    """The last multiple of `every` at or before `step` (`every` 0: 0)."""
+    return (step // every) * every if every > 0 else 0
+
+
+KEPT_DIR = "kept"
+"""Where a run keeps its models at the `keep_every` budgets."""
+
+
+def kept_path(logdir: Path, which: str, budget: int) -> Path:
+    """`kept/<which>_<budget>.pt` of a run: `which` is checkpoint or best."""
+    return Path(logdir) / KEPT_DIR / f"{which}_{budget:09d}.pt"
+
+
+def keep_models(logdir: Path, budget: int, missing_only: bool = False) -> None:
+    """Copy checkpoint.pt and best.pt (where it exists) to their kept names for `budget`."""
+    for which, src in (("checkpoint", "checkpoint.pt"), ("best", "best.pt")):
+        source, dest = Path(logdir) / src, kept_path(logdir, which, budget)
+        if not source.exists() or (missing_only and dest.exists()):
+            continue
+        dest.parent.mkdir(exist_ok=True)
+        atomic_write(dest, lambda tmp, source=source: shutil.copyfile(source, tmp))
+
+
 REWOUND_FILE = "metrics.rewound.jsonl"
 """Where a resume moves the metrics rows logged after the checkpoint it continues from."""
 
@@ -264,6 +293,7 @@ class Run:
     last_train: int = 0
     best_select: float = float("-inf")
     best_select_step: int = -1
+    last_select_step: int = -1
     resumed: dict[str, Any] = field(default_factory=dict)
     eval_env: Any = None
     """The side evaluation's env on eval_track (None with eval_every 0)."""
@@ -332,6 +362,7 @@ def open_run(cfg: Config) -> Run:
             rng.bit_generator.state = json.loads(extra["np_rng"])
         run.best_select = float(extra.get("best_select", float("-inf")))
         run.best_select_step = int(extra.get("best_select_step", -1))
+        run.last_select_step = int(extra.get("last_select_step", -1))
     replay_dir = logdir / "replay"
     if resuming and replay_dir.is_dir():
         replay = Replay(replay_dir, capacity=cfg.replay_capacity or None)
@@ -453,6 +484,7 @@ def run_loop(run: Run) -> dict[str, Any]:
     ckpt_path, best_path = logdir / "checkpoint.pt", logdir / "best.pt"
     step, last_train, sensors = run.step, run.last_train, run.sensors
     best_select, best_select_step = run.best_select, run.best_select_step
+    last_select = run.last_select_step
     repeat = cfg.resolved_action_repeat()
     low, high = env.single_action_space.low, env.single_action_space.high
     # A resumed run hides the tensorboard events of the rewound steps (purge_step).
@@ -485,8 +517,24 @@ def run_loop(run: Run) -> dict[str, Any]:
                 "np_rng": json.dumps(rng.bit_generator.state),
                 "best_select": best_select,
                 "best_select_step": best_select_step,
+                "last_select_step": last_select,
             },
         )
+
+    def select() -> None:
+        """One selection evaluation; best.pt follows its maximum."""
+        nonlocal best_select, best_select_step, last_select
+        scalars = select_evaluate(agent, select_env, cfg.seed + SELECT_SEED_OFFSET)
+        improved = scalars["progress"] > best_select
+        if improved:
+            best_select, best_select_step = scalars["progress"], step
+        last_select = step
+        log("select", {**scalars, "best_progress": best_select, "best_step": best_select_step})
+        # The record and the model it names are written together: checkpoint.pt first, then
+        # best.pt as its copy (open_run repairs a kill in between).
+        checkpoint()
+        if improved:
+            atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp))
 
     def sample_batch() -> dict:
         """One replay sample as host tensors (prefetched: drawn during the previous update)."""
@@ -494,6 +542,15 @@ def run_loop(run: Run) -> dict[str, Any]:
 
     if run.resumed:
         log("resume", run.resumed)
+        # A stop inside the step that crossed a selection's or a kept model's budget, before
+        # that selection or those copies, is made up now, on the model of that step.
+        stride = cfg.num_envs * repeat
+        sel, kept = last_multiple(step, cfg.select_every), last_multiple(step, cfg.keep_every)
+        if cfg.select_every > 0 and step - sel < stride and last_select < sel:
+            select()
+        missing = not kept_path(logdir, "checkpoint", kept).exists()
+        if cfg.keep_every > 0 and 0 < kept and step - kept < stride and missing:
+            keep_models(logdir, kept)
     keys = sensors
     obs, _ = env.reset(seed=cfg.seed + step)
     builders = [EpisodeBuilder({k: obs[k][i] for k in keys}, keys) for i in range(cfg.num_envs)]
@@ -503,7 +560,13 @@ def run_loop(run: Run) -> dict[str, Any]:
     recent = deque(maxlen=20)
     best_progress, train_metrics = float("-inf"), []
     next_log, next_eval = step + cfg.log_every, step + cfg.eval_every
-    next_ckpt, next_select = step + cfg.checkpoint_every, step + cfg.select_every
+    # Selections, checkpoints and kept models fall on multiples of their period, also after
+    # a resume (a kept model's budget is a selection's step).
+    next_ckpt, next_select = (
+        next_multiple(step, cfg.checkpoint_every),
+        next_multiple(step, cfg.select_every),
+    )
+    next_keep = next_multiple(step, cfg.keep_every)
     bar = tqdm(
         total=cfg.steps,
         initial=step,
@@ -595,22 +658,14 @@ def run_loop(run: Run) -> dict[str, Any]:
                 if frames:
                     write_video(logdir / "videos" / f"eval_{step:09d}.gif", frames)
             if cfg.select_every > 0 and step >= next_select:
-                next_select += cfg.select_every
-                scalars = select_evaluate(agent, select_env, cfg.seed + SELECT_SEED_OFFSET)
-                improved = scalars["progress"] > best_select
-                if improved:
-                    best_select, best_select_step = scalars["progress"], step
-                log(
-                    "select",
-                    {**scalars, "best_progress": best_select, "best_step": best_select_step},
-                )
-                # The record and the model it names are written together: checkpoint.pt
-                # first, then best.pt as its copy (open_run repairs a kill in between).
+                next_select = next_multiple(step, cfg.select_every)
+                select()
+            if cfg.keep_every > 0 and step >= next_keep:
+                budget, next_keep = next_keep, next_multiple(step, cfg.keep_every)
                 checkpoint()
-                if improved:
-                    atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp))
+                keep_models(logdir, budget)
             if step >= next_ckpt:
-                next_ckpt += cfg.checkpoint_every
+                next_ckpt = next_multiple(step, cfg.checkpoint_every)
                 checkpoint()
     finally:
         if previous_handler is not None:
