@@ -149,13 +149,21 @@ impl ContactWorld {
             let heading = Vector::new(yaw.cos() as f32, yaw.sin() as f32);
             let center = pose.translation;
             let speed = (body.linvel().dot(heading) as f64).clamp(0.0, desired[i].speed.max(0.0));
+            // The drift model's wheels keep rolling with the car: scaled with its speed.
+            let wheel_scale = if desired[i].speed > 0.0 {
+                speed / desired[i].speed
+            } else {
+                0.0
+            };
             desired[i] = CarState {
                 x: center.x as f64 - c as f64 * yaw.cos(),
                 y: center.y as f64 - c as f64 * yaw.sin(),
                 yaw,
                 speed,
                 steer: desired[i].steer,
-                // A bump resets the single-track model's yaw rate and slip (0 for the kinematic car).
+                wheel_speed_front_radps: desired[i].wheel_speed_front_radps * wheel_scale,
+                wheel_speed_rear_radps: desired[i].wheel_speed_rear_radps * wheel_scale,
+                // A bump resets the single-track models' yaw rate and slip (0 for the kinematic car).
                 ..CarState::default()
             };
         }

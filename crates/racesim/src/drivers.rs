@@ -199,7 +199,7 @@ pub struct DriverInput<'a> {
     pub lidar: &'a LidarConfig,
     /// Vehicle limits.
     pub vehicle: &'a VehicleParams,
-    /// The vehicle model (with `single_track` the centerline drivers brake for corners).
+    /// The vehicle model (with a dynamic model the centerline drivers brake for corners).
     pub vehicle_model: &'a VehicleModel,
     /// Time until the next decision, seconds.
     pub dt_s: f32,
@@ -424,21 +424,22 @@ fn pure_pursuit(p: &PurePursuitParams, input: &DriverInput) -> (f32, f32) {
     (steer, corner_limited(p.speed_mps, input))
 }
 
-/// The centerline drivers' speed: the cruise speed, and with the single-track model (whose
-/// tires, unlike the kinematic car, have a cornering limit to respect) at most the
+/// The centerline drivers' speed: the cruise speed, and with a dynamic model (whose tires,
+/// unlike the kinematic car, have a cornering limit to respect) at most the
 /// lateral-acceleration-limited speed of the centerline ahead
-/// ([`crate::vehicle::speed_profile`], default [`SpeedProfileParams`]). The kinematic car
-/// keeps its cruise speed, as before the single-track model existed.
+/// ([`crate::vehicle::speed_profile`]): with `single_track` (linear tires, no friction limit)
+/// the default [`SpeedProfileParams`], with `single_track_drift` the profile for its tires'
+/// friction limit ([`SpeedProfileParams::for_friction_limit`]). The kinematic car keeps its
+/// cruise speed, as before the single-track models existed.
 fn corner_limited(speed_mps: f32, input: &DriverInput) -> f32 {
-    match input.vehicle_model {
-        VehicleModel::Kinematic => speed_mps,
-        VehicleModel::SingleTrack(_) => centerline_speed_limit(
-            input.track,
-            input.s_m,
-            speed_mps as f64,
-            &SpeedProfileParams::default(),
-        ) as f32,
-    }
+    let params = match input.vehicle_model {
+        VehicleModel::Kinematic => return speed_mps,
+        VehicleModel::SingleTrack(_) => SpeedProfileParams::default(),
+        VehicleModel::SingleTrackDrift(p) => {
+            SpeedProfileParams::for_friction_limit(p.max_lateral_accel_mps2())
+        }
+    };
+    centerline_speed_limit(input.track, input.s_m, speed_mps as f64, &params) as f32
 }
 
 /// The pure-pursuit steering angle (radians, + is left) that puts the rear axle of `car`

@@ -318,6 +318,11 @@ pub struct EnvInfo {
     pub episode_return: f64,
     /// Head-to-head race result.
     pub race: RaceResult,
+    /// The ego's front axle spin rate, rad/s (a state of the single-track drift model; 0 for
+    /// the other models).
+    pub wheel_speed_front_radps: f64,
+    /// The ego's rear axle spin rate, rad/s (as the front's).
+    pub wheel_speed_rear_radps: f64,
 }
 
 /// Scalar outcome of one agent step.
@@ -663,7 +668,7 @@ impl Env {
         if slot.state.len() == STATE_DIM {
             let yaw_rate = match world.cfg.vehicle_model {
                 VehicleModel::Kinematic => ego.speed * ego.steer.tan() / vehicle.wheelbase_m as f64,
-                VehicleModel::SingleTrack(_) => ego.yaw_rate,
+                VehicleModel::SingleTrack(_) | VehicleModel::SingleTrackDrift(_) => ego.yaw_rate,
             };
             let values = [
                 ego.x,
@@ -697,6 +702,8 @@ impl Env {
             agent_steps: self.agent_steps,
             episode_return: self.episode_return,
             race: self.race,
+            wheel_speed_front_radps: self.cars[0].wheel_speed_front_radps,
+            wheel_speed_rear_radps: self.cars[0].wheel_speed_rear_radps,
         }
     }
 }

@@ -142,8 +142,8 @@ pub struct EnvOptions {
     pub colors: Vec<(String, [u8; 3])>,
     /// The vehicle model (its parameters the defaults; `vehicle_params` overrides them).
     pub vehicle_model: VehicleModel,
-    /// Single-track parameters to override, by name
-    /// ([`crate::config::SingleTrackParams::OPTIONS`]; only with `single_track`).
+    /// The vehicle model's parameters to override, by name ([`VehicleModel::options`]: none
+    /// for the kinematic car).
     pub vehicle_params: Vec<(String, f64)>,
     /// Sim-to-real options to override, by name ([`crate::config::SimToRealConfig::OPTIONS`]).
     pub sim_to_real: Vec<(String, f64)>,
@@ -227,20 +227,8 @@ impl EnvConfig {
             cfg.camera.opponent_rgb = cfg.camera.obstacle_rgb;
         }
         cfg.vehicle_model = o.vehicle_model.clone();
-        match &mut cfg.vehicle_model {
-            VehicleModel::SingleTrack(p) => {
-                for (name, v) in &o.vehicle_params {
-                    p.set(name, *v)?;
-                }
-            }
-            VehicleModel::Kinematic => {
-                if let Some((name, _)) = o.vehicle_params.first() {
-                    return Err(SimError::Config(format!(
-                        "vehicle_params ({name}, ...) set the single_track model's parameters, \
-                         but vehicle_model is kinematic"
-                    )));
-                }
-            }
+        for (name, v) in &o.vehicle_params {
+            cfg.vehicle_model.set(name, *v)?;
         }
         for (name, v) in &o.sim_to_real {
             cfg.sim_to_real.set(name, *v)?;
@@ -269,18 +257,13 @@ impl EnvConfig {
             reward: named(self.reward.terms().map(|(k, v)| (k, decimal_f64(v)))),
             lidar: named(self.lidar.values()),
             colors: named(self.camera.colors()),
-            vehicle_model: match self.vehicle_model {
-                VehicleModel::Kinematic => VehicleModel::Kinematic,
-                VehicleModel::SingleTrack(_) => VehicleModel::SingleTrack(Default::default()),
-            },
-            vehicle_params: match &self.vehicle_model {
-                VehicleModel::Kinematic => Vec::new(),
-                VehicleModel::SingleTrack(p) => p
-                    .values()
-                    .into_iter()
-                    .map(|(k, v)| (k.to_string(), v))
-                    .collect(),
-            },
+            vehicle_model: self.vehicle_model.with_defaults(),
+            vehicle_params: self
+                .vehicle_model
+                .values()
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect(),
             sim_to_real: named(self.sim_to_real.values().map(|(k, v)| {
                 // f32 options read back as their shortest decimals, like the LiDAR's.
                 let v = if k == "actuator_delay_steps" {
@@ -309,7 +292,8 @@ pub const STATE_POSITION_MARGIN_M: f64 = 50.0;
 /// limits, the yaw rate within [`crate::config::VehicleParams::max_yaw_rate_radps`] (twice that
 /// with the single-track model, whose yaw rate overshoots the steady turn under braking), the
 /// slip angle within `[-pi/2, pi/2]` (the velocity never points backwards), the track fraction
-/// in `[0, 1]`.
+/// in `[0, 1]`. The single-track drift model can slide and spin: its bounds are those of
+/// [`crate::vehicle::single_track_drift::state_bound`] and a slip angle in `[-pi, pi]`.
 pub fn state_bounds(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in track.walls.iter().flat_map(|w| &w.points) {
@@ -320,16 +304,25 @@ pub fn state_bounds(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
     }
     let m = STATE_POSITION_MARGIN_M;
     let v = &cfg.vehicle;
-    let (speed, steer, yaw_rate) = (
-        v.max_speed_mps as f64,
-        v.max_steer_rad as f64,
-        v.max_yaw_rate_radps()
-            * match cfg.vehicle_model {
-                VehicleModel::Kinematic => 1.0,
-                VehicleModel::SingleTrack(_) => 2.0,
-            },
-    );
     let pi = std::f64::consts::PI;
+    let (speed, steer, yaw_rate, slip) = match &cfg.vehicle_model {
+        VehicleModel::Kinematic => (
+            v.max_speed_mps as f64,
+            v.max_steer_rad as f64,
+            v.max_yaw_rate_radps(),
+            0.5 * pi,
+        ),
+        VehicleModel::SingleTrack(_) => (
+            v.max_speed_mps as f64,
+            v.max_steer_rad as f64,
+            2.0 * v.max_yaw_rate_radps(),
+            0.5 * pi,
+        ),
+        VehicleModel::SingleTrackDrift(p) => {
+            let b = crate::vehicle::single_track_drift::state_bound(v, p);
+            (b.speed_mps, v.max_steer_rad as f64, b.yaw_rate_radps, pi)
+        }
+    };
     let bounds: [(&str, (f64, f64)); STATE_DIM] = [
         ("x_m", (lo[0] - m, hi[0] + m)),
         ("y_m", (lo[1] - m, hi[1] + m)),
@@ -337,7 +330,7 @@ pub fn state_bounds(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
         ("speed_mps", (0.0, speed)),
         ("steer_rad", (-steer, steer)),
         ("yaw_rate_radps", (-yaw_rate, yaw_rate)),
-        ("slip_rad", (-0.5 * pi, 0.5 * pi)),
+        ("slip_rad", (-slip, slip)),
         ("track_fraction", (0.0, 1.0)),
     ];
     debug_assert!(bounds.iter().map(|b| b.0).eq(STATE_FIELDS));

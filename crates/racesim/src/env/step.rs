@@ -155,6 +155,8 @@ impl Env {
                     speed: 0.0,
                     yaw_rate: 0.0,
                     slip: 0.0,
+                    wheel_speed_front_radps: 0.0,
+                    wheel_speed_rear_radps: 0.0,
                     ..before[i]
                 };
                 if self.cars[i] != stopped

@@ -1,8 +1,10 @@
-//! The cars' motion: the model choice, the kinematic bicycle (here) and the dynamic
-//! single-track model ([`single_track`]), plus the actuator delay line ([`delay`]) and the
+//! The cars' motion: the model choice, the kinematic bicycle (here), the dynamic
+//! single-track model ([`single_track`]) and the friction-limited single-track drift model
+//! ([`single_track_drift`], with its Pacejka tire [`tire`] and the forward-mode derivatives
+//! [`dual`] its integrator uses), plus the actuator delay line ([`delay`]) and the
 //! lateral-acceleration-limited speed profile ([`speed_profile`]).
 //!
-//! Both models share one state ([`CarState`], reference point the center of the rear axle)
+//! All models share one state ([`CarState`], reference point the center of the rear axle)
 //! and one action interface ([`Control`]: motor to a target speed, steering to a target
 //! angle, approached under the limits of [`VehicleParams`]).
 //!
@@ -14,13 +16,17 @@
 //! (turn radius `L / tan(steer)`), so constant inputs trace an exact circle.
 
 pub mod delay;
+pub mod dual;
 pub mod single_track;
+pub mod single_track_drift;
 pub mod speed_profile;
+pub mod tire;
 
 use crate::config::{SingleTrackParams, VehicleParams};
 use crate::error::SimError;
 use crate::geometry::Obb;
 use parry2d::math::Vector;
+use single_track_drift::SingleTrackDriftParams;
 
 /// The state of one car.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -35,12 +41,18 @@ pub struct CarState {
     pub speed: f64,
     /// Front-wheel steering angle, radians.
     pub steer: f64,
-    /// Yaw rate, rad/s: a state of the single-track model only (the kinematic car leaves it
+    /// Yaw rate, rad/s: a state of the single-track models only (the kinematic car leaves it
     /// at 0; its yaw rate is `speed * tan(steer) / wheelbase_m`).
     pub yaw_rate: f64,
     /// Slip angle at the center of gravity (between the heading and the velocity there),
-    /// radians: a state of the single-track model only (0 for the kinematic car).
+    /// radians: a state of the single-track models only (0 for the kinematic car).
     pub slip: f64,
+    /// Front axle spin rate, rad/s: a state of the single-track drift model only (0 for the
+    /// other models).
+    pub wheel_speed_front_radps: f64,
+    /// Rear axle spin rate, rad/s: a state of the single-track drift model only (0 for the
+    /// other models).
+    pub wheel_speed_rear_radps: f64,
 }
 
 /// Which model moves the cars.
@@ -51,13 +63,16 @@ pub enum VehicleModel {
     Kinematic,
     /// The CommonRoad single-track model with linear tires and load transfer.
     SingleTrack(SingleTrackParams),
+    /// The CommonRoad single-track drift model: Pacejka tires with combined slip and wheel
+    /// spin, so the car is friction-limited.
+    SingleTrackDrift(SingleTrackDriftParams),
 }
 
 impl VehicleModel {
     /// The names [`VehicleModel::from_name`] accepts.
-    pub const NAMES: &'static [&'static str] = &["kinematic", "single_track"];
+    pub const NAMES: &'static [&'static str] = &["kinematic", "single_track", "single_track_drift"];
 
-    /// Parses `kinematic` or `single_track` (with default parameters; `-` for `_` allowed).
+    /// Parses a name of [`VehicleModel::NAMES`] (with default parameters; `-` for `_` allowed).
     pub fn from_name(name: &str) -> Result<VehicleModel, SimError> {
         name.parse()
     }
@@ -67,6 +82,48 @@ impl VehicleModel {
         match self {
             VehicleModel::Kinematic => Self::NAMES[0],
             VehicleModel::SingleTrack(_) => Self::NAMES[1],
+            VehicleModel::SingleTrackDrift(_) => Self::NAMES[2],
+        }
+    }
+
+    /// The same model with its default parameters.
+    pub fn with_defaults(&self) -> VehicleModel {
+        match self {
+            VehicleModel::Kinematic => VehicleModel::Kinematic,
+            VehicleModel::SingleTrack(_) => VehicleModel::SingleTrack(Default::default()),
+            VehicleModel::SingleTrackDrift(_) => VehicleModel::SingleTrackDrift(Default::default()),
+        }
+    }
+
+    /// The names of this model's parameters, as [`VehicleModel::set`] takes them (none for
+    /// the kinematic car).
+    pub fn options(&self) -> &'static [&'static str] {
+        match self {
+            VehicleModel::Kinematic => &[],
+            VehicleModel::SingleTrack(_) => SingleTrackParams::OPTIONS,
+            VehicleModel::SingleTrackDrift(_) => SingleTrackDriftParams::OPTIONS,
+        }
+    }
+
+    /// Sets this model's parameter `name` (one of [`VehicleModel::options`]) to `value`.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
+        match self {
+            VehicleModel::Kinematic => Err(SimError::Config(format!(
+                "vehicle_params ({name}, ...) set a dynamic model's parameters, but \
+                 vehicle_model is kinematic, which has none"
+            ))),
+            VehicleModel::SingleTrack(p) => p.set(name, value),
+            VehicleModel::SingleTrackDrift(p) => p.set(name, value),
+        }
+    }
+
+    /// Every parameter of this model as (name, value), in the order of
+    /// [`VehicleModel::options`].
+    pub fn values(&self) -> Vec<(&'static str, f64)> {
+        match self {
+            VehicleModel::Kinematic => Vec::new(),
+            VehicleModel::SingleTrack(p) => p.values(),
+            VehicleModel::SingleTrackDrift(p) => p.values(),
         }
     }
 
@@ -75,6 +132,7 @@ impl VehicleModel {
         match self {
             VehicleModel::Kinematic => Ok(()),
             VehicleModel::SingleTrack(p) => p.validate(),
+            VehicleModel::SingleTrackDrift(p) => p.validate(),
         }
     }
 }
@@ -101,11 +159,12 @@ impl Control {
 impl std::str::FromStr for VehicleModel {
     type Err = SimError;
 
-    /// `kinematic` or `single_track` (with default parameters; `-` for `_` allowed).
+    /// A name of [`VehicleModel::NAMES`] (with default parameters; `-` for `_` allowed).
     fn from_str(name: &str) -> Result<Self, SimError> {
         match name.replace('-', "_").as_str() {
             "kinematic" => Ok(VehicleModel::Kinematic),
             "single_track" => Ok(VehicleModel::SingleTrack(SingleTrackParams::default())),
+            "single_track_drift" => Ok(VehicleModel::SingleTrackDrift(Default::default())),
             _ => Err(SimError::unknown("vehicle_model", name, Self::NAMES)),
         }
     }
@@ -163,6 +222,9 @@ impl CarState {
         match model {
             VehicleModel::Kinematic => self.step(control, params, dt_s),
             VehicleModel::SingleTrack(st) => single_track::step(self, control, params, st, dt_s),
+            VehicleModel::SingleTrackDrift(p) => {
+                single_track_drift::step(self, control, params, p, dt_s)
+            }
         }
     }
 

@@ -104,16 +104,28 @@ pub fn steering_constraint(steer: f64, rate: f64, lim: &Limits) -> f64 {
 /// CommonRoad's acceleration constraint: none past the speed range, `|a| <= a_max`, and
 /// above `switch_speed_mps` the forward limit `a_max * v_switch / v` (limited power).
 pub fn acceleration_constraint(speed: f64, accel: f64, p: &SingleTrackParams, lim: &Limits) -> f64 {
-    let pos_limit = if speed > p.switch_speed_mps {
-        p.accel_limit_mps2 * p.switch_speed_mps / speed
+    limited_acceleration(speed, accel, p.accel_limit_mps2, p.switch_speed_mps, lim)
+}
+
+/// [`acceleration_constraint`] with its two parameters given: `a_max` (m/s^2) and `v_switch`
+/// (m/s), for every model that shares CommonRoad's constraint.
+pub fn limited_acceleration(
+    speed: f64,
+    accel: f64,
+    accel_limit_mps2: f64,
+    switch_speed_mps: f64,
+    lim: &Limits,
+) -> f64 {
+    let pos_limit = if speed > switch_speed_mps {
+        accel_limit_mps2 * switch_speed_mps / speed
     } else {
-        p.accel_limit_mps2
+        accel_limit_mps2
     };
     if (speed <= lim.min_speed_mps && accel <= 0.0) || (speed >= lim.max_speed_mps && accel >= 0.0)
     {
         0.0
-    } else if accel <= -p.accel_limit_mps2 {
-        -p.accel_limit_mps2
+    } else if accel <= -accel_limit_mps2 {
+        -accel_limit_mps2
     } else if accel >= pos_limit {
         pos_limit
     } else {
@@ -275,6 +287,7 @@ pub fn car_of(s: &SingleTrackState, p: &SingleTrackParams) -> CarState {
         steer: s.steer,
         yaw_rate: s.yaw_rate,
         slip: s.slip,
+        ..CarState::default()
     }
 }
 

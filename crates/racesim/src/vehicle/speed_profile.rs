@@ -23,6 +23,25 @@ pub struct SpeedProfileParams {
     pub sample_spacing_m: f64,
 }
 
+impl SpeedProfileParams {
+    /// Share of a friction-limited car's grip the profile plans to use (the rest is margin for
+    /// the controller's errors and for braking while turning).
+    pub const FRICTION_USE: f64 = 0.8;
+
+    /// The profile for a car whose tires give at most `limit_mps2` of lateral acceleration:
+    /// lateral and braking accelerations at most [`SpeedProfileParams::FRICTION_USE`] of it
+    /// (braking also at most the default's), the default curvature sampling.
+    pub fn for_friction_limit(limit_mps2: f64) -> Self {
+        let d = SpeedProfileParams::default();
+        let usable = Self::FRICTION_USE * limit_mps2;
+        SpeedProfileParams {
+            lateral_accel_mps2: usable,
+            brake_decel_mps2: d.brake_decel_mps2.min(usable),
+            ..d
+        }
+    }
+}
+
 impl Default for SpeedProfileParams {
     fn default() -> Self {
         SpeedProfileParams {
