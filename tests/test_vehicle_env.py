@@ -26,8 +26,11 @@ def drive(env: RaceVectorEnv, steps: int, action: np.ndarray = TURN) -> np.ndarr
 
 
 def test_names_and_defaults_come_from_the_simulator() -> None:
-    assert racesim.VEHICLE_MODELS == ["kinematic", "single_track"]
-    assert "friction" in racesim.VEHICLE_PARAMS
+    assert racesim.VEHICLE_MODELS == ["kinematic", "single_track", "single_track_drift"]
+    assert sorted(racesim.VEHICLE_PARAMS) == sorted(racesim.VEHICLE_MODELS)
+    assert racesim.VEHICLE_PARAMS["kinematic"] == []
+    assert "cornering_stiffness_rear_per_rad" in racesim.VEHICLE_PARAMS["single_track"]
+    assert {"friction", "wheel_inertia_kgm2"} <= set(racesim.VEHICLE_PARAMS["single_track_drift"])
     assert racesim.SIM_TO_REAL_OPTIONS == [
         "actuator_delay_steps",
         "lidar_dropout_prob",
@@ -99,6 +102,39 @@ def test_actuator_delay_holds_the_car_for_n_physics_steps() -> None:
             "friction",
         ),
         (dict(vehicle_params={"friction": 1.0}), ValueError, "vehicle_model is kinematic"),
+        (
+            dict(vehicle_model="single_track_drift", vehicle_params={"kinematic_below_mps": 0.5}),
+            ValueError,
+            "blend_speed_mps",  # the error lists the drift model's own parameters
+        ),
+        (
+            dict(vehicle_model="single_track_drift", vehicle_params={"mass_kg": -3.0}),
+            ValueError,
+            r"mass_kg must be in \[1, 50\].*got -3",
+        ),
+        (
+            dict(vehicle_model="single_track_drift", vehicle_params={"friction": 0.0}),
+            ValueError,
+            r"friction must be in \[0.1, 2\]",
+        ),
+        (
+            dict(vehicle_model="single_track_drift", vehicle_params={"friction": 30.0}),
+            ValueError,
+            r"friction must be in \[0.1, 2\]",
+        ),
+        (
+            dict(vehicle_model="single_track_drift", vehicle_params={"friction": float("nan")}),
+            ValueError,
+            "friction must be in",
+        ),
+        (
+            dict(
+                vehicle_model="single_track_drift",
+                vehicle_params={"cornering_stiffness_per_rad": 1e6},
+            ),
+            ValueError,
+            r"cornering_stiffness_per_rad must be in \[2, 50\]",
+        ),
         (dict(sim_to_real={"delay": 1}), ValueError, "actuator_delay_steps"),
         (dict(sim_to_real={"lidar_dropout_prob": 2.0}), ValueError, "lidar_dropout_prob"),
         (
@@ -136,6 +172,66 @@ def test_single_track_single_env_passes_the_gymnasium_checker() -> None:
         "racesim/Race-v0",
         sensors=("lidar", "state"),
         vehicle_model="single_track",
+        normalized_actions=True,
+        **FAST,
+    ).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env)
+
+
+def test_drift_model_runs_records_its_options_and_reports_its_wheels() -> None:
+    env = RaceVectorEnv(
+        2,
+        sensors=("lidar", "state"),
+        vehicle_model="single_track_drift",
+        vehicle_params={"friction": 0.7, "drive_split_front": 0.0},
+        seed=4,
+        **FAST,
+    )
+    env.reset(seed=4)
+    out, info = [], {}
+    straight = np.array([0.6, 0.0], np.float32)
+    for _ in range(80):
+        obs, _, _, _, info = env.step(np.tile(straight, (2, 1)))
+        out.append(obs["state"].copy())
+    states = np.stack(out)  # (80, 2, 8)
+    assert np.isfinite(states).all()
+    f = racesim.STATE_FIELDS.index
+    speed, slip = states[-1, :, f("speed_mps")], states[..., f("slip_rad")]
+    assert np.abs(slip).max() > 0.0
+    # Rear drive on low grip: the rear wheels spin (burnout) faster than the car, but the
+    # drive stops at the top speed (5 m/s of rim speed, give or take a step's overshoot); the
+    # undriven front wheels roll with the car.
+    radius = 0.049
+    rear, front = info["wheel_speed_rear"] * radius, info["wheel_speed_front"] * radius
+    assert (rear > 1.2 * speed).all() and (rear < 1.05 * 5.0).all(), (rear, speed)
+    np.testing.assert_allclose(front, speed, rtol=0.05)
+    assert "_wheel_speed_front" in info and "_wheel_speed_rear" in info
+    opts = env.options
+    assert opts["vehicle_model"] == "single_track_drift"
+    assert opts["vehicle_params"]["friction"] == 0.7
+    assert opts["vehicle_params"]["drive_split_front"] == 0.0
+    assert opts["vehicle_params"]["mass_kg"] == 3.74
+    again = RaceVectorEnv(2, seed=4, **{k: v for k, v in opts.items() if v is not None})
+    again.reset(seed=4)
+    np.testing.assert_array_equal(drive(again, 80, straight), states)
+    env.close()
+    again.close()
+
+
+def test_other_models_report_no_wheel_spin() -> None:
+    env = RaceVectorEnv(1, sensors=("state",), vehicle_model="single_track", seed=0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([TURN]))
+    assert info["wheel_speed_front"][0] == 0.0 and info["wheel_speed_rear"][0] == 0.0
+
+
+def test_drift_single_env_passes_the_gymnasium_checker() -> None:
+    env = gym.make(
+        "racesim/Race-v0",
+        sensors=("lidar", "state"),
+        vehicle_model="single_track_drift",
         normalized_actions=True,
         **FAST,
     ).unwrapped

@@ -95,7 +95,9 @@ class Config:
     eval_track: str = _f("", "evaluation track (empty: the training track)")
     scenario: str = _f("single", "single | obstacles | head_to_head")
     vehicle_model: str = _f(
-        "kinematic", "vehicle model: kinematic (no tires) | single_track (tires, load transfer)"
+        "kinematic",
+        "vehicle model (racesim.VEHICLE_MODELS): kinematic (no tires) | single_track (linear "
+        "tires, load transfer) | single_track_drift (Pacejka tires: friction-limited, slides)",
     )
     steps: int = _f(2_000_000, "total physics steps to collect (action repeat counted)", ge=1)
     minutes: float = _f(

@@ -104,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--vehicle-model",
         default="kinematic",
-        help="kinematic | single_track (racesim.VEHICLE_MODELS; checked by the simulator)",
+        help="kinematic | single_track | single_track_drift (racesim.VEHICLE_MODELS; checked "
+        "by the simulator)",
     )
     p.add_argument(
         "--sensor-dropout",

@@ -270,7 +270,7 @@ class EvalSpec:
     num_obstacles: int | None = None
     lidar_noise_std_m: float = 0.0
     vehicle_model: str = "kinematic"
-    """kinematic | single_track (racesim.VEHICLE_MODELS)."""
+    """kinematic | single_track | single_track_drift (racesim.VEHICLE_MODELS)."""
     seed: int = 0
 
 

@@ -18,7 +18,7 @@ REWARD_TERMS: list[str]
 LIDAR_OPTIONS: list[str]
 COLORS: list[str]
 VEHICLE_MODELS: list[str]
-VEHICLE_PARAMS: list[str]
+VEHICLE_PARAMS: dict[str, list[str]]
 SIM_TO_REAL_OPTIONS: list[str]
 STATE_FIELDS: list[str]
 DT_S: float

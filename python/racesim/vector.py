@@ -101,12 +101,15 @@ class RaceVectorEnv(VectorEnv):
             in 0..255. The opponents wear the obstacles' red unless opponent_rgb is given (the
             paper's opponent is a dynamic obstacle; a camera agent trained among red obstacles
             never saw another color).
-        vehicle_model: "kinematic" (default: the kinematic bicycle, no tires) or
-            "single_track" (the CommonRoad single-track model: linear tires with load transfer,
-            F1TENTH parameters, RK4; same action interface).
-        vehicle_params: single-track parameters to override, by name (`racesim.VEHICLE_PARAMS`:
-            friction, cornering_stiffness_front_per_rad, cg_height_m, mass_kg, ...); only with
-            vehicle_model="single_track".
+        vehicle_model: one of `racesim.VEHICLE_MODELS`: "kinematic" (default: the kinematic
+            bicycle, no tires), "single_track" (the CommonRoad single-track model: linear tires
+            with load transfer, F1TENTH parameters, RK4) or "single_track_drift" (CommonRoad's
+            single-track drift model: Pacejka tires with combined slip and wheel spin, so the
+            car is friction-limited and can slide and spin; its wheel spin rates are in
+            `info["wheel_speed_front"]` and `info["wheel_speed_rear"]`). Same action interface.
+        vehicle_params: the model's parameters to override, by name
+            (`racesim.VEHICLE_PARAMS[vehicle_model]`, e.g. friction, mass_kg, cg_height_m; the
+            kinematic car has none).
         sim_to_real: the ego's sim-to-real options, by name, all off by default:
             actuator_delay_steps (commands take effect this many physics steps later),
             lidar_dropout_prob (a ray reports max range), camera_noise_std (per pixel, 0-255

@@ -29,7 +29,7 @@ pub(crate) enum Field {
 /// Every per-env info field the Python layer sees, by key (and the key of its Gymnasium
 /// `_key` mask): the one list that the internal arrays, their fill and the fresh arrays of a
 /// copying step all follow.
-pub(crate) const INFO_FIELDS: [(&str, &str, Field); 14] = [
+pub(crate) const INFO_FIELDS: [(&str, &str, Field); 16] = [
     ("progress", "_progress", Field::F64(|i| i.progress)),
     (
         "track_fraction",
@@ -84,6 +84,17 @@ pub(crate) const INFO_FIELDS: [(&str, &str, Field); 14] = [
             RaceResult::Won => 1,
             RaceResult::Lost => -1,
         }),
+    ),
+    // The drift model's wheel spin rates, rad/s (0 for the models without wheels).
+    (
+        "wheel_speed_front",
+        "_wheel_speed_front",
+        Field::F64(|i| i.wheel_speed_front_radps),
+    ),
+    (
+        "wheel_speed_rear",
+        "_wheel_speed_rear",
+        Field::F64(|i| i.wheel_speed_rear_radps),
     ),
 ];
 

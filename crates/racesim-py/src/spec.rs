@@ -10,8 +10,7 @@ use pyo3::types::{PyDict, PyList};
 
 use racesim::batch::AutoReset;
 use racesim::config::{
-    ActionBox, CameraConfig, LidarConfig, RewardConfig, SimToRealConfig, SingleTrackParams,
-    VehicleParams, DT_S,
+    ActionBox, CameraConfig, LidarConfig, RewardConfig, SimToRealConfig, VehicleParams, DT_S,
 };
 use racesim::drivers::DriverKind;
 use racesim::env::{CollisionMode, EnvConfig, STATE_FIELDS};
@@ -313,7 +312,12 @@ pub(crate) fn add(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LIDAR_OPTIONS", LidarConfig::OPTIONS.to_vec())?;
     m.add("COLORS", CameraConfig::COLORS.to_vec())?;
     m.add("VEHICLE_MODELS", VehicleModel::NAMES.to_vec())?;
-    m.add("VEHICLE_PARAMS", SingleTrackParams::OPTIONS.to_vec())?;
+    let params = PyDict::new(py);
+    for name in VehicleModel::NAMES {
+        let model: VehicleModel = parse(name)?;
+        params.set_item(name, model.options().to_vec())?;
+    }
+    m.add("VEHICLE_PARAMS", params)?;
     m.add("SIM_TO_REAL_OPTIONS", SimToRealConfig::OPTIONS.to_vec())?;
     m.add("STATE_FIELDS", STATE_FIELDS.to_vec())?;
     m.add("DT_S", DT_S)?;

@@ -36,6 +36,15 @@ fn physics_step(c: &mut Criterion) {
             std::hint::black_box(&car);
         })
     });
+    // The single-track drift model on the same command (a steady turn at 3.5 m/s near 0.7 mu g).
+    let model = VehicleModel::SingleTrackDrift(Default::default());
+    let mut car = CarState::at(0.0, 0.0, 0.0);
+    c.bench_function("physics_step_single_track_drift", |b| {
+        b.iter(|| {
+            car.advance(&model, std::hint::black_box(u), &p, DT_S);
+            std::hint::black_box(&car);
+        })
+    });
 }
 
 fn make(config: &str, n: usize) -> (Batch, Buffers) {

@@ -950,13 +950,14 @@ mod env_level {
 
 mod laps {
     use super::*;
-    use racesim::drivers::{Driver, DriverInput, DriverKind};
+    use racesim::drivers::{Driver, DriverKind};
     use racesim::env::{Env, EnvConfig, Sensors, World};
     use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
     use racesim::track::{list_shipped, Track};
     use std::sync::Arc;
 
-    /// One lap from the grid with `kind` driving the ego: the lap time, or why there is none.
+    /// One lap from the grid with `kind` driving the ego (deciding every physics step, with a
+    /// LiDAR scan when it needs one): the lap time, or why there is none.
     fn lap(track: &Arc<Track>, kind: &DriverKind, model: &VehicleModel) -> Result<f64, String> {
         let mut scenario = ScenarioConfig::preset(ScenarioKind::Single);
         scenario.start = StartMode::Grid;
@@ -964,7 +965,7 @@ mod laps {
             scenario,
             vehicle_model: model.clone(),
             sensors: Sensors {
-                lidar: false,
+                lidar: kind.needs_scan(),
                 camera: false,
                 occupancy: false,
             },
@@ -975,17 +976,7 @@ mod laps {
         let mut env = Env::new(&world, 0, 0).unwrap();
         let mut driver = Driver::new(kind.clone());
         loop {
-            let cfg = &world.cfg;
-            let control = driver.act(&DriverInput {
-                track: &world.track,
-                car: &env.cars()[0],
-                s_m: env.progress()[0].s_m(),
-                scan: None,
-                lidar: &cfg.lidar,
-                vehicle: &cfg.vehicle,
-                vehicle_model: &cfg.vehicle_model,
-                dt_s: DT_S as f32,
-            });
+            let control = env.decide(&world, 0, &mut driver, DT_S as f32);
             let out = env.step(&world, control);
             let info = env.info(&world);
             if info.laps >= 1 {
@@ -1001,15 +992,16 @@ mod laps {
     }
 
     #[test]
-    fn centerline_drivers_lap_every_shipped_track_with_both_models() {
+    fn drivers_lap_every_shipped_track_with_every_model() {
         let models = [
             VehicleModel::Kinematic,
             VehicleModel::SingleTrack(SingleTrackParams::default()),
+            VehicleModel::SingleTrackDrift(Default::default()),
         ];
         let mut failures = Vec::new();
         for name in list_shipped() {
             let track = Arc::new(Track::shipped(name).unwrap());
-            for driver in ["pure-pursuit", "waypoint-follower"] {
+            for driver in ["pure-pursuit", "waypoint-follower", "follow-the-gap"] {
                 let kind: DriverKind = driver.parse().unwrap();
                 let times: Vec<String> = models
                     .iter()
@@ -1021,7 +1013,7 @@ mod laps {
                         }
                     })
                     .collect();
-                eprintln!("| {name} | {driver} | {} | {} |", times[0], times[1]);
+                eprintln!("| {name} | {driver} | {} |", times.join(" | "));
             }
         }
         assert!(failures.is_empty(), "{failures:#?}");

@@ -112,10 +112,17 @@ pub fn car_ahead(track: &Track, s_m: f64, gap_m: f64) -> Obb {
 }
 
 /// The names of the benchmarked batch configurations (see [`batch_config`]).
-pub const BATCH_CONFIGS: [&str; 4] = ["lidar", "lidar_single_track", "multimodal", "head_to_head"];
+pub const BATCH_CONFIGS: [&str; 5] = [
+    "lidar",
+    "lidar_single_track",
+    "lidar_single_track_drift",
+    "multimodal",
+    "head_to_head",
+];
 
 /// A benchmarked batch configuration: `lidar` (the default environment),
-/// `lidar_single_track` (the same with the single-track vehicle model), `multimodal`
+/// `lidar_single_track` and `lidar_single_track_drift` (the same with the single-track and the
+/// single-track drift vehicle models), `multimodal`
 /// (LiDAR and camera among obstacles, action repeat 4) or `head_to_head` (one opponent,
 /// action repeat 4); `None` for another name.
 pub fn batch_config(name: &str) -> Option<EnvConfig> {
@@ -123,6 +130,10 @@ pub fn batch_config(name: &str) -> Option<EnvConfig> {
         "lidar" => EnvConfig::default(),
         "lidar_single_track" => EnvConfig {
             vehicle_model: VehicleModel::SingleTrack(Default::default()),
+            ..Default::default()
+        },
+        "lidar_single_track_drift" => EnvConfig {
+            vehicle_model: VehicleModel::SingleTrackDrift(Default::default()),
             ..Default::default()
         },
         "multimodal" => EnvConfig {

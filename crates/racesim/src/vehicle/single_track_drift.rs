@@ -39,8 +39,9 @@
 //! tire model, `1 - w` on the kinematic one (whose wheels roll, `omega -> u / R_w` with the
 //! time constant `tau_k`), here renormalized to `(w - w(0)) / (1 - w(0))` so that a car at rest
 //! is purely kinematic and cannot creep. Differences from the reference, all zero where both
-//! tires roll forward faster than `v_min = v_s / 2` (the reference's domain, where it is
-//! matched to rounding: `cargo test -p racesim --test vehicle_drift`):
+//! tires roll forward faster than `v_min = v_s / 2` and no driven wheel spins past the top
+//! speed (the reference's domain, where it is matched to rounding: `cargo test -p racesim
+//! --test vehicle_drift`):
 //! - the slips use `|u|` and `atan2` (Pacejka's definitions): the reference clamps `u` at 0
 //!   and takes `atan(u_lat / u)`, so a tire moving backwards (a car spun past 90 degrees of
 //!   slip) is pushed along its slide and a spinning car speeds up while braking; and below
@@ -50,6 +51,10 @@
 //!   keeps its last yaw rate forever), and the slip rate is the exact derivative of
 //!   `atan(tan(delta) lr / L)` (the reference has `tan(delta)^2`, as noted in
 //!   [`super::single_track`]);
+//! - the drive torque is cut when a wheel's rim speed, not only the car's speed, reaches the
+//!   top speed (the acceleration constraint evaluated at the faster of the two): the reference
+//!   drives a spinning wheel with the full torque while the car lags, so under wheel spin
+//!   (rear drive, low grip) it spins up without bound;
 //! - the speed and the wheel spin rates stay >= 0 (the reference forbids negative spin by
 //!   zeroing the derivative, which traps a wheel that overshoots below 0), and the slip angle
 //!   is wrapped into `(-pi, pi]` (a car may spin).
@@ -362,7 +367,10 @@ impl SingleTrackDriftParams {
     pub fn validate(&self) -> Result<(), SimError> {
         for &(name, lo, hi, why) in Self::BOUNDS {
             let x = self.get(name).expect("every bounded name is an option");
-            if !(lo..=hi).contains(&x) {
+            // friction and the stiffnesses are read back from the tire's coefficients, a
+            // rounding away from the value set: the bounds allow that much.
+            let slack = 1e-12 * hi;
+            if !(x >= lo - slack && x <= hi + slack) {
                 return Err(SimError::Config(format!(
                     "single_track_drift {name} must be in [{lo}, {hi}] ({why}), got {x}"
                 )));
@@ -541,13 +549,21 @@ pub fn derivative<T: Real>(
     let fx_r = tire::longitudinal_combined(s_r, alpha_r, f0x_r, t);
     let fy_f = tire::lateral_combined(s_f, alpha_f, fz_f, f0y_f, t);
     let fy_r = tire::lateral_combined(s_r, alpha_r, fz_r, f0y_r, t);
-    let torque = p.wheel_torque_nm(a);
     let (front_torque, rear_torque) = if a > 0.0 {
+        // The drive cannot push a wheel past the top speed: the acceleration constraint at
+        // the faster of the car and the wheel's rim (the car's alone while the wheel rolls).
+        let drive = |omega: T| {
+            let rim = (omega * r_w).val().max(s.speed.val());
+            let a =
+                limited_acceleration(rim, accel_mps2, p.accel_limit_mps2, p.switch_speed_mps, lim);
+            p.wheel_torque_nm(a)
+        };
         (
-            p.drive_split_front * torque,
-            (1.0 - p.drive_split_front) * torque,
+            p.drive_split_front * drive(s.wheel_front),
+            (1.0 - p.drive_split_front) * drive(s.wheel_rear),
         )
     } else {
+        let torque = p.wheel_torque_nm(a);
         (
             p.brake_split_front * torque,
             (1.0 - p.brake_split_front) * torque,
