@@ -490,11 +490,15 @@ impl<T: Copy> DriftState<T> {
 }
 
 /// The blend weight on the tire model at speed `v`: CommonRoad's
-/// `0.5 (tanh((v - v_s) / v_b) + 1)`, renormalized to be 0 at rest.
+/// `0.5 (tanh((v - v_s) / v_b) + 1)`, renormalized to be 0 at rest; exactly 1 from
+/// `v_s + 20 v_b` (where `tanh` is 1 in double precision).
 pub fn tire_weight<T: Real>(v: T, p: &SingleTrackDriftParams) -> T {
-    let w = |x: T| ((x - p.blend_speed_mps) / p.blend_width_mps).tanh() * 0.5 + 0.5;
-    let w0 = w(T::cst(0.0)).val();
-    (w(v) - w0) / (1.0 - w0)
+    let x = (v - p.blend_speed_mps) / p.blend_width_mps;
+    if x.val() >= 20.0 {
+        return T::cst(1.0);
+    }
+    let w0 = 0.5 * (-p.blend_speed_mps / p.blend_width_mps).tanh() + 0.5;
+    (x.tanh() * 0.5 + (0.5 - w0)) / (1.0 - w0)
 }
 
 /// The right-hand side at `s` with the steering rate `steer_rate_radps` (already within the
@@ -507,13 +511,6 @@ pub fn derivative<T: Real>(
     p: &SingleTrackDriftParams,
     lim: &Limits,
 ) -> DriftState<T> {
-    let g = GRAVITY_MPS2;
-    let (lf, lr) = (p.cg_to_front_m, p.cg_to_rear_m);
-    let lwb = lf + lr;
-    let (m, i_z, h) = (p.mass_kg, p.yaw_inertia_kgm2, p.cg_height_m);
-    let (r_w, i_w) = (p.wheel_radius_m, p.wheel_inertia_kgm2);
-    let v_min = 0.5 * p.blend_speed_mps;
-    let sv = steer_rate_radps;
     let a = limited_acceleration(
         s.speed.val(),
         accel_mps2,
@@ -521,9 +518,71 @@ pub fn derivative<T: Real>(
         p.switch_speed_mps,
         lim,
     );
-    let (v, r, beta, delta) = (s.speed, s.yaw_rate, s.slip, s.steer);
-    let (sin_b, cos_b) = beta.sin_cos();
-    let (sin_d, cos_d) = delta.sin_cos();
+    let (sin_b, cos_b) = s.slip.sin_cos();
+    let (sin_d, cos_d) = s.steer.sin_cos();
+    let trig = Trig {
+        sin_b,
+        cos_b,
+        sin_d,
+        cos_d,
+    };
+    // The blend: each model is evaluated only where its weight is not zero.
+    let w = tire_weight(s.speed, p);
+    let zero = DriftState::from_array([T::cst(0.0); 9]);
+    let dynamic = if w.val() > 0.0 {
+        tire_model(s, &trig, steer_rate_radps, accel_mps2, a, p, lim)
+    } else {
+        zero
+    };
+    let wk = T::cst(1.0) - w;
+    let kinematic = if wk.val() > 0.0 {
+        kinematic_model(s, &trig, steer_rate_radps, a, p)
+    } else {
+        zero
+    };
+    let (sin_h, cos_h) = (s.slip + s.yaw).sin_cos();
+    let blend = |d: T, k: T| w * d + wk * k;
+    DriftState {
+        x: s.speed * cos_h,
+        y: s.speed * sin_h,
+        steer: T::cst(steer_rate_radps),
+        speed: blend(dynamic.speed, kinematic.speed),
+        yaw: blend(dynamic.yaw, kinematic.yaw),
+        yaw_rate: blend(dynamic.yaw_rate, kinematic.yaw_rate),
+        slip: blend(dynamic.slip, kinematic.slip),
+        wheel_front: blend(dynamic.wheel_front, kinematic.wheel_front),
+        wheel_rear: blend(dynamic.wheel_rear, kinematic.wheel_rear),
+    }
+}
+
+/// Sines and cosines of the slip angle and the steering angle.
+struct Trig<T> {
+    sin_b: T,
+    cos_b: T,
+    sin_d: T,
+    cos_d: T,
+}
+
+/// The tire model's rates of the speed, yaw, yaw rate, slip and wheels (the pose and
+/// steering fields are unused); `a` is the constrained acceleration command.
+fn tire_model<T: Real>(
+    s: &DriftState<T>,
+    t: &Trig<T>,
+    steer_rate_radps: f64,
+    accel_mps2: f64,
+    a: f64,
+    p: &SingleTrackDriftParams,
+    lim: &Limits,
+) -> DriftState<T> {
+    let _ = steer_rate_radps;
+    let g = GRAVITY_MPS2;
+    let (lf, lr) = (p.cg_to_front_m, p.cg_to_rear_m);
+    let lwb = lf + lr;
+    let (m, i_z, h) = (p.mass_kg, p.yaw_inertia_kgm2, p.cg_height_m);
+    let (r_w, i_w) = (p.wheel_radius_m, p.wheel_inertia_kgm2);
+    let v_min = 0.5 * p.blend_speed_mps;
+    let (v, r) = (s.speed, s.yaw_rate);
+    let (sin_b, cos_b, sin_d, cos_d) = (t.sin_b, t.cos_b, t.sin_d, t.cos_d);
     let moving = v.val() > v_min;
     // Axle velocities in the body frame (forward vx, left vy) and the front one in its wheel's.
     let vx = v * cos_b;
@@ -540,15 +599,15 @@ pub fn derivative<T: Real>(
     let fz_r = m * (a * h + g * lf) / lwb;
     let s_f = (u_f - s.wheel_front * r_w) / u_f.abs().max_c(v_min);
     let s_r = (vx - s.wheel_rear * r_w) / vx.abs().max_c(v_min);
-    let t = &p.tire;
-    let f0x_f = tire::longitudinal(s_f, fz_f, t);
-    let f0x_r = tire::longitudinal(s_r, fz_r, t);
-    let f0y_f = tire::lateral(alpha_f, fz_f, t);
-    let f0y_r = tire::lateral(alpha_r, fz_r, t);
-    let fx_f = tire::longitudinal_combined(s_f, alpha_f, f0x_f, t);
-    let fx_r = tire::longitudinal_combined(s_r, alpha_r, f0x_r, t);
-    let fy_f = tire::lateral_combined(s_f, alpha_f, fz_f, f0y_f, t);
-    let fy_r = tire::lateral_combined(s_r, alpha_r, fz_r, f0y_r, t);
+    let tp = &p.tire;
+    let f0x_f = tire::longitudinal(s_f, fz_f, tp);
+    let f0x_r = tire::longitudinal(s_r, fz_r, tp);
+    let f0y_f = tire::lateral(alpha_f, fz_f, tp);
+    let f0y_r = tire::lateral(alpha_r, fz_r, tp);
+    let fx_f = tire::longitudinal_combined(s_f, alpha_f, f0x_f, tp);
+    let fx_r = tire::longitudinal_combined(s_r, alpha_r, f0x_r, tp);
+    let fy_f = tire::lateral_combined(s_f, alpha_f, fz_f, f0y_f, tp);
+    let fy_r = tire::lateral_combined(s_r, alpha_r, fz_r, f0y_r, tp);
     let (front_torque, rear_torque) = if a > 0.0 {
         // The drive cannot push a wheel past the top speed: the acceleration constraint at
         // the faster of the car and the wheel's rim (the car's alone while the wheel rolls).
@@ -569,7 +628,9 @@ pub fn derivative<T: Real>(
             (1.0 - p.brake_split_front) * torque,
         )
     };
-    let (sin_db, cos_db) = (delta - beta).sin_cos();
+    // sin and cos of (delta - beta).
+    let sin_db = sin_d * cos_b - cos_d * sin_b;
+    let cos_db = cos_d * cos_b + sin_d * sin_b;
     let d_v = (-fy_f * sin_db + fy_r * sin_b + fx_r * cos_b + fx_f * cos_db) / m;
     let dd_psi = (fy_f * cos_d * lf - fy_r * lr + fx_f * sin_d * lf) / i_z;
     let d_beta = if moving {
@@ -587,35 +648,58 @@ pub fn derivative<T: Real>(
     } else {
         zero
     };
-    // The kinematic model at the center of gravity; its wheels roll, and its yaw rate and
-    // slip angle follow the kinematic ones (relaxing to them with tau_k).
+    DriftState {
+        x: zero,
+        y: zero,
+        steer: zero,
+        speed: d_v,
+        yaw: r,
+        yaw_rate: dd_psi,
+        slip: d_beta,
+        wheel_front: d_omega_f,
+        wheel_rear: d_omega_r,
+    }
+}
+
+/// The kinematic model at the center of gravity (pose and steering fields unused): its speed
+/// follows the command `a`, its wheels roll, and its yaw rate and slip angle follow the
+/// kinematic ones (relaxing to them with `tau_k`).
+fn kinematic_model<T: Real>(
+    s: &DriftState<T>,
+    t: &Trig<T>,
+    steer_rate_radps: f64,
+    a: f64,
+    p: &SingleTrackDriftParams,
+) -> DriftState<T> {
+    let (lf, lr) = (p.cg_to_front_m, p.cg_to_rear_m);
+    let lwb = lf + lr;
+    let (v, r, beta) = (s.speed, s.yaw_rate, s.slip);
+    let (sin_b, cos_b, sin_d, cos_d) = (t.sin_b, t.cos_b, t.sin_d, t.cos_d);
+    let sv = steer_rate_radps;
     let tau = p.kinematic_time_constant_s;
-    let tan_d = delta.tan();
+    let tan_d = sin_d / cos_d;
     let q = tan_d * (lr / lwb);
     let beta_k = q.atan();
-    let yaw_rate_k = v * beta_k.cos() * tan_d / lwb;
-    let d_beta_k = (q * q + 1.0) * (cos_d * cos_d) * (lwb / lr);
-    let d_beta_k = T::cst(sv) / d_beta_k;
+    let cos_beta_k = T::cst(1.0) / (q * q + 1.0).sqrt();
+    let yaw_rate_k = v * cos_beta_k * tan_d / lwb;
+    let d_beta_k = T::cst(sv) / ((q * q + 1.0) * (cos_d * cos_d) * (lwb / lr));
     let dd_psi_k =
         (tan_d * cos_b * a - v * sin_b * d_beta_k * tan_d + v * cos_b * sv / (cos_d * cos_d)) / lwb;
-    let wrap = |x: T| x - 2.0 * std::f64::consts::PI * ((x.val() / std::f64::consts::TAU).round());
-    let dd_psi_k = dd_psi_k + (yaw_rate_k - r) / tau;
-    let d_beta_k = d_beta_k + wrap(beta_k - beta) / tau;
-    let d_omega_f_k = (u_f.max_c(0.0) / r_w - s.wheel_front.max_c(0.0)) / tau;
-    let d_omega_r_k = (vx.max_c(0.0) / r_w - s.wheel_rear.max_c(0.0)) / tau;
-    let w = tire_weight(v, p);
-    let wk = T::cst(1.0) - w;
-    let (sin_h, cos_h) = (beta + s.yaw).sin_cos();
+    let wrap = |x: T| x - std::f64::consts::TAU * (x.val() / std::f64::consts::TAU).round();
+    // The front wheel's forward speed: v cos(beta) cos(delta) + (v sin(beta) + lf r) sin(delta).
+    let u_f = v * cos_b * cos_d + (v * sin_b + r * lf) * sin_d;
+    let u_r = v * cos_b;
+    let zero = T::cst(0.0);
     DriftState {
-        x: v * cos_h,
-        y: v * sin_h,
-        steer: T::cst(sv),
-        speed: w * d_v + wk * a,
-        yaw: w * r + wk * yaw_rate_k,
-        yaw_rate: w * dd_psi + wk * dd_psi_k,
-        slip: w * d_beta + wk * d_beta_k,
-        wheel_front: w * d_omega_f + wk * d_omega_f_k,
-        wheel_rear: w * d_omega_r + wk * d_omega_r_k,
+        x: zero,
+        y: zero,
+        steer: zero,
+        speed: T::cst(a),
+        yaw: yaw_rate_k,
+        yaw_rate: dd_psi_k + (yaw_rate_k - r) / tau,
+        slip: d_beta_k + wrap(beta_k - beta) / tau,
+        wheel_front: (u_f.max_c(0.0) / p.wheel_radius_m - s.wheel_front.max_c(0.0)) / tau,
+        wheel_rear: (u_r.max_c(0.0) / p.wheel_radius_m - s.wheel_rear.max_c(0.0)) / tau,
     }
 }
 

@@ -121,6 +121,59 @@ fn inner<T: Real>(b: T, e: f64, x: T) -> T {
     (bx - (bx - bx.atan()) * e).atan()
 }
 
+/// Below this argument the normalizer's Taylor series of `atan` (to `x^17`) and `cos` (to
+/// `x^14`, at twice the argument) are exact to rounding: their first omitted terms are below
+/// 1e-17 of the result.
+const SERIES_BELOW: f64 = 0.1;
+
+/// `atan(x)` for `|x| <= SERIES_BELOW` (Horner).
+#[inline]
+fn atan_series<T: Real>(x: T) -> T {
+    let x2 = x * x;
+    let mut acc = T::cst(1.0 / 17.0);
+    for k in (0..8).rev() {
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        acc = acc * x2 + sign / (2 * k + 1) as f64;
+    }
+    x * acc
+}
+
+/// `cos(x)` for `|x| <= 2 SERIES_BELOW` (Horner).
+#[inline]
+fn cos_series<T: Real>(x: T) -> T {
+    const INV_FACT: [f64; 8] = [
+        1.0,
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 87_178_291_200.0,
+    ];
+    let x2 = x * x;
+    let mut acc = T::cst(INV_FACT[7]);
+    for &c in INV_FACT[..7].iter().rev() {
+        acc = acc * x2 + c;
+    }
+    acc
+}
+
+/// `cos(C atan(B S - E (B S - atan(B S))))`: the combined-slip normalizer at the shift `S`, by
+/// the series where `B S` is small (with the ADAMS set: always, `B S` below 0.07), else by
+/// `libm`. The shifts are small by design, so this saves three transcendental calls a tire.
+#[inline]
+fn normalizer<T: Real>(b: T, c: f64, e: f64, shift: f64) -> T {
+    let bs = b * shift;
+    if bs.val().abs() <= SERIES_BELOW {
+        let inner = bs - (bs - atan_series(bs)) * e;
+        if inner.val().abs() <= SERIES_BELOW {
+            return cos_series(atan_series(inner) * c);
+        }
+    }
+    (inner(b, e, T::cst(shift)) * c).cos()
+}
+
 /// `cos(atan(x))`.
 #[inline]
 fn cos_atan<T: Real>(x: T) -> T {
@@ -152,7 +205,7 @@ pub fn lateral<T: Real>(alpha: T, fz_n: f64, p: &TireParams) -> T {
 pub fn longitudinal_combined<T: Real>(s: T, alpha: T, f0x_n: T, p: &TireParams) -> T {
     let alpha_s = alpha + p.r_hx1;
     let b = cos_atan(s * p.r_bx2) * p.r_bx1;
-    let d = f0x_n / (inner(b, p.r_ex1, T::cst(p.r_hx1)) * p.r_cx1).cos();
+    let d = f0x_n / normalizer(b, p.r_cx1, p.r_ex1, p.r_hx1);
     d * (inner(b, p.r_ex1, alpha_s) * p.r_cx1).cos()
 }
 
@@ -162,7 +215,7 @@ pub fn longitudinal_combined<T: Real>(s: T, alpha: T, f0x_n: T, p: &TireParams) 
 pub fn lateral_combined<T: Real>(s: T, alpha: T, fz_n: f64, f0y_n: T, p: &TireParams) -> T {
     let kappa_s = s + p.r_hy1;
     let b = cos_atan((alpha - p.r_by3) * p.r_by2) * p.r_by1;
-    let d = f0y_n / (inner(b, p.r_ey1, T::cst(p.r_hy1)) * p.r_cy1).cos();
+    let d = f0y_n / normalizer(b, p.r_cy1, p.r_ey1, p.r_hy1);
     let d_vyk = cos_atan(alpha * p.r_vy4) * (p.p_dy1 * fz_n * p.r_vy1);
     let s_vyk = d_vyk * ((s * p.r_vy6).atan() * p.r_vy5).sin();
     d * (inner(b, p.r_ey1, kappa_s) * p.r_cy1).cos() + s_vyk
