@@ -335,6 +335,7 @@ fn full_lock_at_5_mps_stays_within_the_friction_limit_and_slides() {
     );
     let radius = end.speed / end.yaw_rate.abs();
     let kinematic_radius = p.wheelbase_m() / (vehicle.max_steer_rad as f64).tan();
+    eprintln!("front slip {front_slip:.3} rad, radius {radius:.2} m vs {kinematic_radius:.2} m");
     assert!(
         radius > 2.5 * kinematic_radius,
         "the car runs wide: radius {radius} vs the steering's {kinematic_radius}"

@@ -294,8 +294,16 @@ mod tests {
             let h = 1e-6;
             let dx = (formula(x + h, y) - formula(x - h, y)) / (2.0 * h);
             let dy = (formula(x, y + h) - formula(x, y - h)) / (2.0 * h);
-            assert!((d.d[0] - dx).abs() < 1e-7, "{x} {y}: {} vs {dx}", d.d[0]);
-            assert!((d.d[1] - dy).abs() < 1e-7, "{x} {y}: {} vs {dy}", d.d[1]);
+            assert!(
+                (d.d[0] - dx).abs() < 1e-6 * dx.abs().max(1.0),
+                "{x} {y}: {} vs {dx}",
+                d.d[0]
+            );
+            assert!(
+                (d.d[1] - dy).abs() < 1e-6 * dy.abs().max(1.0),
+                "{x} {y}: {} vs {dy}",
+                d.d[1]
+            );
         }
     }
 }

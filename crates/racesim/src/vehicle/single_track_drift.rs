@@ -78,7 +78,7 @@ use crate::vehicle::dual::{Dual, Real};
 use crate::vehicle::single_track::{
     limited_acceleration, servo_input, steering_constraint, Input, Limits,
 };
-use crate::vehicle::tire::{self, TireParams};
+use crate::vehicle::tire::{TireParams, TireReal};
 use crate::vehicle::{wrap_angle, CarState, Control};
 
 /// Parameters of the single-track drift model: F1TENTH geometry, mass and inertia (the set
@@ -504,7 +504,7 @@ pub fn tire_weight<T: Real>(v: T, p: &SingleTrackDriftParams) -> T {
 /// The right-hand side at `s` with the steering rate `steer_rate_radps` (already within the
 /// steering constraint: the step applies it once) and the acceleration command `accel_mps2`
 /// (CommonRoad's acceleration constraint is applied here, at the state's speed).
-pub fn derivative<T: Real>(
+pub fn derivative<T: TireReal>(
     s: &DriftState<T>,
     steer_rate_radps: f64,
     accel_mps2: f64,
@@ -565,7 +565,7 @@ struct Trig<T> {
 
 /// The tire model's rates of the speed, yaw, yaw rate, slip and wheels (the pose and
 /// steering fields are unused); `a` is the constrained acceleration command.
-fn tire_model<T: Real>(
+fn tire_model<T: TireReal>(
     s: &DriftState<T>,
     t: &Trig<T>,
     steer_rate_radps: f64,
@@ -599,15 +599,8 @@ fn tire_model<T: Real>(
     let fz_r = m * (a * h + g * lf) / lwb;
     let s_f = (u_f - s.wheel_front * r_w) / u_f.abs().max_c(v_min);
     let s_r = (vx - s.wheel_rear * r_w) / vx.abs().max_c(v_min);
-    let tp = &p.tire;
-    let f0x_f = tire::longitudinal(s_f, fz_f, tp);
-    let f0x_r = tire::longitudinal(s_r, fz_r, tp);
-    let f0y_f = tire::lateral(alpha_f, fz_f, tp);
-    let f0y_r = tire::lateral(alpha_r, fz_r, tp);
-    let fx_f = tire::longitudinal_combined(s_f, alpha_f, f0x_f, tp);
-    let fx_r = tire::longitudinal_combined(s_r, alpha_r, f0x_r, tp);
-    let fy_f = tire::lateral_combined(s_f, alpha_f, fz_f, f0y_f, tp);
-    let fy_r = tire::lateral_combined(s_r, alpha_r, fz_r, f0y_r, tp);
+    let (fx_f, fy_f) = T::tire_forces(s_f, alpha_f, fz_f, &p.tire);
+    let (fx_r, fy_r) = T::tire_forces(s_r, alpha_r, fz_r, &p.tire);
     let (front_torque, rear_torque) = if a > 0.0 {
         // The drive cannot push a wheel past the top speed: the acceleration constraint at
         // the faster of the car and the wheel's rim (the car's alone while the wheel rolls).

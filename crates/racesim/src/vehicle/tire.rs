@@ -23,7 +23,7 @@
 //! `1 / sqrt(1 + x^2)` (the same number, without two transcendental calls). Written over
 //! [`Real`], so the implicit integrator differentiates the same code it evaluates.
 
-use crate::vehicle::dual::Real;
+use crate::vehicle::dual::{Dual, Real};
 
 /// PAC2002 coefficients (dimensionless) of one tire; the default is the ADAMS handbook set
 /// that `commonroad-vehicle-models` 3.0.2 ships (`parameters/parameters_tire.yaml`).
@@ -219,4 +219,96 @@ pub fn lateral_combined<T: Real>(s: T, alpha: T, fz_n: f64, f0y_n: T, p: &TirePa
     let d_vyk = cos_atan(alpha * p.r_vy4) * (p.p_dy1 * fz_n * p.r_vy1);
     let s_vyk = d_vyk * ((s * p.r_vy6).atan() * p.r_vy5).sin();
     d * (inner(b, p.r_ey1, kappa_s) * p.r_cy1).cos() + s_vyk
+}
+
+/// An axle's combined-slip forces `(F_x, F_y)`, N, at longitudinal slip `s`, slip angle
+/// `alpha` and normal load `fz_n`: [`longitudinal_combined`] and [`lateral_combined`] of the
+/// pure-slip forces.
+pub fn forces<T: Real>(s: T, alpha: T, fz_n: f64, p: &TireParams) -> (T, T) {
+    let f0x = longitudinal(s, fz_n, p);
+    let f0y = lateral(alpha, fz_n, p);
+    (
+        longitudinal_combined(s, alpha, f0x, p),
+        lateral_combined(s, alpha, fz_n, f0y, p),
+    )
+}
+
+/// The numbers the drift model evaluates its tires with: [`forces`] for `f64`; for [`Dual`]
+/// numbers the same forces differentiated along the two slips only and lifted to the `N`
+/// directions by the chain rule (`dF = dF/ds ds + dF/dalpha dalpha`), the same derivatives
+/// for a third of the arithmetic of carrying all `N` through the formulas.
+pub trait TireReal: Real {
+    /// [`forces`] at `s`, `alpha`.
+    fn tire_forces(s: Self, alpha: Self, fz_n: f64, p: &TireParams) -> (Self, Self);
+}
+
+impl TireReal for f64 {
+    fn tire_forces(s: f64, alpha: f64, fz_n: f64, p: &TireParams) -> (f64, f64) {
+        forces(s, alpha, fz_n, p)
+    }
+}
+
+impl<const N: usize> TireReal for Dual<N> {
+    fn tire_forces(s: Self, alpha: Self, fz_n: f64, p: &TireParams) -> (Self, Self) {
+        let (fx, fy) = forces(Dual::<2>::var(s.v, 0), Dual::<2>::var(alpha.v, 1), fz_n, p);
+        let lift = |f: Dual<2>| Dual {
+            v: f.v,
+            d: std::array::from_fn(|k| f.d[0] * s.d[k] + f.d[1] * alpha.d[k]),
+        };
+        (lift(fx), lift(fy))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_normalizers_series_is_libms_value_to_rounding() {
+        let p = TireParams::default();
+        for k in 0..=200 {
+            // Every slope factor the combined formulas can give: 0 to r_bx1 (and r_by1).
+            let b = p.r_bx1 * k as f64 / 200.0;
+            for (c, e, shift) in [
+                (p.r_cx1, p.r_ex1, p.r_hx1),
+                (p.r_cy1, p.r_ey1, p.r_hy1),
+                (1.9, 0.9, SERIES_BELOW / p.r_bx1),
+            ] {
+                let series = normalizer(b, c, e, shift);
+                let libm = (inner(b, e, shift) * c).cos();
+                assert!(
+                    (series - libm).abs() <= 2e-16,
+                    "b {b} shift {shift}: {series} vs {libm}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn lifted_dual_forces_are_the_full_duals() {
+        let p = TireParams::default();
+        for (s, alpha) in [(0.05, -0.1), (-0.3, 0.4), (0.9, 0.02), (0.0, 0.0)] {
+            let full = forces(
+                Dual::<3>::var(s, 0) * 2.0,
+                Dual::<3>::var(alpha, 1) * 1.5,
+                17.0,
+                &p,
+            );
+            let lifted = Dual::<3>::tire_forces(
+                Dual::<3>::var(s, 0) * 2.0,
+                Dual::<3>::var(alpha, 1) * 1.5,
+                17.0,
+                &p,
+            );
+            for (a, b) in [(full.0, lifted.0), (full.1, lifted.1)] {
+                assert_eq!(a.v, b.v);
+                for k in 0..3 {
+                    assert!(
+                        (a.d[k] - b.d[k]).abs() <= 1e-9 * a.d[k].abs().max(1.0),
+                        "{a:?} vs {b:?}"
+                    );
+                }
+            }
+        }
+    }
 }
