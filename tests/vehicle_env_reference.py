@@ -434,7 +434,8 @@ def render() -> str:
     for name, overrides in DRIFT_VARIANTS.items():
         lines.append("[[drift_variant]]")
         lines.append(f'name = "{name}"')
-        lines.append("overrides = {" + ", ".join(f"{k} = {v!r}" for k, v in overrides.items()) + "}")
+        pairs = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
+        lines.append("overrides = {" + pairs + "}")
         lines.append("")
     for s in derivative_samples():
         lines.append("[[drift_derivative]]")

@@ -187,7 +187,7 @@ fn drift_env_matches_commonroad_drives() {
             |c| drift::state_of(c, &p).to_array().to_vec(),
             p.cg_to_rear_m,
         );
-        let mut worst = vec![0.0f64; 7];
+        let mut worst = [0.0f64; 7];
         let mut first_failure = None;
         for (k, (g, w)) in got.iter().zip(states).enumerate() {
             let e = errors(g, &f64s(w));
@@ -673,7 +673,7 @@ fn ros2_at_10_ms_follows_the_finely_integrated_model() {
         let x0 = f64s(&d["initial"]);
         let start = DriftState::from_array(std::array::from_fn(|i| x0[i]));
         let (mut a, mut b) = (start, start);
-        let mut worst = vec![0.0f64; 7];
+        let mut worst = [0.0f64; 7];
         for c in d["commands"].as_array().unwrap() {
             let c = f64s(c);
             let control = Control {

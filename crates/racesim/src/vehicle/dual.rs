@@ -155,6 +155,8 @@ impl<const N: usize> Sub for Dual<N> {
     }
 }
 
+// The product and quotient rules add and subtract: not a typo for the operator.
+#[allow(clippy::suspicious_arithmetic_impl)]
 impl<const N: usize> Mul for Dual<N> {
     type Output = Self;
     #[inline]
@@ -166,6 +168,7 @@ impl<const N: usize> Mul for Dual<N> {
     }
 }
 
+#[allow(clippy::suspicious_arithmetic_impl)]
 impl<const N: usize> Div for Dual<N> {
     type Output = Self;
     #[inline]

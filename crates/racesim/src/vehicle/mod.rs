@@ -56,6 +56,9 @@ pub struct CarState {
 }
 
 /// Which model moves the cars.
+// The drift model's parameters (its tire's coefficients) are most of the size; a model is
+// configuration, held once per world and read by reference, so it is not boxed.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, Default, PartialEq)]
 pub enum VehicleModel {
     /// The kinematic bicycle (no tires: the default and the seed paper's car).
