@@ -946,19 +946,19 @@ mod env_level {
     }
 }
 
-// ------------------------------------------------------------------- drivers on both models
+// ------------------------------------------------------------------- drivers on every model
 
-mod laps {
+mod laps_helpers {
     use super::*;
     use racesim::drivers::{Driver, DriverKind};
     use racesim::env::{Env, EnvConfig, Sensors, World};
     use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
-    use racesim::track::{list_shipped, Track};
+    use racesim::track::Track;
     use std::sync::Arc;
 
     /// One lap from the grid with `kind` driving the ego (deciding every physics step, with a
     /// LiDAR scan when it needs one): the lap time, or why there is none.
-    fn lap(track: &Arc<Track>, kind: &DriverKind, model: &VehicleModel) -> Result<f64, String> {
+    pub fn lap(track: &Arc<Track>, kind: &DriverKind, model: &VehicleModel) -> Result<f64, String> {
         let mut scenario = ScenarioConfig::preset(ScenarioKind::Single);
         scenario.start = StartMode::Grid;
         let cfg = EnvConfig {
@@ -990,6 +990,14 @@ mod laps {
             }
         }
     }
+}
+
+mod laps {
+    use super::laps_helpers::lap;
+    use super::*;
+    use racesim::drivers::DriverKind;
+    use racesim::track::{list_shipped, Track};
+    use std::sync::Arc;
 
     #[test]
     fn drivers_lap_every_shipped_track_with_every_model() {
@@ -1014,6 +1022,109 @@ mod laps {
                     })
                     .collect();
                 eprintln!("| {name} | {driver} | {} |", times.join(" | "));
+            }
+        }
+        assert!(failures.is_empty(), "{failures:#?}");
+    }
+}
+
+mod low_grip {
+    use super::laps_helpers::lap;
+    use super::*;
+    use racesim::drivers::{Driver, DriverInput, DriverKind, PurePursuitParams};
+    use racesim::track::{list_shipped, Track};
+    use racesim::vehicle::single_track_drift::SingleTrackDriftParams;
+    use racesim::vehicle::speed_profile::centerline_curvature;
+    use std::sync::Arc;
+
+    fn drift(friction: f64) -> VehicleModel {
+        let mut p = SingleTrackDriftParams::default();
+        p.set("friction", friction).unwrap();
+        VehicleModel::SingleTrackDrift(p)
+    }
+
+    #[test]
+    fn centerline_drivers_plan_corner_speeds_for_the_drift_cars_friction() {
+        // Pure pursuit asking for 5 m/s, 1 m before the tightest corner of `training`: the
+        // kinematic car keeps 5 m/s (and so does the dry drift car: 80% of its mu g allows it
+        // there); the drift car's driver plans the corner for 80% of its tires' mu g, so on a
+        // damp (friction 0.7) and a wet (0.4) track it asks for what the profile of that
+        // friction limit allows, less on the wetter one.
+        let track = Track::shipped("training").unwrap();
+        let s_corner = (0..2000)
+            .map(|i| track.length_m() * i as f64 / 2000.0)
+            .max_by(|a, b| {
+                let k = |s: f64| centerline_curvature(&track, s, 0.5).abs();
+                k(*a).total_cmp(&k(*b))
+            })
+            .unwrap();
+        let s = s_corner - 1.0;
+        let (q, yaw) = track.pose_at(s);
+        let car = CarState {
+            speed: 5.0,
+            ..CarState::at(q.x as f64, q.y as f64, yaw as f64)
+        };
+        let vehicle = VehicleParams::default();
+        let lidar = LidarConfig::default();
+        let kind = DriverKind::PurePursuit(PurePursuitParams {
+            speed_mps: 5.0,
+            ..Default::default()
+        });
+        let motor = |model: &VehicleModel| {
+            Driver::new(kind.clone())
+                .act(&DriverInput {
+                    track: &track,
+                    car: &car,
+                    s_m: s,
+                    scan: None,
+                    lidar: &lidar,
+                    vehicle: &vehicle,
+                    vehicle_model: model,
+                    dt_s: DT_S as f32,
+                })
+                .motor
+        };
+        let planned = |friction: f64| {
+            let mu_g = friction * racesim::config::GRAVITY_MPS2;
+            centerline_speed_limit(
+                &track,
+                s,
+                5.0,
+                &SpeedProfileParams::for_friction_limit(mu_g),
+            ) as f32
+                / 5.0
+        };
+        let (kinematic, dry, damp, wet) = (
+            motor(&VehicleModel::Kinematic),
+            motor(&drift(1.0489)),
+            motor(&drift(0.7)),
+            motor(&drift(0.4)),
+        );
+        eprintln!(
+            "motor before the corner: kinematic {kinematic}, dry {dry}, damp {damp}, wet {wet}"
+        );
+        assert_eq!((kinematic, dry), (1.0, 1.0));
+        assert!(wet < 0.8 * damp && damp < 1.0, "damp {damp}, wet {wet}");
+        assert!((damp - planned(0.7)).abs() < 1e-6 && (wet - planned(0.4)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn centerline_drivers_lap_every_shipped_track_on_a_wet_drift_car() {
+        let (wet, dry) = (drift(0.4), drift(1.0489));
+        let mut failures = Vec::new();
+        for name in list_shipped() {
+            let track = Arc::new(Track::shipped(name).unwrap());
+            for driver in ["pure-pursuit", "waypoint-follower"] {
+                let kind: DriverKind = driver.parse().unwrap();
+                match (lap(&track, &kind, &wet), lap(&track, &kind, &dry)) {
+                    (Ok(w), Ok(d)) => {
+                        eprintln!("{name} {driver}: wet {w:.2} s, dry {d:.2} s");
+                        if w <= d {
+                            failures.push(format!("{name} {driver}: wet {w} s, dry {d} s"));
+                        }
+                    }
+                    (w, d) => failures.push(format!("{name} {driver}: wet {w:?}, dry {d:?}")),
+                }
             }
         }
         assert!(failures.is_empty(), "{failures:#?}");

@@ -909,3 +909,32 @@ fn drift_batch_is_bit_identical_across_thread_counts() {
     assert!(one == rollout(2), "1 vs 2 threads");
     assert!(one == rollout(3), "1 vs 3 threads");
 }
+
+#[test]
+fn a_raw_brake_command_at_a_crawl_stops_the_car_without_reversing_it() {
+    // The model's own step with a brake command the servo would never give this close to
+    // rest (-9.5 m/s^2 at 0.01 m/s): the speed lands on 0 and stays there, the wheels too.
+    let p = SingleTrackDriftParams::default();
+    let vehicle = VehicleParams::default();
+    let (lim, bound) = (Limits::of(&vehicle), state_bound(&vehicle, &p));
+    let brake = single_track::Input {
+        steer_rate_radps: 0.0,
+        accel_mps2: -9.5,
+    };
+    for v0 in [0.01, 0.05, 0.15, 0.3] {
+        let mut s = DriftState {
+            speed: v0,
+            wheel_front: v0 / p.wheel_radius_m,
+            wheel_rear: v0 / p.wheel_radius_m,
+            ..Default::default()
+        };
+        for _ in 0..20 {
+            s = drift::step_state(&s, brake, &p, &lim, &bound, DT_S);
+            assert!(
+                s.speed >= 0.0 && s.wheel_front >= 0.0 && s.wheel_rear >= 0.0,
+                "{v0}: {s:?}"
+            );
+        }
+        assert_eq!(s.speed, 0.0, "{v0}: {s:?}");
+    }
+}
