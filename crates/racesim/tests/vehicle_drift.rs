@@ -938,3 +938,54 @@ fn a_raw_brake_command_at_a_crawl_stops_the_car_without_reversing_it() {
         assert_eq!(s.speed, 0.0, "{v0}: {s:?}");
     }
 }
+
+#[test]
+fn a_contact_bump_keeps_the_drift_cars_wheels_rolling_with_it() {
+    // Contact mode on a 10 m ring: the car drives head-on into the outer wall and bumps off it
+    // again and again; its wheels are scaled with the speed each bump leaves, so they keep
+    // rolling with the car (no wheel left spinning at the speed before the bump), and nothing
+    // blows up.
+    use racesim::env::CollisionMode;
+    let p = SingleTrackDriftParams::default();
+    let mut scenario = ScenarioConfig::preset(ScenarioKind::Single);
+    scenario.start = StartMode::Grid;
+    let cfg = EnvConfig {
+        scenario,
+        vehicle_model: VehicleModel::SingleTrackDrift(p.clone()),
+        collision: CollisionMode::Contact,
+        sensors: Sensors {
+            lidar: false,
+            camera: false,
+            occupancy: false,
+        },
+        ..Default::default()
+    };
+    let world = World::new(Arc::new(common::ring(10.0, 1.5, 720)), cfg).unwrap();
+    let mut env = Env::new(&world, 0, 0).unwrap();
+    // On the ring's centerline, heading straight out at the wall 1.5 m away.
+    env.reset(&world, Some(&[CarState::at(10.0, 0.0, 0.0)])).unwrap();
+    let mut bumps = 0;
+    for _ in 0..600 {
+        env.step(
+            &world,
+            Control {
+                motor: 0.8,
+                steer: 0.0,
+            },
+        );
+        let info = env.info(&world);
+        let c = env.cars()[0];
+        assert!(
+            [c.x, c.y, c.speed, c.yaw_rate, c.slip]
+                .iter()
+                .all(|x| x.is_finite()),
+            "{c:?}"
+        );
+        if info.collision {
+            bumps += 1;
+            let rim = c.wheel_speed_rear_radps * p.wheel_radius_m;
+            assert!(rim <= 1.2 * c.speed + 0.05, "after a bump: {c:?}");
+        }
+    }
+    assert!(bumps > 0, "the car reaches the wall");
+}
