@@ -191,9 +191,10 @@ impl SingleTrackDriftParams {
     ];
 
     /// The allowed range `[low, high]` of each parameter of [`SingleTrackDriftParams::OPTIONS`]
-    /// and why: the span of small (1:10 to 1:5) cars and real tire-road pairs, inside which the
-    /// integrator was shown to keep its accuracy at 0.01 s (`tests/vehicle_drift.rs` drives the
-    /// corners of this box).
+    /// and why: the span of small (1:10 to 1:5) cars and real tire-road pairs. Inside it the
+    /// integrator keeps every state finite and bounded at 0.01 s (`tests/vehicle_drift.rs`
+    /// drives every corner of the box of the parameters that set the stiffness and the load);
+    /// its accuracy is measured at the default set.
     pub const BOUNDS: &'static [(&'static str, f64, f64, &'static str)] = &[
         (
             "friction",
