@@ -38,19 +38,22 @@
 //! the center of gravity below a speed: weight `w = 0.5 (tanh((v - v_s) / v_b) + 1)` on the
 //! tire model, `1 - w` on the kinematic one (whose wheels roll, `omega -> u / R_w` with the
 //! time constant `tau_k`), here renormalized to `(w - w(0)) / (1 - w(0))` so that a car at rest
-//! is purely kinematic and cannot creep. Differences from the reference, all zero where both
-//! tires roll forward faster than `v_min = v_s / 2` and no driven wheel spins past the top
-//! speed (the reference's domain, where it is matched to rounding: `cargo test -p racesim
-//! --test vehicle_drift`):
+//! is purely kinematic and cannot creep.
+//!
+//! **Differences from the reference.** Above the blend (`v >= v_s + 20 v_b`, 1.2 m/s, where
+//! the weight is exactly 1), while both tires roll forward and no driven wheel spins past the
+//! top speed, there are none: the model is the reference to rounding (`cargo test -p racesim
+//! --test vehicle_drift`). Elsewhere:
+//! - the blend weight is renormalized (above: by at most `w(0)`, 3e-4);
 //! - the slips use `|u|` and `atan2` (Pacejka's definitions): the reference clamps `u` at 0
 //!   and takes `atan(u_lat / u)`, so a tire moving backwards (a car spun past 90 degrees of
 //!   slip) is pushed along its slide and a spinning car speeds up while braking; and below
 //!   `v_min` it gives a rolling wheel a braking slip `1 - u / v_min`;
-//! - in the kinematic model the yaw rate and slip angle relax to their kinematic values with
-//!   `tau_k` (the reference only follows their time derivatives, so a car that stops spinning
-//!   keeps its last yaw rate forever), and the slip rate is the exact derivative of
-//!   `atan(tan(delta) lr / L)` (the reference has `tan(delta)^2`, as noted in
-//!   [`super::single_track`]);
+//! - in the kinematic model (where its weight is not 0) the yaw rate and slip angle relax to
+//!   their kinematic values with `tau_k` (the reference only follows their time derivatives,
+//!   so a car that stops spinning keeps its last yaw rate forever), and the slip rate is the
+//!   exact derivative of `atan(tan(delta) lr / L)` (the reference has `tan(delta)^2`, as
+//!   noted in [`super::single_track`]);
 //! - the drive torque is cut when a wheel's rim speed, not only the car's speed, reaches the
 //!   top speed (the acceleration constraint evaluated at the faster of the two): the reference
 //!   drives a spinning wheel with the full torque while the car lags, so under wheel spin
@@ -61,8 +64,8 @@
 //!
 //! **Integration.** The tire model is stiff: the wheel spin modes decay at about
 //! `R_w^2 K_x / (I_w u)`, 700 /s at 5 m/s and 10^4 /s near the blend with the default
-//! parameters, the yaw and slip modes at a few hundred /s below 2 m/s, where RK4 at 0.01 s is
-//! unstable by a factor 3 to 40. A physics step is one step of ROS2, the L-stable two-stage
+//! parameters, the yaw and slip modes at a few hundred /s below 2 m/s: RK4 at 0.01 s is stable
+//! only to 278 /s. A physics step is one step of ROS2, the L-stable two-stage
 //! Rosenbrock method of Verwer et al. (SIAM J. Sci. Comput. 20, 1999; second order for any
 //! Jacobian, `gamma = 1 + 1 / sqrt(2)`), with the exact Jacobian with respect to `v`, `r`,
 //! `beta`, `omega_f`, `omega_r` and `delta` from forward-mode differentiation of the same
