@@ -131,7 +131,9 @@ def test_waypoint_follower_alone_completes_laps_without_collision():
 def test_race_bookkeeping_scripted_races():
     length = _length("head_to_head")
     wf = DriverController("waypoint-follower")
-    base = EvalSpec(track="head_to_head", scenario="head_to_head", episodes=2, race_laps=1)
+    base = EvalSpec(
+        track="head_to_head", scenario="head_to_head", episodes=2, race_laps=1, start="grid"
+    )  # the fixed race: its gap is exactly 3 m, the opponent's pace exactly 3.4 m/s
     # Same driver, starting 3 m behind the opponent: it never catches up, every race is lost.
     behind = summarize(play(wf, base)[0], race_laps=1)
     assert behind["race_wins_pct"] == 0.0 and behind["mean_progress_pct"] == 100.0

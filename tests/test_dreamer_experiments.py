@@ -33,7 +33,7 @@ def test_parse_agents_checks_the_variants():
         parse_agents("lidar,radar", STUDIES["single-agent"])
 
 
-def test_aggregate_mean_over_seeds_and_best_seed():
+def test_aggregate_mean_over_seeds_with_the_bootstrap_interval_over_seeds():
     def row(progress, wins):
         return {"mean_progress_pct": progress, "race_wins_pct": wins, "runs": []}
 
@@ -47,9 +47,14 @@ def test_aggregate_mean_over_seeds_and_best_seed():
     }
     trials = [Trial("mm", 0, Path("a")), Trial("mm", 1, Path("b"))]
     summary = aggregate(results, trials)["mm"]["t"]
-    assert summary["seeds"] == 2 and summary["best_seed"] == "mm_s1"
+    assert summary["seeds"] == 2 and summary["runs"] == ["mm_s0", "mm_s1"]
+    assert "best_seed" not in summary  # no seed is picked by its results
     assert summary["mean"]["mean_progress_pct"] == pytest.approx(90.0)
+    # two seeds: resample means 80, 90, 100 with weights 1/4, 1/2, 1/4 -> [80, 100]
+    assert summary["ci"]["mean_progress_pct"] == [80.0, 100.0]
+    assert summary["values"]["mean_progress_pct"] == [80.0, 100.0]
     assert summary["mean"]["race_wins_pct"] == pytest.approx(50.0)  # None is not averaged
+    assert summary["ci"]["race_wins_pct"] == [50.0, 50.0]
 
 
 def test_dry_run_prints_the_plan(capsys):
@@ -58,6 +63,58 @@ def test_dry_run_prints_the_plan(capsys):
     assert out.count("dreamer.train") == 2 * len(STUDIES["multi-agent"].agents)
     assert "--scenario obstacles" in out and "--track head_to_head" in out
     assert "dreamer.evaluate --scenario head_to_head" in out
+
+
+def test_dry_run_of_a_race_study_at_budgets_and_opponent_speeds(capsys):
+    main(["multi-agent", "--seeds", "0", "--agents", "lidar", "--dry-run", "--root", "r",
+          "--budgets", "50000,100000", "--opponent-speeds", "3.4,4.5"])  # fmt: skip
+    out = capsys.readouterr().out
+    evals = [line for line in out.splitlines() if "dreamer.evaluate" in line]
+    assert len(evals) == 4  # 2 budgets x 2 speeds
+    for budget in (50000, 100000):
+        model = f"lidar_s0=r/lidar_s0/kept/best_{budget:09d}.pt"
+        for speed in ("3.4", "4.5"):
+            assert any(
+                model in e
+                and f"--opponent-speed {speed} " in e
+                and f"r/eval/{budget}/opp_{speed}.json" in e
+                for e in evals
+            ), (budget, speed)
+    with pytest.raises(SystemExit):
+        main(["single-agent", "--dry-run", "--opponent-speeds", "4.0"])  # no opponent there
+    with pytest.raises(SystemExit):
+        main(["multi-agent", "--dry-run", "--budgets", "50000,x"])
+
+
+def test_tiny_race_study_end_to_end(tmp_path):
+    """Train two tiny seeds keeping models every 200 steps, race the 200-step models at two
+    opponent speeds and zero-shot, and write the tables with intervals over seeds and the pace
+    curves."""
+    pytest.importorskip("racesim")
+    root = tmp_path / "study"
+    summary = main(["multi-agent", "--agents", "lidar", "--seeds", "0-1", "--preset", "tiny",
+                    "--steps", "400", "--keep-every", "200", "--budgets", "200",
+                    "--opponent-speeds", "3.4,4.0", "--episodes", "2",
+                    "--max-episode-steps", "200", "--root", str(root)])  # fmt: skip
+    for run in ("lidar_s0", "lidar_s1"):
+        kept = sorted(p.name for p in (root / run / "kept").iterdir())
+        assert kept == [f"{w}_{b:09d}.pt" for w in ("best", "checkpoint") for b in (200, 400)]
+    for speed in ("3.4", "4"):
+        results = json.loads((root / "eval" / "200" / f"opp_{speed}.json").read_text())
+        assert set(results["agents"]) == {"lidar_s0", "lidar_s1", "waypoint-follower",
+                                          "follow-the-gap"}  # fmt: skip
+        assert results["settings"]["checkpoint_files"]["lidar_s0"].endswith("best_000000200.pt")
+        row = results["agents"]["lidar_s0"]["tracks"]["head_to_head"]
+        assert len(row["runs"]) == 2 and "race_wins_ci_pct" in row
+    assert (root / "pace_200.png").read_bytes()[:4] == b"\x89PNG"
+    wins = summary["200"]["lidar"]["race_wins_pct"]
+    assert wins["seeds"] == 2 and len(wins["ci"]) == 2
+    zero = json.loads((root / "eval" / "200" / "zero_shot.json").read_text())
+    assert zero["settings"]["scenario"] == "single"
+    assert set(zero["settings"]["tracks"]) == set(STUDIES["multi-agent"].zero_shot_tracks)
+    text = (root / "results.md").read_text()
+    assert "## 200 steps against the opponent at 3.4 m/s" in text
+    assert "p (two-sided, exact)" in text and "solo lap (s)" in text and "best:" not in text
 
 
 def test_tiny_study_end_to_end(tmp_path, capsys):

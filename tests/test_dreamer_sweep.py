@@ -242,7 +242,7 @@ def test_finalize_merges_the_drivers_and_aggregates_over_seeds(tmp_path, capsys)
     assert list(merged["agents"]) == [t.name for t in trials[:3]] + ["follow-the-gap"]
     lidar = summary["lidar_training_single"]["training"]
     assert lidar["seeds"] == 2 and lidar["mean"]["mean_progress_pct"] == pytest.approx(15.0)
-    assert lidar["best_seed"] == "lidar_s1_training_single"
+    assert lidar["ci"]["mean_progress_pct"] == [10.0, 20.0]  # two seeds: the exact bootstrap
     camera = summary["camera_training_single"]["training"]
     assert camera["seeds"] == 1 and camera["mean"]["mean_progress_pct"] == pytest.approx(30.0)
     results = (tmp_path / "results.md").read_text()

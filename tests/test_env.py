@@ -377,7 +377,7 @@ def test_registered_ids_make_and_make_vec():
             ValueError,
             r"unknown scenario \"drag_race\"; allowed: single, obstacles, head_to_head",
         ),
-        (dict(start="pole"), ValueError, r"unknown start \"pole\"; allowed: grid, random"),
+        (dict(start="pole"), ValueError, r"unknown start \"pole\"; allowed: grid, random, drawn"),
         (
             dict(collision="bounce"),
             ValueError,
@@ -651,7 +651,12 @@ def test_the_contract_names_are_exported():
         "pure-pursuit": [],
         "follow-the-gap": ["lidar"],
     }
-    assert racesim.STARTS == ["grid", "random"]
+    assert racesim.STARTS == ["grid", "random", "drawn"]
+    assert racesim.DRAW_OPTIONS == [
+        "gap_jitter_m", "lateral_jitter_m", "yaw_jitter_deg", "pace_jitter", "decision_phase_steps",
+    ]  # fmt: skip
+    assert racesim.EVALUATION_STARTS == {"single": "grid", "obstacles": "grid",
+                                         "head_to_head": "drawn"}  # fmt: skip
     assert racesim.COLLISION_MODES == ["terminate", "contact"]
     assert racesim.AUTORESET_MODES == ["disabled", "next_step", "same_step"]
     assert racesim.REWARD_TERMS == ["progress_scale", "collision_penalty", "steer_change_penalty"]
@@ -660,6 +665,7 @@ def test_the_contract_names_are_exported():
     assert racesim.DT_S == 0.01
     assert racesim.ACTION_LOW == [pytest.approx(0.005), -1.0] and racesim.ACTION_HIGH == [1, 1]
     assert racesim.PRESETS["head_to_head"]["opponents"] == ["waypoint-follower"]
+    assert racesim.PRESETS["head_to_head"]["start"] == "drawn"
     assert racesim.PRESETS["obstacles"]["num_obstacles"] == 5
 
 

@@ -38,7 +38,7 @@ CHECKPOINTS = ("best", "last")
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.evaluate`."""
     from dreamer.rollout import DRIVERS
-    from racesim import PRESETS, SCENARIOS
+    from racesim import EVALUATION_STARTS, PRESETS, SCENARIOS, STARTS
 
     p = argparse.ArgumentParser(
         prog="python -m dreamer.evaluate",
@@ -78,7 +78,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="single", choices=SCENARIOS)
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--max-episode-steps", type=int, default=4000, help="physics steps (40 s)")
-    p.add_argument("--start", default="grid", choices=("grid", "random"))
+    p.add_argument(
+        "--start",
+        default=None,
+        choices=STARTS,
+        help="where episodes start (default: the scenario's evaluation start, "
+        f"{', '.join(f'{k}: {v}' for k, v in EVALUATION_STARTS.items())}); drawn: each race "
+        "its own start, gap, offsets, opponent pace and decision phase, the same for every "
+        "agent with the same --seed",
+    )
     p.add_argument(
         "--race-laps",
         type=int,
@@ -98,6 +106,19 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=race["opponent_gap_m"],
         help="opponent's start ahead of the ego, m",
+    )
+    p.add_argument(
+        "--opponent-speed",
+        type=float,
+        default=None,
+        help="the opponent's cruise speed in head_to_head, m/s (default: its driver's; the "
+        "waypoint follower's 3.4 m/s laps head_to_head in the paper's 22.5 s)",
+    )
+    p.add_argument(
+        "--solo-laps",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="in head_to_head, also drive each race's start alone (the ego's solo lap time)",
     )
     p.add_argument("--num-obstacles", type=int, default=None, help="obstacles scenario")
     p.add_argument("--lidar-noise", type=float, default=0.0, help="LiDAR range noise std, m")
@@ -153,6 +174,7 @@ ARG_BOUNDS = {
     "race_laps": 0,
     "num_obstacles": 0,
     "opponent_gap": 0.0,
+    "opponent_speed": 0.0,
     "lidar_noise": 0.0,
     "horizon": 1,
     "plan_samples": 0,
@@ -236,8 +258,37 @@ def make_controllers(args: argparse.Namespace) -> tuple[list, dict[str, str]]:
     return controllers, files
 
 
-def evaluate(controllers: list, tracks: list[str], spec) -> dict[str, Any]:
-    """Play every controller on every track; the results in the `--out` JSON layout."""
+def solo_laps(controller, spec, episodes: list) -> list:
+    """The episodes with each race's solo lap: the ego alone (the `single` scenario) from the
+    race's own start pose, one lap, the same seed."""
+    import dataclasses
+
+    import numpy as np
+
+    import racesim
+    from dreamer.rollout import play
+
+    track = racesim.vector.load_track(spec.track)
+    length = track.length_m
+    poses = []
+    for e in episodes:
+        st = e.start
+        x, y, heading = track.pose_at(st["ego_lap_fraction"] * length)
+        lat, yaw = st["lateral_m"][0], np.radians(st["yaw_deg"][0])
+        poses.append([[x - lat * np.sin(heading), y + lat * np.cos(heading), heading + yaw]])
+    alone = dataclasses.replace(
+        spec, scenario="single", start="grid", race_laps=1, poses=np.array(poses)
+    )
+    solo, _ = play(controller, alone)
+    return [
+        dataclasses.replace(e, solo_lap_time_s=s.lap_times_s[0] if s.lap_times_s else None)
+        for e, s in zip(episodes, solo, strict=True)
+    ]
+
+
+def evaluate(controllers: list, tracks: list[str], spec, solo: bool = False) -> dict[str, Any]:
+    """Play every controller on every track; the results in the `--out` JSON layout. With
+    `solo` (head-to-head), every race's start is also driven alone (`solo_laps`)."""
     import dataclasses
 
     from dreamer.metrics import summarize
@@ -247,20 +298,27 @@ def evaluate(controllers: list, tracks: list[str], spec) -> dict[str, Any]:
     for c in controllers:
         pooled, per_track = [], {}
         for track in tracks:
-            episodes, _ = play(c, dataclasses.replace(spec, track=track))
+            here = dataclasses.replace(spec, track=track)
+            episodes, _ = play(c, here)
+            if solo and spec.scenario == "head_to_head":
+                episodes = solo_laps(c, here, episodes)
             pooled += episodes
             per_track[track] = {
                 **summarize(episodes, spec.race_laps),
                 "runs": [dataclasses.asdict(e) for e in episodes],
             }
         agents[c.name] = {**summarize(pooled, spec.race_laps), "tracks": per_track}
-    settings = {k: v for k, v in dataclasses.asdict(spec).items() if k != "track" and v is not None}
+    settings = {
+        k: v
+        for k, v in dataclasses.asdict(spec).items()
+        if k not in ("track", "poses") and v is not None
+    }
     return {"settings": {**settings, "tracks": tracks}, "agents": agents}
 
 
 def markdown(results: dict[str, Any]) -> str:
     """Markdown tables: the head-to-head table in a race, else one zero-shot table per track."""
-    from dreamer.metrics import HEAD_TO_HEAD_COLUMNS, SINGLE_COLUMNS, markdown_table
+    from dreamer.metrics import HEAD_TO_HEAD_COLUMNS, RACE_COLUMNS, SINGLE_COLUMNS, markdown_table
 
     settings = results["settings"]
     race = settings["scenario"] == "head_to_head"
@@ -269,11 +327,17 @@ def markdown(results: dict[str, Any]) -> str:
     for track in settings["tracks"]:
         rows = {name: a["tracks"][track] for name, a in results["agents"].items()}
         title = "Head-to-head" if race else "Single agent"
+        speed = settings.get("opponent_speed_mps")
+        against = f", opponent at {speed:g} m/s" if race and speed else ""
         out.append(
             f"### {title}: {track} ({settings['scenario']}, {settings['episodes']} episodes "
-            f"of {settings['max_episode_steps'] / 100:.0f} s, {settings['start']} start)\n"
+            f"of {settings['max_episode_steps'] / 100:.0f} s, {settings['start']} start"
+            f"{against})\n"
         )
         out.append(markdown_table(rows, columns))
+        if race:
+            out.append(f"What the races did: {track}\n")
+            out.append(markdown_table(rows, RACE_COLUMNS))
     return "\n".join(out)
 
 
@@ -316,6 +380,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     import torch
 
     from dreamer.rollout import EvalSpec
+    from racesim import EVALUATION_STARTS
 
     torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
@@ -331,16 +396,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             scenario=args.scenario,
             episodes=args.episodes,
             max_episode_steps=args.max_episode_steps,
-            start=args.start,
+            start=args.start or EVALUATION_STARTS[args.scenario],
             race_laps=race_laps,
             opponent=args.opponent,
             opponent_gap_m=args.opponent_gap,
+            opponent_speed_mps=args.opponent_speed,
             num_obstacles=args.num_obstacles,
             lidar_noise_std_m=args.lidar_noise,
             vehicle_model=args.vehicle_model,
             seed=args.seed,
         )
-        results = evaluate(controllers, tracks, spec)
+        results = evaluate(controllers, tracks, spec, solo=args.solo_laps)
         results["settings"].update(
             sensor_dropout=args.sensor_dropout,
             plan_samples=args.plan_samples,

@@ -11,13 +11,24 @@ evaluated in one-lap races against a waypoint follower starting 3 m ahead.
 
 Each (variant, seed) trains with `python -m dreamer.train` in `ROOT/<variant>_s<seed>` (a run
 that has already reached `--steps` is skipped; an unfinished one is resumed from its checkpoint
-and replay). Then every run's best model (`best.pt`, selected during training by the mean
-progress of deterministic episodes on the training track and scenario, never on an evaluation
-track or race; `--checkpoint last` takes the final checkpoint instead) and the drivers are
+and replay), seed by seed. Then every run's best model (`best.pt`, selected during training by
+the mean progress of deterministic episodes on the training track and scenario, never on an
+evaluation track or race; `--checkpoint last` takes the final checkpoint instead; with
+`--budgets`, the models each run kept at those steps, `--keep-every`) and the drivers are
 evaluated with `dreamer.evaluate` (30 episodes each), the learning curves over seeds are
-drawn with `dreamer.analyze curves`, and ROOT gets `evaluation.json`, `results.md` (one row
-per run, plus each variant's mean over seeds and best seed, as in the paper), `curves.png`
-(training episodes) and `curves_select.png` (the selection's deterministic episodes).
+drawn with `dreamer.analyze curves`, and ROOT gets the evaluations, `results.md` and the
+curves (`curves.png`: training episodes; `curves_select.png`, `curves_select_minutes.png`: the
+selection's deterministic episodes against steps and minutes). Single-agent: `evaluation.json`
+and `results.md` with one row per run and each variant's mean over seeds with its 95%
+bootstrap interval over seeds. Multi-agent (head-to-head): each race drawn from the
+evaluation seed (the same 30 races for every run and driver; `--race-start grid` races the one
+fixed grid race instead), at each of the study's opponent speeds (`--opponent-speeds`,
+3.4,4.0,4.5 m/s), into `ROOT/eval/<budget>/opp_<speed>.json`, plus each model alone on the
+other tracks (`zero_shot.json`); `results.md` has per budget Table II with intervals over seeds
+(dreamer/report.py), the permutation tests between variants, what the races did (solo laps,
+gaps, following, passes), every run with Wilson intervals, where the collisions happen, and
+the pace curves (`pace_<budget>.png`). `--train-only` trains and stops (a study run over
+several sessions), `--skip-train` only evaluates.
 `--jobs N` trains N trials at once, each in its own process with its output in
 `ROOT/<variant>_s<seed>.log` (on 2 cores, two runs at one torch thread each collect more per
 hour than one run after another; dreamer/README.md, "Performance") and without the overlapped
@@ -65,6 +76,10 @@ class Study:
     eval_scenario: str
     drivers: tuple[str, ...]
     train_flags: tuple[str, ...] = field(default=())
+    opponent_speeds: tuple[float, ...] = field(default=())
+    """Head-to-head: the opponent cruise speeds raced at (m/s; the first is the paper's pace)."""
+    zero_shot_tracks: tuple[str, ...] = field(default=())
+    """Tracks each run's model also drives alone, zero-shot (the `single` scenario)."""
 
 
 STUDIES: dict[str, Study] = {
@@ -83,6 +98,9 @@ STUDIES: dict[str, Study] = {
         eval_tracks=("head_to_head",),
         eval_scenario="head_to_head",
         drivers=("waypoint-follower", "follow-the-gap"),
+        # 3.4 m/s: the waypoint follower's own pace, its 22.5 s lap the paper's 22.54 s
+        opponent_speeds=(3.4, 4.0, 4.5),
+        zero_shot_tracks=("training", "oval_chicane", "technical"),
     ),
 }
 """The paper's two studies."""
@@ -162,6 +180,16 @@ def train_command(study: Study, trial: Trial, steps: int, preset: str, extra: li
     return cmd + list(study.train_flags) + extra
 
 
+def trial_model(trial: Trial, checkpoint: str, budget: int | None) -> Path:
+    """What `dreamer.evaluate --agent` gets for a trial: its run directory (with `--checkpoint`
+    choosing best.pt or checkpoint.pt), or at a `budget` the model it kept there."""
+    if budget is None:
+        return trial.logdir
+    from dreamer.train import kept_path
+
+    return kept_path(trial.logdir, "best" if checkpoint == "best" else "checkpoint", budget)
+
+
 def evaluate_command(
     study: Study,
     trials: list[Trial],
@@ -170,23 +198,37 @@ def evaluate_command(
     max_steps: int,
     seed: int,
     checkpoint: str = "best",
+    budget: int | None = None,
+    opponent_speed: float | None = None,
+    zero_shot: bool = False,
+    start: str | None = None,
 ) -> list:
-    """One `dreamer.evaluate` call for every trial (its `checkpoint` model: best or last) and
-    the study's drivers."""
-    cmd = [sys.executable, "-m", "dreamer.evaluate", "--scenario", study.eval_scenario]
+    """One `dreamer.evaluate` call for every trial (its `checkpoint` model, best or last, at
+    `budget` steps if given) and the study's drivers: the study's evaluation, or with
+    `zero_shot` each model alone on the study's zero-shot tracks."""
+    scenario = "single" if zero_shot else study.eval_scenario
+    cmd = [sys.executable, "-m", "dreamer.evaluate", "--scenario", scenario]
     cmd += ["--checkpoint", checkpoint]
     for t in trials:
-        cmd += ["--agent", f"{t.name}={t.logdir}"]
+        cmd += ["--agent", f"{t.name}={trial_model(t, checkpoint, budget)}"]
     for d in study.drivers:
         cmd += ["--policy", d]
-    for track in study.eval_tracks:
+    for track in study.zero_shot_tracks if zero_shot else study.eval_tracks:
         cmd += ["--track", track]
+    if opponent_speed is not None and not zero_shot:
+        cmd += ["--opponent-speed", f"{opponent_speed:g}"]
+    if start is not None and not zero_shot:
+        cmd += ["--start", start]
     cmd += ["--episodes", str(episodes), "--max-episode-steps", str(max_steps)]
     return cmd + ["--seed", str(seed), "--out", str(out)]
 
 
 def aggregate(results: dict[str, Any], trials: list[Trial]) -> dict[str, dict[str, Any]]:
-    """Per variant and track: the mean over seeds and the best seed (by mean progress)."""
+    """Per variant and track: the mean over seeds of every figure, its 95% bootstrap interval
+    over seeds and the per-seed values (the seed is the sampling unit; dreamer/stats.py). No
+    seed is singled out by its results."""
+    from dreamer.stats import bootstrap_interval
+
     summary: dict[str, dict[str, Any]] = {}
     agents = results["agents"]
     for variant in dict.fromkeys(t.agent for t in trials):
@@ -194,32 +236,38 @@ def aggregate(results: dict[str, Any], trials: list[Trial]) -> dict[str, dict[st
         per_track = {}
         for track in results["settings"]["tracks"]:
             rows = [agents[n]["tracks"][track] for n in names]
-            keys = [k for k, v in rows[0].items() if k != "runs" and not isinstance(v, dict)]
-            mean = {}
+            keys = [k for k, v in rows[0].items() if isinstance(v, int | float) and k != "episodes"]
+            mean, ci, values = {}, {}, {}
             for k in keys:
-                vals = [r[k] for r in rows if r[k] is not None]
+                vals = [float(r[k]) for r in rows if r.get(k) is not None]
+                values[k] = vals
                 mean[k] = float(np.mean(vals)) if vals else None
-            best = max(names, key=lambda n: agents[n]["tracks"][track]["mean_progress_pct"])
-            per_track[track] = {"seeds": len(names), "mean": mean, "best_seed": best}
+                ci[k] = list(bootstrap_interval(vals)) if vals else None
+            per_track[track] = {
+                "seeds": len(names),
+                "runs": names,
+                "mean": mean,
+                "ci": ci,
+                "values": values,
+            }
         summary[variant] = per_track
     return summary
 
 
 def results_markdown(results: dict[str, Any], summary: dict[str, Any], race: bool) -> str:
-    """The study's tables: every run and driver, then each variant's seed mean and best seed."""
+    """The study's tables: every run and driver, then each variant's mean over seeds with its
+    95% bootstrap interval over seeds."""
     from dreamer.evaluate import markdown
     from dreamer.metrics import HEAD_TO_HEAD_COLUMNS, SINGLE_COLUMNS, markdown_table
 
-    columns = HEAD_TO_HEAD_COLUMNS if race else SINGLE_COLUMNS
+    columns = [c for c in (HEAD_TO_HEAD_COLUMNS if race else SINGLE_COLUMNS) if "_ci_" not in c[0]]
     parts = [markdown(results)]
     for track in results["settings"]["tracks"]:
         rows = {}
         for variant, per_track in summary.items():
             entry = per_track[track]
             rows[f"{variant} (mean of {entry['seeds']} seeds)"] = entry["mean"]
-            rows[f"{variant} (best: {entry['best_seed']})"] = results["agents"][entry["best_seed"]][
-                "tracks"
-            ][track]
+            rows[f"{variant} (95% CI over seeds)"] = entry["ci"]
         parts.append(f"### Variants over seeds: {track}\n")
         parts.append(markdown_table(rows, columns))
     return "\n".join(parts)
@@ -381,6 +429,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="physics steps between the models each run keeps (dreamer.train --keep-every: "
         "kept/checkpoint_<step>.pt and kept/best_<step>.pt; 0: none)",
     )
+    p.add_argument(
+        "--budgets",
+        default=None,
+        help="evaluate each run's models kept at these physics-step budgets (e.g. "
+        "50000,100000,150000,200000; trained with --keep-every), each into ROOT/eval/<budget>/ "
+        "with its own tables in results.md (default: the final models into ROOT/evaluation.json)",
+    )
+    p.add_argument(
+        "--opponent-speeds",
+        default=None,
+        help="head-to-head: race at each of these opponent cruise speeds, m/s (default: the "
+        "study's, multi-agent: 3.4,4.0,4.5; 3.4 is the waypoint follower's own pace); the "
+        "first one is the table's",
+    )
+    p.add_argument(
+        "--race-start",
+        default=None,
+        choices=("drawn", "grid"),
+        help="head-to-head: drawn races (the default: each its own start, gap, offsets, "
+        "opponent pace and decision phase, the same for every run) or the one fixed grid race",
+    )
     p.add_argument("--skip-train", action="store_true", help="only evaluate existing runs")
     p.add_argument(
         "--train-only",
@@ -415,6 +484,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
             raise ValueError(f"--eval-seed must be >= 0, got {args.eval_seed}")
         if args.train_only and args.skip_train:
             raise ValueError("--train-only and --skip-train exclude each other")
+        budgets = parse_numbers(args.budgets, "--budgets", int) if args.budgets else [None]
+        if args.budgets and args.keep_every and any(b % args.keep_every for b in budgets):
+            raise ValueError(f"--budgets {args.budgets} must be multiples of --keep-every")
+        speeds = (
+            parse_numbers(args.opponent_speeds, "--opponent-speeds", float)
+            if args.opponent_speeds
+            else list(study.opponent_speeds)
+        )
+        if speeds and study.eval_scenario != "head_to_head":
+            raise ValueError(f"--opponent-speeds: the {args.study} study has no opponent")
     except ValueError as err:
         parser.error(str(err))
     if args.keep_every:
@@ -442,27 +521,160 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         _run_parallel(logs, args.jobs, args.dry_run)
     if args.train_only:
         return None
-    out = root / "evaluation.json"
-    cmd = evaluate_command(
-        study, trials, out, args.episodes, args.max_episode_steps, args.eval_seed, args.checkpoint
-    )
-    _run(cmd, args.dry_run)
-    # training episodes (with exploration noise), then the selection's deterministic episodes
-    for kind, png in (("episode", "curves.png"), ("select", "curves_select.png")):
+    if args.race_start and study.eval_scenario != "head_to_head":
+        parser.error(f"--race-start: the {args.study} study has no race")
+    common = (args.episodes, args.max_episode_steps, args.eval_seed, args.checkpoint)
+    start = {"start": args.race_start}
+    if args.dry_run:
+        for budget in budgets:
+            for v in speeds or [None]:
+                out = evaluation_path(root, budget, v, speeds)
+                _run(evaluate_command(study, trials, out, *common, budget, v, **start), True)
+        return None
+    # training episodes (with exploration noise), then the selection's deterministic episodes,
+    # against physics steps and against the minutes each run trained
+    for kind, x, png in (
+        ("episode", "steps", "curves.png"),
+        ("select", "steps", "curves_select.png"),
+        ("select", "minutes", "curves_select_minutes.png"),
+    ):
         curves_cmd = [sys.executable, "-m", "dreamer.analyze", "curves", "--kind", kind]
-        curves_cmd += ["--out", root / png]
+        curves_cmd += ["--x", x, "--out", root / png]
         for a in agents:
             curves_cmd += ["--run", f"{a}={root}/{a}_s*"]
-        _run(curves_cmd, args.dry_run)
-    if args.dry_run:
-        return None
-    results = json.loads(out.read_text())
-    summary = aggregate(results, trials)
-    text = results_markdown(results, summary, study.eval_scenario == "head_to_head")
-    text += "\n### Where the collisions happen\n\n" + collision_sites(results)
+        _run(curves_cmd, False)
+    if study.eval_scenario != "head_to_head":
+        out = evaluation_path(root, budgets[-1], None, speeds)
+        _run(evaluate_command(study, trials, out, *common, budgets[-1]), False)
+        results = json.loads(out.read_text())
+        summary = aggregate(results, trials)
+        text = results_markdown(results, summary, False)
+        text += "\n### Where the collisions happen\n\n" + collision_sites(results)
+        atomic_write_text(root / "results.md", text)
+        print(text)
+        return summary
+    return race_study(study, trials, root, budgets, speeds, common, args.race_start)
+
+
+def evaluation_path(root: Path, budget: int | None, speed: float | None, speeds: list) -> Path:
+    """Where one evaluation goes: ROOT/evaluation.json for the final models at the one (or the
+    driver's own) opponent speed, else ROOT/eval/<budget or final>/opp_<speed>.json."""
+    if budget is None and len(speeds) <= 1:
+        return root / "evaluation.json"
+    folder = root / "eval" / (str(budget) if budget is not None else "final")
+    return folder / (f"opp_{speed:g}.json" if speed is not None else "evaluation.json")
+
+
+def race_study(
+    study: Study,
+    trials: list[Trial],
+    root: Path,
+    budgets: list,
+    speeds: list,
+    common: tuple,
+    start: str | None = None,
+) -> dict[str, Any]:
+    """Evaluate every budget at every opponent speed (and zero-shot), then write results.md:
+    per budget Table II at the first speed with intervals over seeds and the tests between
+    variants, what the races did, every run, where the collisions happen, the pace curves."""
+    from dreamer import report
+
+    variants = {
+        a: [t.name for t in trials if t.agent == a] for a in dict.fromkeys(t.agent for t in trials)
+    }
+    track = study.eval_tracks[0]
+    parts = [f"# {study.eval_scenario} study: {len(trials)} runs\n"]
+    summary: dict[str, Any] = {}
+    for budget in budgets:
+        by_speed = {}
+        for v in speeds or [None]:
+            out = evaluation_path(root, budget, v, speeds)
+            out.parent.mkdir(parents=True, exist_ok=True)
+            _run(evaluate_command(study, trials, out, *common, budget, v, start=start), False)
+            by_speed[v] = json.loads(out.read_text())
+        label = f"{budget:,} steps" if budget is not None else "the final models"
+        first = by_speed[(speeds or [None])[0]]
+        rows = report.variant_rows(first, variants, track)
+        summary[str(budget)] = rows
+        pace = f" against the opponent at {speeds[0]:g} m/s" if speeds else ""
+        parts += [
+            f"## {label}{pace}\n",
+            "Table II: each rate over a run's races, then mean [95% bootstrap interval] over "
+            "seeds, IQM from 5 seeds, (the per-seed values):\n",
+            report.variant_table(rows),
+            "Between variants, race wins (exact permutation test over seeds):\n",
+            report.pvalue_table(rows, "race_wins_pct"),
+            "Collisions:\n",
+            report.pvalue_table(rows, "collisions_pct"),
+            "What the races did (mean over seeds, per-seed values):\n",
+            report.diagnostics_table(first, variants, track),
+            "Every run (Wilson 95% intervals over its races):\n",
+            _evaluate_markdown(first),
+            "Where the collisions happen:\n",
+            collision_sites(first),
+        ]
+        if len(by_speed) > 1:
+            tag = budget if budget is not None else "final"
+            png = root / f"pace_{tag}.png"
+            report.pace_curves(by_speed, variants, track, study.drivers, png)
+            parts.append(f"Against the opponent's pace: ![pace]({png.name})\n")
+            for key, name in report.RATES[:2]:
+                parts.append(f"{name} by opponent speed:\n")
+                parts.append(_pace_table(by_speed, variants, track, key, study.drivers))
+        if study.zero_shot_tracks:
+            out = evaluation_path(root, budget, None, [None, None]).with_name("zero_shot.json")
+            _run(evaluate_command(study, trials, out, *common, budget, zero_shot=True), False)
+            zero = json.loads(out.read_text())
+            parts.append("Zero-shot, alone on the other tracks (grid start):\n")
+            parts.append(results_markdown(zero, aggregate(zero, trials), False))
+    text = "\n".join(parts)
     atomic_write_text(root / "results.md", text)
     print(text)
     return summary
+
+
+def _evaluate_markdown(results: dict[str, Any]) -> str:
+    from dreamer.evaluate import markdown
+
+    return markdown(results)
+
+
+def _pace_table(by_speed, variants, track, key, drivers) -> str:
+    """Markdown: per variant (and driver) the mean over seeds of `key` at each opponent speed."""
+    from dreamer import report
+
+    speeds = list(by_speed)
+    lines = [
+        "| | " + " | ".join(f"{v:g} m/s" for v in speeds) + " |",
+        "|---|" + "---:|" * len(speeds),
+    ]
+    for v, runs in variants.items():
+        cells = []
+        for sp in speeds:
+            st = report.over_seeds(report.seed_values(by_speed[sp], runs, track, key))
+            cells.append(
+                "n/a"
+                if st["mean"] is None
+                else f"{st['mean']:.1f} [{st['ci'][0]:.0f}, {st['ci'][1]:.0f}]"
+            )
+        lines.append(f"| {v} | " + " | ".join(cells) + " |")
+    for d in drivers:
+        vals = [by_speed[sp]["agents"][d]["tracks"][track][key] for sp in speeds]
+        lines.append(
+            f"| {d} | " + " | ".join("n/a" if x is None else f"{x:.1f}" for x in vals) + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def parse_numbers(text: str, flag: str, kind: type) -> list:
+    """`50000,100000` -> [50000, 100000] (each > 0, of `kind`); an error names the flag."""
+    try:
+        values = [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"{flag} {text!r} must be comma-separated numbers") from None
+    if not values or any(not (v > 0) or v != v for v in values):
+        raise ValueError(f"{flag} {text!r} must name at least one value, all > 0")
+    return values
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from dreamer.rollout import Episode
+from dreamer.stats import wilson_interval
 
 SUMMARY_KEYS = (
     "episodes",
@@ -24,8 +25,17 @@ SUMMARY_KEYS = (
     "mean_reward",
     "race_wins_pct",
     "collisions_pct",
+    "finishes_pct",
+    "race_wins_ci_pct",
+    "collisions_ci_pct",
+    "finishes_ci_pct",
+    "mean_solo_lap_time_s",
+    "median_min_gap_m",
+    "mean_follow_time_s",
+    "passes",
+    "passed",
 )
-"""Keys of `summarize`, in table order."""
+"""Keys of `summarize`, in table order (the race's diagnostics None outside a race)."""
 
 
 def _nan_to_none(x: float) -> float | None:
@@ -48,6 +58,17 @@ def summarize(episodes: Sequence[Episode], race_laps: int = 0) -> dict[str, floa
         pct = 100.0 * laps
     times = [t for e in episodes for t in e.lap_times_s]
     races = [e.race_result for e in episodes if e.race_result is not None]
+    n = len(episodes)
+
+    def rate(k: int) -> tuple[float, list[float]]:
+        """A rate over the episodes, % with its 95% Wilson interval."""
+        return 100.0 * k / n, [100.0 * x for x in wilson_interval(k, n)]
+
+    wins = sum(r == 1 for r in races)
+    crashes = sum(e.collided for e in episodes)
+    finished = int((laps >= max(race_laps, 1)).sum())
+    solo = [e.solo_lap_time_s for e in episodes if e.solo_lap_time_s is not None]
+    duels = [e for e in episodes if e.min_gap_m is not None]
     return {
         "episodes": len(episodes),
         "mean_progress_pct": float(pct.mean()),
@@ -59,8 +80,17 @@ def summarize(episodes: Sequence[Episode], race_laps: int = 0) -> dict[str, floa
         "mean_lap_time_s": _nan_to_none(float(np.mean(times))) if times else None,
         "best_lap_time_s": _nan_to_none(float(np.min(times))) if times else None,
         "mean_reward": float(np.mean([e.reward for e in episodes])),
-        "race_wins_pct": 100.0 * float(np.mean([r == 1 for r in races])) if races else None,
-        "collisions_pct": 100.0 * float(np.mean([e.collided for e in episodes])),
+        "race_wins_pct": rate(wins)[0] if races else None,
+        "collisions_pct": rate(crashes)[0],
+        "finishes_pct": rate(finished)[0],
+        "race_wins_ci_pct": rate(wins)[1] if races else None,
+        "collisions_ci_pct": rate(crashes)[1],
+        "finishes_ci_pct": rate(finished)[1],
+        "mean_solo_lap_time_s": float(np.mean(solo)) if solo else None,
+        "median_min_gap_m": float(np.median([e.min_gap_m for e in duels])) if duels else None,
+        "mean_follow_time_s": float(np.mean([e.follow_time_s for e in duels])) if duels else None,
+        "passes": sum(e.passes for e in duels) if duels else None,
+        "passed": sum(e.passed for e in duels) if duels else None,
     }
 
 
@@ -73,7 +103,12 @@ def markdown_table(rows: dict[str, dict], columns: Sequence[tuple[str, str, str]
         cells = []
         for key, _, fmt in columns:
             v = row.get(key)
-            cells.append("n/a" if v is None else format(v, fmt))
+            if v is None:
+                cells.append("n/a")
+            elif isinstance(v, list | tuple):  # an interval
+                cells.append("[" + ", ".join(format(x, fmt) for x in v) + "]")
+            else:
+                cells.append(format(v, fmt))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -84,9 +119,21 @@ HEAD_TO_HEAD_COLUMNS = (
     ("best_lap_time_s", "best lap (s)", ".2f"),
     ("mean_reward", "reward", ".2f"),
     ("race_wins_pct", "race wins (%)", ".2f"),
+    ("race_wins_ci_pct", "95% CI", ".0f"),
     ("collisions_pct", "collisions (%)", ".2f"),
+    ("collisions_ci_pct", "95% CI", ".0f"),
 )
-"""The paper's head-to-head table (Table II)."""
+"""The paper's head-to-head table (Table II), with Wilson intervals over the races."""
+RACE_COLUMNS = (
+    ("finishes_pct", "finishes (%)", ".1f"),
+    ("mean_lap_time_s", "race lap (s)", ".2f"),
+    ("mean_solo_lap_time_s", "solo lap (s)", ".2f"),
+    ("median_min_gap_m", "min gap (m), median", ".2f"),
+    ("mean_follow_time_s", "following (s), mean", ".1f"),
+    ("passes", "passes", "d"),
+    ("passed", "passed back", "d"),
+)
+"""What the races did: "follows", "is slower" and "passes" told apart."""
 SINGLE_COLUMNS = (
     ("mean_progress_laps", "mean progress (laps)", ".2f"),
     ("min_progress_laps", "min", ".2f"),

@@ -12,6 +12,7 @@ the ego completes that many laps.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,10 +29,15 @@ MAX_PARALLEL_ENVS = 32
 
 
 def find_checkpoint(path: str | Path) -> tuple[Path, Path]:
-    """(checkpoint.pt, config.json) of a run directory or of a checkpoint file beside its config."""
+    """(checkpoint.pt, config.json) of a run directory, of a checkpoint file beside its config,
+    or of a model the run kept in its `kept/` folder."""
+    from dreamer.train import KEPT_DIR
+
     path = Path(path)
     ckpt = path / "checkpoint.pt" if path.is_dir() else path
     config = ckpt.parent / "config.json"
+    if ckpt.parent.name == KEPT_DIR and not config.is_file():  # a model a run kept at a budget
+        config = ckpt.parent.parent / "config.json"
     if not ckpt.is_file():
         raise FileNotFoundError(f"no checkpoint at {ckpt} (give a run directory or a .pt file)")
     if not config.is_file():
@@ -227,6 +233,85 @@ class Episode:
     collided_with: list[str] = field(default_factory=list)
     """What that collision touched, of `CONTACTS` (several when it touched several in one
     agent step; empty without a collision)."""
+    start: dict[str, Any] | None = None
+    """Head-to-head: how the race started (`start_records`): the ego's lap fraction, each car's
+    gap to the car ahead of it in the line, lateral and yaw offsets, each opponent's cruise
+    speed and the opponents' decision phase."""
+    min_gap_m: float | None = None
+    """Head-to-head: the smallest bumper-to-bumper distance along the track between the ego
+    and the first opponent, meters (negative: side by side; `duel_stats`)."""
+    follow_time_s: float | None = None
+    """Head-to-head: time spent within `FOLLOW_GAP_M` behind the first opponent, seconds."""
+    passes: int | None = None
+    """Head-to-head: how often the ego got ahead of the first opponent."""
+    passed: int | None = None
+    """Head-to-head: how often the first opponent got back ahead of the ego."""
+    solo_lap_time_s: float | None = None
+    """Head-to-head: the ego's lap alone from the same start (None: it did not finish one)."""
+
+
+FOLLOW_GAP_M = 1.0
+"""A car within this bumper-to-bumper distance behind another follows it (`duel_stats`)."""
+PASS_HYSTERESIS_M = 0.3
+"""A pass counts once the rear axles are this far apart the other way round (so side-by-side
+jitter is not counted as many passes)."""
+
+
+def duel_stats(ahead_m: np.ndarray, dt_s: float, car_length_m: float) -> dict[str, float | int]:
+    """What a duel did, from the opponent's lead over the ego along the track at every agent
+    step (rear axle to rear axle, meters; positive: the opponent ahead): the smallest bumper
+    gap (|lead| - car length, negative when side by side), the time the ego spent within
+    FOLLOW_GAP_M behind (bumper gap in [0, FOLLOW_GAP_M] with the opponent ahead), and the
+    passes: the ego gets ahead (lead below -PASS_HYSTERESIS_M) or the opponent back ahead
+    (above +PASS_HYSTERESIS_M), each counted once per change of order."""
+    lead = np.asarray(ahead_m, float)
+    if lead.size == 0:
+        return {"min_gap_m": float("nan"), "follow_time_s": 0.0, "passes": 0, "passed": 0}
+    bumper = np.abs(lead) - car_length_m
+    following = (lead > 0) & (bumper >= 0) & (bumper <= FOLLOW_GAP_M)
+    passes = passed = 0
+    order = 1 if lead[0] >= 0 else -1  # +1: the opponent ahead
+    for x in lead:
+        if order > 0 and x < -PASS_HYSTERESIS_M:
+            order, passes = -1, passes + 1
+        elif order < 0 and x > PASS_HYSTERESIS_M:
+            order, passed = 1, passed + 1
+    return {
+        "min_gap_m": float(bumper.min()),
+        "follow_time_s": float(following.sum() * dt_s),
+        "passes": passes,
+        "passed": passed,
+    }
+
+
+def start_records(env) -> list[dict[str, Any]]:
+    """How each env's episode started (right after a reset): the ego's position as a lap
+    fraction, and per car its gap to the car ahead of it in the starting line (meters along
+    the centerline, none for the ego), its lateral offset from the centerline (meters, left
+    positive) and yaw offset from the centerline's heading (degrees); each opponent's cruise
+    speed (m/s) and the opponents' decision phase (physics steps), as the env drew them."""
+    track = env.track
+    length = track.length_m
+    draws = env.race_draws()
+    records = []
+    for i, cars in enumerate(env.car_states()):  # (num_cars, 5) each
+        s = [track.progress(float(c[0]), float(c[1])) * length for c in cars]
+        lateral, yaw = [], []
+        for c, sk in zip(cars, s, strict=True):
+            x0, y0, heading = track.pose_at(sk)
+            lateral.append(float(-(c[0] - x0) * np.sin(heading) + (c[1] - y0) * np.cos(heading)))
+            yaw.append(float(np.degrees((c[2] - heading + np.pi) % (2 * np.pi) - np.pi)))
+        records.append(
+            {
+                "ego_lap_fraction": s[0] / length,
+                "gaps_m": [float((s[k] - s[k - 1]) % length) for k in range(1, len(s))],
+                "lateral_m": lateral,
+                "yaw_deg": yaw,
+                "opponent_speed_mps": [float(v) for v in draws["opponent_speed_mps"][i]],
+                "decision_phase_steps": int(draws["decision_phase_steps"][i]),
+            }
+        )
+    return records
 
 
 @dataclass
@@ -258,8 +343,9 @@ class EvalSpec:
     episodes: int = 30
     max_episode_steps: int = 4000
     """Physics steps per episode (4000 = 40 s)."""
-    start: str = "grid"
-    """grid | random."""
+    start: str | None = None
+    """grid | random | drawn (None: the scenario's evaluation start, `racesim.EVALUATION_STARTS`:
+    grid alone and among obstacles, drawn head-to-head)."""
     race_laps: int = 0
     """End an episode when the ego completes this many laps (0: play to the time limit)."""
     opponent: str | None = None
@@ -267,6 +353,12 @@ class EvalSpec:
     opponent_gap_m: float | None = None
     """How far ahead of the ego the opponent starts, along the centerline, meters (a gap of
     the lap length minus d puts it d meters behind; None: the scenario's, 3 m)."""
+    opponent_speed_mps: float | None = None
+    """Every opponent's cruise speed, m/s (None: its driver's, 3.4 for the waypoint follower)."""
+    draws: dict[str, float] | None = None
+    """What a drawn start draws (`racesim.DRAW_OPTIONS`; None: the simulator's defaults)."""
+    poses: np.ndarray | None = None
+    """(episodes, num_cars, 3) start poses (x, y, yaw) in place of the scenario's starts."""
     num_obstacles: int | None = None
     lidar_noise_std_m: float = 0.0
     vehicle_model: str = "kinematic"
@@ -296,6 +388,11 @@ def play(
     record: Trace | None = Trace() if (trace or frames) else None
     lidar = {"noise_std_m": spec.lidar_noise_std_m} if spec.lidar_noise_std_m > 0 else None
     heads = spec.scenario == "head_to_head"
+    start = spec.start or racesim.EVALUATION_STARTS[spec.scenario]
+    if spec.poses is not None and np.shape(spec.poses)[0] != spec.episodes:
+        raise ValueError(
+            f"poses give {np.shape(spec.poses)[0]} episodes' starts, spec plays {spec.episodes}"
+        )
     if isinstance(controller, AgentController):
         import torch
 
@@ -310,9 +407,11 @@ def play(
             action_repeat=controller.action_repeat,
             max_episode_steps=spec.max_episode_steps,
             seed=spec.seed + chunk_start,
-            start=spec.start,
+            start=start,
             opponents=[spec.opponent] if heads and spec.opponent is not None else None,
             opponent_gap_m=spec.opponent_gap_m if heads else None,
+            opponent_speed_mps=spec.opponent_speed_mps if heads else None,
+            draws=spec.draws if heads else None,
             num_obstacles=spec.num_obstacles,
             lidar=lidar,
             vehicle_model=spec.vehicle_model,
@@ -321,16 +420,20 @@ def play(
         try:
             seed = spec.seed + chunk_start
             record_here = record if chunk_start == 0 else None
-            episodes += _play_batch(controller, env, spec, seed, record_here)
+            poses = None if spec.poses is None else spec.poses[chunk_start : chunk_start + n]
+            episodes += _play_batch(controller, env, spec, seed, record_here, poses)
         finally:
             env.close()
     return episodes, record
 
 
-def _play_batch(controller, env, spec: EvalSpec, seed: int, record: Trace | None) -> list[Episode]:
+def _play_batch(
+    controller, env, spec: EvalSpec, seed: int, record: Trace | None, poses: np.ndarray | None
+) -> list[Episode]:
     n = env.num_envs
     controller.reset(n)
-    obs, info = env.reset(seed=seed)
+    options = None if poses is None else {"poses": np.asarray(poses, np.float64)}
+    obs, info = env.reset(seed=seed, options=options)
     live = np.ones(n, bool)
     is_first = np.ones(n, bool)
     reward_sum = np.zeros(n)
@@ -339,6 +442,11 @@ def _play_batch(controller, env, spec: EvalSpec, seed: int, record: Trace | None
     results: list[Episode | None] = [None] * n
     steps = 0
     heads = spec.scenario == "head_to_head"
+    if heads:  # the opponent's lead over the ego along the track, rear axle to rear axle
+        starts = start_records(env)
+        length, dt_s = env.track.length_m, env.action_repeat * racesim.DT_S
+        lead0 = np.array([(r["gaps_m"][0] + length / 2) % length - length / 2 for r in starts])
+        leads: list[list[float]] = [[] for _ in range(n)]
     tracing = record is not None
     want_frames = tracing and env.render_mode == "rgb_array"
     if tracing and "lidar" in env.sensors:
@@ -367,6 +475,11 @@ def _play_batch(controller, env, spec: EvalSpec, seed: int, record: Trace | None
         for i in np.flatnonzero(live & (laps > laps_seen)):
             lap_times[i].append(float(info["last_lap_time"][i]))
         laps_seen = np.where(live, laps, laps_seen)
+        if heads:
+            progress = env.car_progress()[:, :2, 0]  # (N, 2) ego's and first opponent's laps
+            lead = lead0 + (progress[:, 1] - progress[:, 0]) * length
+            for i in np.flatnonzero(live):
+                leads[i].append(float(lead[i]))
         finished = np.zeros(n, bool)
         if spec.race_laps > 0:  # a race is over for the ego once it is decided and it is home
             finished = live & (laps >= spec.race_laps)
@@ -383,6 +496,9 @@ def _play_batch(controller, env, spec: EvalSpec, seed: int, record: Trace | None
                 race_result=int(info["race_result"][i]) if heads else None,
                 physics_steps=int(round(float(info["time"][i]) / racesim.DT_S)),
             )
+            if heads:
+                duel = duel_stats(np.array(leads[i]), dt_s, env.vehicle["length_m"])
+                results[i] = dataclasses.replace(results[i], start=starts[i], **duel)
         if tracing and done[0]:
             tracing = False
         live &= ~done

@@ -12,6 +12,7 @@ DRIVERS: list[str]
 DRIVER_SENSORS: dict[str, list[str]]
 """The sensors each driver needs among the observed ones."""
 STARTS: list[str]
+DRAW_OPTIONS: list[str]
 COLLISION_MODES: list[str]
 AUTORESET_MODES: list[str]
 REWARD_TERMS: list[str]
@@ -27,6 +28,8 @@ DEFAULTS: dict[str, Any]
 """Batch's defaults, as RaceVectorEnv keyword arguments (None: the scenario's preset)."""
 PRESETS: dict[str, dict[str, Any]]
 """Every scenario's full configuration, as RaceVectorEnv keyword arguments."""
+EVALUATION_STARTS: dict[str, str]
+"""Where an evaluation of each scenario starts its episodes (grid, or drawn head-to-head)."""
 ACTION_LOW: list[float]
 ACTION_HIGH: list[float]
 
@@ -94,6 +97,8 @@ class Batch:
         num_obstacles: int | None = None,
         opponents: Sequence[str] | None = None,
         opponent_gap_m: float | None = None,
+        opponent_speed_mps: float | None = None,
+        draws: dict[str, float] | None = None,
         reward: dict[str, float] | None = None,
         lidar: dict[str, float] | None = None,
         colors: dict[str, Sequence[int]] | None = None,
@@ -138,6 +143,8 @@ class Batch:
     def action_repeat(self) -> int: ...
     @property
     def track(self) -> Track: ...
+    @property
+    def vehicle(self) -> dict[str, float]: ...
     def obs_arrays(self) -> dict[str, np.ndarray]: ...
     def final_obs_arrays(self) -> dict[str, np.ndarray]: ...
     def info_arrays(self) -> dict[str, np.ndarray]: ...
@@ -166,4 +173,5 @@ class Batch:
     def driver_actions(self, name: str) -> npt.NDArray[np.float32]: ...
     def car_states(self) -> npt.NDArray[np.float64]: ...
     def car_progress(self) -> npt.NDArray[np.float64]: ...
+    def race_draws(self) -> dict[str, npt.NDArray[Any]]: ...
     def obstacles(self, index: int) -> npt.NDArray[np.float64]: ...

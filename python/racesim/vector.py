@@ -76,7 +76,7 @@ class RaceVectorEnv(VectorEnv):
         track: a shipped track name (see `racesim.list_tracks()`), a track file (.toml, an
             F1TENTH centerline .csv or map .yaml) or a `racesim.Track`.
         scenario: "single" (alone), "obstacles" (5 static car-shaped obstacles) or
-            "head_to_head" (a waypoint-follower opponent 3 m ahead).
+            "head_to_head" (a waypoint-follower opponent about 3 m ahead, each race drawn).
         sensors: observed sensors, any of "lidar", "camera", "occupancy", "state".
         action_repeat: physics steps (10 ms each) per agent step, the action held.
         max_episode_steps: time limit in physics steps (2000 = 20 s); reaching it truncates.
@@ -92,8 +92,21 @@ class RaceVectorEnv(VectorEnv):
             the simulator writes each step straight into fresh arrays, so this costs no copy).
             With `copy=False` the arrays returned are the simulator's own buffers, overwritten
             by the next step (a little faster still: no allocation).
-        num_obstacles, opponents, opponent_gap_m, start ("grid"/"random"), lidar (dict of
-            num_rays, fov_deg, max_range_m, noise_std_m): scenario and sensor options.
+        num_obstacles, opponents, opponent_gap_m, lidar (dict of num_rays, fov_deg,
+            max_range_m, noise_std_m): scenario and sensor options.
+        start: "grid" (the ego on the start line, the others `opponent_gap_m` apart), "random"
+            (the same line at a uniform point of the lap) or "drawn" (the head-to-head
+            default: a random start whose gaps, the cars' lateral and yaw offsets, each
+            opponent's pace and the opponents' decision-clock phase are drawn per episode, from
+            `draws`). Each env draws from its own stream of `seed`, so episode i of two
+            evaluations with the same seed is the same race; `race_draws()` reads the pace and
+            phase back.
+        draws: what a "drawn" start draws, by name (`racesim.DRAW_OPTIONS`): gap_jitter_m
+            (gap in opponent_gap_m +- this, 0.5), lateral_jitter_m (0.2), yaw_jitter_deg (3),
+            pace_jitter (each opponent's cruise speed times 1 +- this, 0.05),
+            decision_phase_steps (phase in 0..=this physics steps, 3).
+        opponent_speed_mps: every opponent's cruise speed, m/s (default: its driver's; the
+            waypoint follower's 3.4 m/s laps head_to_head in the paper's 22.5 s).
         collision: "terminate" (the paper's rule: an ego collision ends the episode) or
             "contact" (rapier2d resolves the contact: cars bump off walls, obstacles and each
             other and lose speed; the collision penalty applies and the episode goes on).
@@ -140,7 +153,9 @@ class RaceVectorEnv(VectorEnv):
         num_obstacles: int | None = None,
         opponents: Sequence[str] | None = None,
         opponent_gap_m: float | None = None,
+        opponent_speed_mps: float | None = None,
         start: str | None = None,
+        draws: dict[str, float] | None = None,
         collision: str | None = None,
         lidar: dict[str, float] | None = None,
         colors: dict[str, Sequence[int]] | None = None,
@@ -174,6 +189,8 @@ class RaceVectorEnv(VectorEnv):
             num_obstacles=num_obstacles,
             opponents=None if opponents is None else list(opponents),
             opponent_gap_m=opponent_gap_m,
+            opponent_speed_mps=opponent_speed_mps,
+            draws=None if draws is None else dict(draws),
             reward=None if reward is None else dict(reward),
             lidar=None if lidar is None else dict(lidar),
             colors=None if colors is None else dict(colors),
@@ -362,6 +379,18 @@ class RaceVectorEnv(VectorEnv):
     def car_progress(self) -> np.ndarray:
         """(num_envs, num_cars, 4) float64: progress (laps), laps, last and best lap time (s)."""
         return self._batch.car_progress()
+
+    @property
+    def vehicle(self) -> dict[str, float]:
+        """The car's geometry and limits, by name (length_m, width_m, wheelbase_m, ...)."""
+        return dict(self._batch.vehicle)
+
+    def race_draws(self) -> dict[str, np.ndarray]:
+        """What each env's episode drew beside the poses (see `start`): opponent_speed_mps
+        (num_envs, num_opponents) float32, each opponent's cruise speed this episode, and
+        decision_phase_steps (num_envs,) int64, the physics step of the opponents' first
+        decision."""
+        return dict(self._batch.race_draws())
 
     def driver_actions(self, driver: str = "waypoint-follower") -> np.ndarray:
         """What a rule-based driver would do with every ego car now: (num_envs, 2) float32.

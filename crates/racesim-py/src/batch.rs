@@ -66,8 +66,8 @@ impl PyBatch {
     #[pyo3(signature = (
         track, num_envs, *, seed, scenario = None, sensors = None, action_repeat = None,
         max_episode_steps = None, autoreset = None, collision = None, start = None,
-        num_obstacles = None, opponents = None, opponent_gap_m = None, reward = None,
-        lidar = None, colors = None, vehicle_model = None, vehicle_params = None,
+        num_obstacles = None, opponents = None, opponent_gap_m = None,
+        opponent_speed_mps = None, draws = None, reward = None, lidar = None, colors = None, vehicle_model = None, vehicle_params = None,
         sim_to_real = None, normalized_actions = false
     ))]
     #[allow(clippy::too_many_arguments)]
@@ -86,6 +86,8 @@ impl PyBatch {
         num_obstacles: Option<Bound<'py, PyAny>>,
         opponents: Option<Vec<String>>,
         opponent_gap_m: Option<f32>,
+        opponent_speed_mps: Option<f32>,
+        draws: Option<Bound<'py, PyDict>>,
         reward: Option<Bound<'py, PyDict>>,
         lidar: Option<Bound<'py, PyDict>>,
         colors: Option<Bound<'py, PyDict>>,
@@ -104,6 +106,8 @@ impl PyBatch {
             num_obstacles,
             opponents,
             opponent_gap_m,
+            opponent_speed_mps,
+            draws,
             reward,
             lidar,
             colors,
@@ -499,6 +503,44 @@ impl PyBatch {
             })
             .collect();
         numpy::PyArray3::from_vec3(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// The car's geometry and limits (`VehicleParams`), by field name: meters, m/s, m/s^2,
+    /// radians, seconds as each name says.
+    #[getter]
+    fn vehicle<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let v = &self.batch.world().cfg.vehicle;
+        let d = PyDict::new(py);
+        for (k, x) in [
+            ("wheelbase_m", v.wheelbase_m),
+            ("length_m", v.length_m),
+            ("width_m", v.width_m),
+            ("rear_overhang_m", v.rear_overhang_m),
+            ("max_speed_mps", v.max_speed_mps),
+            ("max_steer_rad", v.max_steer_rad),
+        ] {
+            d.set_item(k, decimal_f64(x))?;
+        }
+        Ok(d)
+    }
+
+    /// What each environment's episode drew beside the poses: `opponent_speed_mps`
+    /// (num_envs, num_opponents) float32, each opponent's cruise speed this episode, and
+    /// `decision_phase_steps` (num_envs,) int64, the physics step of the opponents' first
+    /// decision.
+    fn race_draws<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let envs = self.batch.envs();
+        let speeds: Vec<Vec<f32>> = envs.iter().map(|e| e.opponent_speeds_mps()).collect();
+        let phases: Vec<i64> = envs.iter().map(|e| e.decision_phase_steps() as i64).collect();
+        let d = PyDict::new(py);
+        let opponents = speeds.first().map_or(0, Vec::len);
+        let flat: Vec<f32> = speeds.into_iter().flatten().collect();
+        d.set_item(
+            "opponent_speed_mps",
+            numpy::PyArray1::from_vec(py, flat).reshape([envs.len(), opponents])?,
+        )?;
+        d.set_item("decision_phase_steps", numpy::PyArray1::from_vec(py, phases))?;
+        Ok(d)
     }
 
     /// Per-car progress of every environment: (num_envs, num_cars, 4) float64 of

@@ -15,7 +15,7 @@ use racesim::config::{
 };
 use racesim::drivers::DriverKind;
 use racesim::env::{CollisionMode, EnvConfig, STATE_FIELDS};
-use racesim::scenario::{ScenarioKind, StartMode};
+use racesim::scenario::{ScenarioKind, StartDraws, StartMode};
 use racesim::spec::{EnvOptions, Sensor};
 use racesim::vehicle::VehicleModel;
 use racesim::SimError;
@@ -103,6 +103,8 @@ pub(crate) struct PyOptions<'py> {
     pub num_obstacles: Option<Bound<'py, PyAny>>,
     pub opponents: Option<Vec<String>>,
     pub opponent_gap_m: Option<f32>,
+    pub opponent_speed_mps: Option<f32>,
+    pub draws: Option<Bound<'py, PyDict>>,
     pub reward: Option<Bound<'py, PyDict>>,
     pub lidar: Option<Bound<'py, PyDict>>,
     pub colors: Option<Bound<'py, PyDict>>,
@@ -140,6 +142,10 @@ impl PyOptions<'_> {
             o.opponents = Some(names.iter().map(|n| parse(n)).collect::<PyResult<_>>()?);
         }
         o.opponent_gap_m = self.opponent_gap_m;
+        o.opponent_speed_mps = self.opponent_speed_mps;
+        if let Some(d) = &self.draws {
+            o.draws = numbers("draws option", d, StartDraws::INTEGER_OPTIONS)?;
+        }
         if let Some(d) = &self.reward {
             o.reward = numbers("reward term", d, &[])?;
         }
@@ -179,6 +185,7 @@ pub(crate) fn options_dict<'py>(py: Python<'py>, o: &EnvOptions) -> PyResult<Bou
         .map(|v| v.iter().map(|k| k.name()).collect());
     d.set_item("opponents", opponents)?;
     d.set_item("opponent_gap_m", o.opponent_gap_m)?;
+    d.set_item("opponent_speed_mps", o.opponent_speed_mps)?;
     let group = |pairs: Vec<(&str, Bound<'py, PyAny>)>| -> PyResult<Bound<'py, PyDict>> {
         let g = PyDict::new(py);
         for (k, v) in pairs {
@@ -193,6 +200,19 @@ pub(crate) fn options_dict<'py>(py: Python<'py>, o: &EnvOptions) -> PyResult<Bou
         .map(|(k, v)| Ok((k.as_str(), num(*v)?)))
         .collect::<PyResult<_>>()?;
     d.set_item("reward", group(reward)?)?;
+    let draws: Vec<_> = o
+        .draws
+        .iter()
+        .map(|(k, v)| {
+            let v = if StartDraws::INTEGER_OPTIONS.contains(&k.as_str()) {
+                (*v as i64).into_pyobject(py)?.into_any()
+            } else {
+                num(*v)?
+            };
+            Ok((k.as_str(), v))
+        })
+        .collect::<PyResult<_>>()?;
+    d.set_item("draws", group(draws)?)?;
     let lidar: Vec<_> = o
         .lidar
         .iter()
@@ -307,6 +327,7 @@ pub(crate) fn add(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SENSORS", Sensor::NAMES.to_vec())?;
     m.add("DRIVERS", DriverKind::NAMES.to_vec())?;
     m.add("STARTS", StartMode::NAMES.to_vec())?;
+    m.add("DRAW_OPTIONS", StartDraws::OPTIONS.to_vec())?;
     m.add("COLLISION_MODES", CollisionMode::NAMES.to_vec())?;
     m.add("AUTORESET_MODES", AutoReset::NAMES.to_vec())?;
     m.add("REWARD_TERMS", RewardConfig::TERMS.to_vec())?;
@@ -335,6 +356,12 @@ pub(crate) fn add(m: &Bound<'_, PyModule>) -> PyResult<()> {
         presets.set_item(name, options_dict(py, &EnvConfig::preset(kind).options())?)?;
     }
     m.add("PRESETS", presets)?;
+    let starts = PyDict::new(py);
+    for name in ScenarioKind::NAMES {
+        let kind: ScenarioKind = parse(name)?;
+        starts.set_item(name, kind.evaluation_start().name())?;
+    }
+    m.add("EVALUATION_STARTS", starts)?;
     let b = VehicleParams::default().action_box();
     m.add("ACTION_LOW", b.low.to_vec())?;
     m.add("ACTION_HIGH", b.high.to_vec())?;

@@ -14,7 +14,7 @@ use racesim::geometry::Obb;
 use racesim::lidar::Lidar;
 use racesim::occupancy::OccupancyMap;
 use racesim::rng::Rng;
-use racesim::scenario::{ScenarioConfig, ScenarioKind};
+use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
 use racesim::track::{list_shipped, Track};
 use racesim::Vector;
 
@@ -228,6 +228,7 @@ fn main() {
             300,
         );
         let mut h2h = ScenarioConfig::preset(ScenarioKind::HeadToHead);
+        h2h.start = StartMode::Grid; // the fixed race (the preset draws each race since 2026-12-19)
         h2h.opponents = vec![
             DriverKind::WaypointFollower(Default::default()),
             DriverKind::PurePursuit(Default::default()),
@@ -245,10 +246,13 @@ fn main() {
             "head-to-head-contact",
             EnvConfig {
                 collision: CollisionMode::Contact,
-                ..h2h
+                ..h2h.clone()
             },
             2,
             1000,
         );
+        let mut drawn = h2h;
+        drawn.scenario.start = StartMode::Drawn;
+        trajectory(&track, "head-to-head-drawn", drawn, 2, 1000);
     }
 }

@@ -166,6 +166,27 @@ impl DriverKind {
     pub fn needs_scan(&self) -> bool {
         matches!(self, DriverKind::FollowTheGap(_))
     }
+
+    /// The speed this driver cruises at where nothing slows it, m/s (follow-the-gap: its top
+    /// speed).
+    pub fn cruise_speed_mps(&self) -> f32 {
+        match self {
+            DriverKind::WaypointFollower(p) => p.speed_mps,
+            DriverKind::PurePursuit(p) => p.speed_mps,
+            DriverKind::FollowTheGap(p) => p.max_speed_mps,
+        }
+    }
+
+    /// The same driver cruising at `speed_mps` (see [`DriverKind::cruise_speed_mps`]).
+    pub fn with_cruise_speed(&self, speed_mps: f32) -> DriverKind {
+        let mut kind = self.clone();
+        match &mut kind {
+            DriverKind::WaypointFollower(p) => p.speed_mps = speed_mps,
+            DriverKind::PurePursuit(p) => p.speed_mps = speed_mps,
+            DriverKind::FollowTheGap(p) => p.max_speed_mps = speed_mps,
+        }
+        kind
+    }
 }
 
 impl FromStr for DriverKind {
@@ -240,6 +261,13 @@ impl Driver {
     pub fn reset(&mut self) {
         self.integral = 0.0;
         self.prev_error = None;
+    }
+
+    /// Clears the controller state and drives as `kind` from now on (an episode reset with
+    /// a drawn pace; the scratch buffers are kept).
+    pub fn restart(&mut self, kind: DriverKind) {
+        self.kind = kind;
+        self.reset();
     }
 
     /// The next command.

@@ -22,7 +22,7 @@ use crate::occupancy::OccupancyMap;
 use crate::progress::ProgressTracker;
 use crate::render::{render_topdown, CarView, LidarView, Overlay};
 use crate::rng::Rng;
-use crate::scenario::{place, ScenarioConfig, ScenarioKind};
+use crate::scenario::{place, ScenarioConfig, ScenarioKind, StartMode};
 use crate::track::checks::check_point;
 use crate::track::Track;
 use crate::vehicle::delay::ActuatorDelay;
@@ -193,7 +193,25 @@ impl EnvConfig {
                 )));
             }
         }
-        self.scenario.validate()
+        let sc = &self.scenario;
+        if let Some(speed) = sc.opponent_speed_mps {
+            if speed > v.max_speed_mps {
+                return Err(SimError::Config(format!(
+                    "opponent_speed_mps must be at most the vehicle's top speed ({} m/s), got \
+                     {speed}",
+                    v.max_speed_mps
+                )));
+            }
+        }
+        if sc.start == StartMode::Drawn && sc.draws.decision_phase_steps >= self.driver_period_steps
+        {
+            return Err(SimError::Config(format!(
+                "draws decision_phase_steps must be below the opponents' decision period ({} \
+                 physics steps), got {}",
+                self.driver_period_steps, sc.draws.decision_phase_steps
+            )));
+        }
+        sc.validate()
     }
 }
 
@@ -365,6 +383,8 @@ pub struct Env {
     ego_delay: ActuatorDelay,
     /// This episode's camera brightness gain.
     camera_gain: f32,
+    /// The opponents decide at the physics steps `phase, phase + period, ...` of an episode.
+    decision_phase_steps: u32,
     physics_steps: u32,
     agent_steps: u32,
     prev_steer: f32,
@@ -456,6 +476,7 @@ impl Env {
                 &world.cfg.vehicle,
             ),
             camera_gain: 1.0,
+            decision_phase_steps: 0,
             physics_steps: 0,
             agent_steps: 0,
             prev_steer: 0.0,
@@ -500,6 +521,12 @@ impl Env {
             poses.as_deref(),
             &mut self.rng,
         )?;
+        for (k, d) in self.drivers.iter_mut().enumerate() {
+            let kind = &cfg.scenario.opponents[k];
+            let cruise = cfg.scenario.opponent_speed_mps.unwrap_or(kind.cruise_speed_mps());
+            d.restart(kind.with_cruise_speed(cruise * placement.pace[k]));
+        }
+        self.decision_phase_steps = placement.decision_phase_steps;
         self.cars = placement.cars;
         self.obstacles = placement.obstacles;
         self.contact.reset(&self.obstacles);
@@ -522,9 +549,6 @@ impl Env {
                 len - d
             })
             .collect();
-        for d in &mut self.drivers {
-            d.reset();
-        }
         self.driver_controls = vec![Control::default(); self.drivers.len()];
         self.ego_delay.reset(&cfg.vehicle);
         self.camera_gain = CameraNoise::new(&cfg.sim_to_real).episode_gain(&mut self.noise_rng);
@@ -550,6 +574,17 @@ impl Env {
     /// The static obstacles of this episode.
     pub fn obstacles(&self) -> &[Obb] {
         &self.obstacles
+    }
+
+    /// Each opponent's cruise speed this episode, m/s (its driver's, or the scenario's
+    /// `opponent_speed_mps`, times its drawn pace).
+    pub fn opponent_speeds_mps(&self) -> Vec<f32> {
+        self.drivers.iter().map(|d| d.kind().cruise_speed_mps()).collect()
+    }
+
+    /// The physics step of the opponents' first decision this episode (their clock's phase).
+    pub fn decision_phase_steps(&self) -> u32 {
+        self.decision_phase_steps
     }
 
     /// Whether each car has crashed this episode (in terminate mode a crashed opponent stops where it is).

@@ -4,9 +4,12 @@
 //! - `obstacles`: the ego car and K static car-shaped obstacles at random poses.
 //! - `head_to_head`: the ego car and rule-based opponents started ahead of it.
 //!
-//! Start poses are either a grid start (the ego on the start line, for evaluation)
-//! or a random start uniformly along the centerline with the heading along it
-//! (for training, so agents do not overfit to one segment).
+//! Start poses are a grid start (the ego on the start line), a random start uniformly along
+//! the centerline with the heading along it (for training, so agents do not overfit to one
+//! segment), or a drawn start: a random start whose gaps, lateral offsets, yaws, the
+//! opponents' pace and their decision-clock phase are drawn too ([`StartDraws`]), so that
+//! the races of an evaluation differ from each other while race i of every agent played with
+//! the same seed is the same race (each environment draws from its own seeded stream).
 //!
 //! Each scenario's preset (who is on the track, where they start, and its reward, see
 //! [`ScenarioKind::reward`]) is defined here once; `EnvConfig::preset` and
@@ -31,17 +34,20 @@ pub enum StartMode {
     Grid,
     /// Uniformly random arc length, on the centerline, heading along it.
     Random,
+    /// A random start with everything in [`StartDraws`] drawn per episode.
+    Drawn,
 }
 
 impl StartMode {
     /// The names [`StartMode`] parses from, in the order of its variants.
-    pub const NAMES: &'static [&'static str] = &["grid", "random"];
+    pub const NAMES: &'static [&'static str] = &["grid", "random", "drawn"];
 
     /// This mode's name.
     pub fn name(self) -> &'static str {
         match self {
             StartMode::Grid => "grid",
             StartMode::Random => "random",
+            StartMode::Drawn => "drawn",
         }
     }
 }
@@ -49,13 +55,103 @@ impl StartMode {
 impl FromStr for StartMode {
     type Err = SimError;
 
-    /// `grid` or `random`.
+    /// `grid`, `random` or `drawn`.
     fn from_str(name: &str) -> Result<Self, SimError> {
         match name {
             "grid" => Ok(StartMode::Grid),
             "random" => Ok(StartMode::Random),
+            "drawn" => Ok(StartMode::Drawn),
             _ => Err(SimError::unknown("start", name, StartMode::NAMES)),
         }
+    }
+}
+
+/// How a [`StartMode::Drawn`] start varies from one episode to the next. Every value is drawn
+/// uniformly at the reset from the environment's own stream (seed, index), in a fixed order,
+/// so the draw of an environment depends on nothing but its seed and index.
+///
+/// The defaults follow the seed paper's race: the opponent "approximately 3 m ahead" (a band
+/// of +-0.5 m around [`ScenarioConfig::opponent_gap_m`]), "opportunities to overtake at various
+/// points along the track" (the start uniform over the lap), and small perturbations of the
+/// cars' poses and the opponent's pace and timing, so no two races are one race repeated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartDraws {
+    /// Each gap between consecutive cars is drawn in `opponent_gap_m +- gap_jitter_m`, meters.
+    pub gap_jitter_m: f32,
+    /// Each car's lateral offset from the centerline is drawn in +-this, meters (narrowed
+    /// where the track is too narrow to keep the car on it).
+    pub lateral_jitter_m: f32,
+    /// Each car's heading offset from the centerline's is drawn in +-this, degrees.
+    pub yaw_jitter_deg: f32,
+    /// Each opponent's cruise speed is its driver's times a factor drawn in `1 +- pace_jitter`,
+    /// constant within the episode.
+    pub pace_jitter: f32,
+    /// The opponents' decision clock starts at a phase drawn in `0..=decision_phase_steps`
+    /// physics steps (their first decision waits that long); below the decision period.
+    pub decision_phase_steps: u32,
+}
+
+impl Default for StartDraws {
+    fn default() -> Self {
+        StartDraws {
+            gap_jitter_m: 0.5,
+            lateral_jitter_m: 0.2,
+            yaw_jitter_deg: 3.0,
+            pace_jitter: 0.05,
+            decision_phase_steps: 3,
+        }
+    }
+}
+
+impl StartDraws {
+    /// The option names [`StartDraws::set`] takes, in the order of [`StartDraws::values`].
+    pub const OPTIONS: &'static [&'static str] = &[
+        "gap_jitter_m",
+        "lateral_jitter_m",
+        "yaw_jitter_deg",
+        "pace_jitter",
+        "decision_phase_steps",
+    ];
+    /// The options that take integers.
+    pub const INTEGER_OPTIONS: &'static [&'static str] = &["decision_phase_steps"];
+
+    /// Largest value each option takes (`gap_jitter_m` also stays below the gap itself).
+    const MAX: [f64; 5] = [10.0, 2.0, 45.0, 0.5, 1000.0];
+
+    /// Sets option `name` (one of [`StartDraws::OPTIONS`]); a value out of its range is an
+    /// error naming it.
+    pub fn set(&mut self, name: &str, v: f64) -> Result<(), SimError> {
+        let k = Self::OPTIONS
+            .iter()
+            .position(|&o| o == name)
+            .ok_or_else(|| SimError::unknown("draws option", name, Self::OPTIONS))?;
+        let integer = Self::INTEGER_OPTIONS.contains(&name);
+        if !(v.is_finite() && (0.0..=Self::MAX[k]).contains(&v)) || (integer && v.fract() != 0.0) {
+            return Err(SimError::Config(format!(
+                "draws {name} must be {} in [0, {}], got {v}",
+                if integer { "an integer" } else { "a number" },
+                Self::MAX[k]
+            )));
+        }
+        match name {
+            "gap_jitter_m" => self.gap_jitter_m = v as f32,
+            "lateral_jitter_m" => self.lateral_jitter_m = v as f32,
+            "yaw_jitter_deg" => self.yaw_jitter_deg = v as f32,
+            "pace_jitter" => self.pace_jitter = v as f32,
+            _ => self.decision_phase_steps = v as u32,
+        }
+        Ok(())
+    }
+
+    /// Every option's value, in the order of [`StartDraws::OPTIONS`].
+    pub fn values(&self) -> [(&'static str, f64); 5] {
+        [
+            ("gap_jitter_m", crate::config::decimal_f64(self.gap_jitter_m)),
+            ("lateral_jitter_m", crate::config::decimal_f64(self.lateral_jitter_m)),
+            ("yaw_jitter_deg", crate::config::decimal_f64(self.yaw_jitter_deg)),
+            ("pace_jitter", crate::config::decimal_f64(self.pace_jitter)),
+            ("decision_phase_steps", self.decision_phase_steps as f64),
+        ]
     }
 }
 
@@ -80,6 +176,16 @@ impl ScenarioKind {
             ScenarioKind::Single => "single",
             ScenarioKind::Obstacles => "obstacles",
             ScenarioKind::HeadToHead => "head_to_head",
+        }
+    }
+
+    /// Where an evaluation of this scenario starts its episodes: on the grid alone and among
+    /// obstacles (the seed paper's and racing_dreamer's evaluation; obstacles are redrawn each
+    /// episode), drawn races head-to-head (so the 30 races are 30 races, not one repeated).
+    pub fn evaluation_start(self) -> StartMode {
+        match self {
+            ScenarioKind::Single | ScenarioKind::Obstacles => StartMode::Grid,
+            ScenarioKind::HeadToHead => StartMode::Drawn,
         }
     }
 
@@ -121,6 +227,11 @@ pub struct ScenarioConfig {
     pub opponent_gap_m: f32,
     /// Ego start mode.
     pub start: StartMode,
+    /// What a [`StartMode::Drawn`] start draws (unused by the other modes).
+    pub draws: StartDraws,
+    /// Every opponent's cruise speed, m/s, in place of its driver's own (`None`: the
+    /// driver's; see [`DriverKind::cruise_speed_mps`]).
+    pub opponent_speed_mps: Option<f32>,
     /// Obstacles keep at least this arc-length distance from the ego's start, meters.
     pub obstacle_clearance_m: f32,
     /// Obstacles keep at least this arc-length distance from each other, so at most one
@@ -133,7 +244,8 @@ pub struct ScenarioConfig {
 }
 
 impl ScenarioConfig {
-    /// The preset for `kind`: 0 obstacles / 5 obstacles / one waypoint-follower opponent 3 m ahead.
+    /// The preset for `kind`: 0 obstacles / 5 obstacles / one waypoint-follower opponent about
+    /// 3 m ahead, each race drawn ([`StartMode::Drawn`]; `grid` gives the one fixed race).
     pub fn preset(kind: ScenarioKind) -> Self {
         let mut cfg = ScenarioConfig {
             kind,
@@ -141,6 +253,8 @@ impl ScenarioConfig {
             opponents: Vec::new(),
             opponent_gap_m: 3.0,
             start: StartMode::Random,
+            draws: StartDraws::default(),
+            opponent_speed_mps: None,
             obstacle_clearance_m: 4.0,
             obstacle_spacing_m: 2.5,
             obstacle_min_passage_m: 0.8,
@@ -151,7 +265,7 @@ impl ScenarioConfig {
             ScenarioKind::Obstacles => cfg.num_obstacles = 5,
             ScenarioKind::HeadToHead => {
                 cfg.opponents = vec![DriverKind::WaypointFollower(Default::default())];
-                cfg.start = StartMode::Grid;
+                cfg.start = StartMode::Drawn;
             }
         }
         cfg
@@ -183,6 +297,21 @@ impl ScenarioConfig {
                 self.num_obstacles
             )));
         }
+        if let Some(v) = self.opponent_speed_mps {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(SimError::Config(format!(
+                    "opponent_speed_mps must be finite and > 0 (at most the vehicle's top \
+                     speed), got {v}"
+                )));
+            }
+        }
+        if self.start == StartMode::Drawn && self.draws.gap_jitter_m > self.opponent_gap_m {
+            return Err(SimError::Config(format!(
+                "draws gap_jitter_m ({}) must not exceed opponent_gap_m ({}): a drawn gap \
+                 would be negative",
+                self.draws.gap_jitter_m, self.opponent_gap_m
+            )));
+        }
         if self.opponents.len() > MAX_OPPONENTS {
             return Err(SimError::Config(format!(
                 "at most {MAX_OPPONENTS} opponents are supported, got {}",
@@ -203,6 +332,52 @@ pub struct Placement {
     pub cars: Vec<CarState>,
     /// Static obstacles.
     pub obstacles: Vec<Obb>,
+    /// Each opponent's pace factor on its cruise speed (1 unless drawn).
+    pub pace: Vec<f32>,
+    /// The opponents' decision-clock phase, physics steps (0 unless drawn).
+    pub decision_phase_steps: u32,
+}
+
+/// Clearance a drawn lateral offset keeps between a car's side and the track's edge, meters.
+const DRAWN_EDGE_MARGIN_M: f32 = 0.05;
+
+/// The cars of a [`StartMode::Drawn`] start, with their pace factors and decision phase, drawn
+/// from `rng` in a fixed order: the ego's arc length, then per car its gap to the car ahead of
+/// it in the line (none for the ego), lateral offset and yaw offset, then per opponent its
+/// pace, then the phase.
+fn drawn_cars(
+    track: &Track,
+    cfg: &ScenarioConfig,
+    vehicle: &VehicleParams,
+    rng: &mut Rng,
+) -> (Vec<CarState>, Vec<f32>, u32) {
+    let d = &cfg.draws;
+    let mut s = rng.range(0.0, track.length_m());
+    let mut cars = Vec::with_capacity(cfg.num_cars());
+    for i in 0..cfg.num_cars() {
+        if i > 0 {
+            let jitter = d.gap_jitter_m as f64;
+            s += cfg.opponent_gap_m as f64 + rng.range(-jitter, jitter);
+        }
+        let (c, heading) = track.pose_at(s);
+        let (wr, wl) = track.widths_at(s);
+        let half = 0.5 * vehicle.width_m + DRAWN_EDGE_MARGIN_M;
+        let (lo, hi) = (
+            (-d.lateral_jitter_m).max(half - wr),
+            d.lateral_jitter_m.min(wl - half),
+        );
+        let lateral = rng.range(-d.lateral_jitter_m as f64, d.lateral_jitter_m as f64) as f32;
+        let lateral = if lo <= hi { lateral.clamp(lo, hi) } else { 0.0 };
+        let yaw_jitter = (d.yaw_jitter_deg as f64).to_radians();
+        let yaw = heading as f64 + rng.range(-yaw_jitter, yaw_jitter);
+        let p = c + Vector::new(-heading.sin(), heading.cos()) * lateral;
+        cars.push(CarState::at(p.x as f64, p.y as f64, crate::vehicle::wrap_angle(yaw)));
+    }
+    let pace = (1..cfg.num_cars())
+        .map(|_| 1.0 + rng.range(-d.pace_jitter as f64, d.pace_jitter as f64) as f32)
+        .collect();
+    let phase = rng.below(d.decision_phase_steps as usize + 1) as u32;
+    (cars, pace, phase)
 }
 
 /// Pose of a car whose rear axle is at arc length `s_m` on the centerline, heading along it.
@@ -223,12 +398,18 @@ pub fn place(
     rng: &mut Rng,
 ) -> Result<Placement, SimError> {
     let len = track.length_m();
-    let cars: Vec<CarState> = match poses {
-        Some(p) => p.to_vec(),
-        None => {
-            let s0 = match cfg.start {
-                StartMode::Grid => 0.0,
+    let (mut pace, mut decision_phase_steps) = (vec![1.0; cfg.opponents.len()], 0);
+    let cars: Vec<CarState> = match (poses, cfg.start) {
+        (Some(p), _) => p.to_vec(),
+        (None, StartMode::Drawn) => {
+            let (cars, p, phase) = drawn_cars(track, cfg, vehicle, rng);
+            (pace, decision_phase_steps) = (p, phase);
+            cars
+        }
+        (None, start) => {
+            let s0 = match start {
                 StartMode::Random => rng.range(0.0, len),
+                _ => 0.0,
             };
             (0..cfg.num_cars())
                 .map(|i| centerline_car(track, s0 + i as f64 * cfg.opponent_gap_m as f64))
@@ -302,5 +483,10 @@ pub fn place(
             )));
         }
     }
-    Ok(Placement { cars, obstacles })
+    Ok(Placement {
+        cars,
+        obstacles,
+        pace,
+        decision_phase_steps,
+    })
 }

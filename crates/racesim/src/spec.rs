@@ -133,6 +133,10 @@ pub struct EnvOptions {
     pub opponents: Option<Vec<DriverKind>>,
     /// Arc-length gap between consecutive cars at the start, meters (`None`: the scenario's).
     pub opponent_gap_m: Option<f32>,
+    /// Every opponent's cruise speed, m/s (`None`: each driver's own).
+    pub opponent_speed_mps: Option<f32>,
+    /// What a `drawn` start draws, by name ([`crate::scenario::StartDraws::OPTIONS`]).
+    pub draws: Vec<(String, f64)>,
     /// Reward terms to override, by name ([`crate::config::RewardConfig::TERMS`]).
     pub reward: Vec<(String, f64)>,
     /// LiDAR options to override, by name ([`crate::config::LidarConfig::OPTIONS`]).
@@ -163,6 +167,8 @@ impl Default for EnvOptions {
             num_obstacles: None,
             opponents: None,
             opponent_gap_m: None,
+            opponent_speed_mps: None,
+            draws: Vec::new(),
             reward: Vec::new(),
             lidar: Vec::new(),
             colors: Vec::new(),
@@ -213,6 +219,12 @@ impl EnvConfig {
         }
         if let Some(g) = o.opponent_gap_m {
             sc.opponent_gap_m = g;
+        }
+        if let Some(v) = o.opponent_speed_mps {
+            sc.opponent_speed_mps = Some(v);
+        }
+        for (name, v) in &o.draws {
+            sc.draws.set(name, *v)?;
         }
         for (name, v) in &o.reward {
             cfg.reward.set(name, *v)?;
@@ -266,6 +278,8 @@ impl EnvConfig {
             num_obstacles: Some(sc.num_obstacles),
             opponents: Some(sc.opponents.clone()),
             opponent_gap_m: Some(sc.opponent_gap_m),
+            opponent_speed_mps: sc.opponent_speed_mps,
+            draws: named(sc.draws.values()),
             reward: named(self.reward.terms().map(|(k, v)| (k, decimal_f64(v)))),
             lidar: named(self.lidar.values()),
             colors: named(self.camera.colors()),

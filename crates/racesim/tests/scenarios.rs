@@ -183,9 +183,181 @@ fn head_to_head_opponents_start_the_gap_ahead_along_the_centerline() {
     }
 }
 
+/// Signed angle from `b` to `a`, wrapped into (-pi, pi].
+fn angle_diff(a: f64, b: f64) -> f64 {
+    racesim::vehicle::wrap_angle(a - b)
+}
+
+#[test]
+fn drawn_starts_fill_their_bands_and_keep_every_car_on_the_track() {
+    let vehicle = VehicleParams::default();
+    for name in list_shipped() {
+        let track = shipped(name);
+        let len = track.length_m();
+        let mut cfg = ScenarioConfig::preset(ScenarioKind::HeadToHead);
+        assert_eq!(cfg.start, StartMode::Drawn, "head_to_head races are drawn by default");
+        cfg.opponents = vec![DriverKind::WaypointFollower(WaypointParams::default()); 2];
+        let d = cfg.draws.clone();
+        let mut rng = Rng::new(11, 4);
+        let (mut gaps, mut laterals, mut yaws, mut paces, mut starts) =
+            (vec![], vec![], vec![], vec![], vec![]);
+        let mut phases = [0usize; 4];
+        for _ in 0..400 {
+            let p = place(&track, &cfg, &vehicle, None, &mut rng).unwrap();
+            let pr: Vec<_> = p.cars.iter().map(|c| track.project(c.position())).collect();
+            starts.push(pr[0].s_m);
+            for k in 0..p.cars.len() {
+                if k > 0 {
+                    gaps.push((pr[k].s_m - pr[k - 1].s_m).rem_euclid(len));
+                }
+                laterals.push(pr[k].lateral_m as f64);
+                let body = p.cars[k].footprint(&vehicle);
+                assert!(!hits_wall(&track, &body), "{name}: car {k} starts in a wall");
+            }
+            paces.extend(p.pace.iter().map(|&x| x as f64));
+            phases[p.decision_phase_steps as usize] += 1;
+        }
+        // The yaw offsets against the centerline's heading at the car's arc length, drawn
+        // without lateral offsets (an offset car near a vertex of the centerline polyline
+        // projects onto the next segment, whose heading differs by the vertex's angle).
+        let mut straight = cfg.clone();
+        straight.draws.lateral_jitter_m = 0.0;
+        for _ in 0..400 {
+            let p = place(&track, &straight, &vehicle, None, &mut rng).unwrap();
+            for c in &p.cars {
+                let heading = track.pose_at(track.project(c.position()).s_m).1 as f64;
+                yaws.push(angle_diff(c.yaw, heading).to_degrees());
+            }
+        }
+        let span = |v: &[f64]| {
+            let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            (lo, hi)
+        };
+        let g = cfg.opponent_gap_m as f64;
+        let jitter = d.gap_jitter_m as f64;
+        // Within the band (the arc length between projections agrees with the drawn gap to a
+        // few mm where the lateral offsets bend it) and filling it.
+        let (lo, hi) = span(&gaps);
+        assert!(lo > g - jitter - 0.02 && hi < g + jitter + 0.02, "{name}: gaps {lo}..{hi}");
+        assert!(lo < g - 0.8 * jitter && hi > g + 0.8 * jitter, "{name}: gaps {lo}..{hi}");
+        let (lo, hi) = span(&laterals);
+        let lj = d.lateral_jitter_m as f64;
+        assert!(lo >= -lj - 1e-3 && hi <= lj + 1e-3, "{name}: laterals {lo}..{hi}");
+        assert!(lo < -0.8 * lj && hi > 0.8 * lj, "{name}: laterals {lo}..{hi}");
+        let (lo, hi) = span(&yaws);
+        let yj = d.yaw_jitter_deg as f64;
+        assert!(lo >= -yj - 0.01 && hi <= yj + 0.01, "{name}: yaw offsets {lo}..{hi} deg");
+        assert!(lo < -0.8 * yj && hi > 0.8 * yj, "{name}: yaw offsets {lo}..{hi} deg");
+        let (lo, hi) = span(&paces);
+        let pj = d.pace_jitter as f64;
+        assert!(lo >= 1.0 - pj - 1e-6 && hi <= 1.0 + pj + 1e-6, "{name}: paces {lo}..{hi}");
+        assert!(lo < 1.0 - 0.8 * pj && hi > 1.0 + 0.8 * pj, "{name}: paces {lo}..{hi}");
+        assert!(phases.iter().all(|&n| n > 60), "{name}: phases {phases:?}");
+        // The start is uniform over the lap: every tenth of it is visited.
+        let mut tenths = [0usize; 10];
+        for s in &starts {
+            tenths[((s / len * 10.0) as usize).min(9)] += 1;
+        }
+        assert!(tenths.iter().all(|&n| n > 15), "{name}: starts per tenth {tenths:?}");
+    }
+}
+
+#[test]
+fn a_drawn_race_depends_on_its_seed_and_index_alone() {
+    let world = World::new(
+        shipped("head_to_head"),
+        EnvConfig::from_options(&EnvOptions {
+            scenario: ScenarioKind::HeadToHead,
+            sensors: vec![Sensor::State],
+            ..Default::default()
+        })
+        .unwrap(),
+    )
+    .unwrap();
+    let first = |seed, index| {
+        let env = Env::new(&world, seed, index).unwrap();
+        (env.cars().to_vec(), env.opponent_speeds_mps(), env.decision_phase_steps())
+    };
+    let a = first(5, 3);
+    assert_eq!(a, first(5, 3));
+    // A used environment reseeded to (5, 3) draws the same race again.
+    let mut env = Env::new(&world, 9, 0).unwrap();
+    for _ in 0..3 {
+        env.reset(&world, None).unwrap();
+    }
+    env.reseed(5, 3);
+    env.reset(&world, None).unwrap();
+    assert_eq!(
+        (env.cars().to_vec(), env.opponent_speeds_mps(), env.decision_phase_steps()),
+        a
+    );
+    // Another index or seed: another race (negative control).
+    assert_ne!(first(5, 4).0, a.0);
+    assert_ne!(first(6, 3).0, a.0);
+    // 30 races of one seed: 30 different starts, paces spread around the preset's 3.4 m/s.
+    let races: Vec<_> = (0..30).map(|i| first(0, i)).collect();
+    let mut s: Vec<f64> = races
+        .iter()
+        .map(|r| world.track.project(r.0[0].position()).s_m)
+        .collect();
+    s.sort_by(f64::total_cmp);
+    s.dedup_by(|a, b| (*a - *b).abs() < 0.01);
+    assert_eq!(s.len(), 30);
+    for r in &races {
+        assert!((r.1[0] - 3.4).abs() <= 3.4 * 0.05 + 1e-6, "pace {:?}", r.1);
+    }
+}
+
+#[test]
+fn the_opponent_first_decides_at_its_drawn_phase_and_cruises_at_its_drawn_pace() {
+    for speed in [None, Some(4.0f32)] {
+        let cfg = EnvConfig::from_options(&EnvOptions {
+            scenario: ScenarioKind::HeadToHead,
+            sensors: vec![Sensor::State],
+            opponent_speed_mps: speed,
+            action_repeat: 1,
+            ..Default::default()
+        })
+        .unwrap();
+        let world = World::new(shipped("head_to_head"), cfg).unwrap();
+        let mut seen = [false; 4];
+        for index in 0..40 {
+            let mut env = Env::new(&world, 1, index).unwrap();
+            let phase = env.decision_phase_steps();
+            seen[phase as usize] = true;
+            let cruise = env.opponent_speeds_mps()[0];
+            let base = speed.unwrap_or(3.4);
+            assert!((cruise / base - 1.0).abs() <= 0.05 + 1e-6, "{cruise} vs {base}");
+            let start = env.cars()[1];
+            // Before its first decision the opponent holds the zero command and stays put;
+            // the step of that decision moves it.
+            for step in 0..=phase {
+                assert_eq!(env.cars()[1].speed, 0.0, "index {index} step {step}");
+                env.step(&world, Control::default());
+            }
+            assert!(env.cars()[1].speed > 0.0, "index {index}: phase {phase}");
+            assert_ne!(env.cars()[1], start);
+            // It settles at its drawn cruise speed, not at the driver's preset (on the
+            // kinematic car the waypoint follower does not brake for corners).
+            let mut top = 0.0f64;
+            for _ in 0..400 {
+                env.step(&world, Control::default());
+                top = top.max(env.cars()[1].speed);
+            }
+            assert!(
+                (top - cruise as f64).abs() < 0.02,
+                "index {index}: opponent reached {top} m/s, its pace is {cruise}"
+            );
+        }
+        assert!(seen.iter().all(|&s| s), "phases seen {seen:?}");
+    }
+}
+
 /// A head-to-head world on `track` with one opponent driven by `opponent`.
 fn duel(track: &str, opponent: WaypointParams) -> World {
     let mut sc = ScenarioConfig::preset(ScenarioKind::HeadToHead);
+    sc.start = StartMode::Grid; // the fixed race: its gap is exactly opponent_gap_m
     sc.opponents = vec![DriverKind::WaypointFollower(opponent)];
     let cfg = EnvConfig {
         scenario: sc,

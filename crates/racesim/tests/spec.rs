@@ -60,7 +60,7 @@ fn an_unknown_name_is_one_error_listing_the_allowed_ones() {
         ),
         (
             "pole".parse::<StartMode>().unwrap_err().to_string(),
-            r#"unknown start "pole"; allowed: grid, random"#,
+            r#"unknown start "pole"; allowed: grid, random, drawn"#,
         ),
         (
             "bounce".parse::<CollisionMode>().unwrap_err().to_string(),
@@ -116,7 +116,7 @@ fn presets_give_the_papers_single_and_multi_agent_rewards() {
     assert_eq!(h2h, EnvConfig::preset(ScenarioKind::HeadToHead));
     assert_eq!(h2h.scenario.num_obstacles, 0);
     assert_eq!(h2h.scenario.opponents.len(), 1);
-    assert_eq!(h2h.scenario.start, StartMode::Grid);
+    assert_eq!(h2h.scenario.start, StartMode::Drawn); // each race drawn (issue 22)
 }
 
 #[test]

@@ -13,10 +13,12 @@ use crate::vehicle::{CarState, Control};
 impl Env {
     /// Drivers: the controls of this physics step, the ego's first (its command `ego` given
     /// now, applied after the actuator delay), then the opponents', whose drivers decide at
-    /// their own rate (every `driver_period_steps`).
+    /// their own rate (every `driver_period_steps`, from the episode's decision phase on;
+    /// before their first decision they hold the zero command).
     pub(super) fn drive(&mut self, world: &World, ego: Control) -> [Control; MAX_CARS] {
         let cfg = &world.cfg;
-        if !self.drivers.is_empty() && self.physics_steps % cfg.driver_period_steps == 0 {
+        let period = cfg.driver_period_steps;
+        if !self.drivers.is_empty() && self.physics_steps % period == self.decision_phase_steps {
             let period_s = (DT_S * cfg.driver_period_steps as f64) as f32;
             let mut drivers = std::mem::take(&mut self.drivers);
             for (k, d) in drivers.iter_mut().enumerate() {

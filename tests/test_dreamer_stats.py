@@ -1,0 +1,73 @@
+"""The study's statistics against cases worked by hand (dreamer/stats.py)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dreamer.stats import (
+    bootstrap_interval,
+    interquartile_mean,
+    permutation_test,
+    smallest_p_value,
+    wilson_interval,
+)
+
+
+def test_wilson_interval_by_hand():
+    # 30 of 30: centre (1 + z^2/60) / (1 + z^2/30), half-width (z^2/60) / (1 + z^2/30), so the
+    # lower end is 1 / (1 + z^2/30) = 0.8865 (REFERENCE.md: 30/30 -> [88.6, 100] %).
+    z2 = 1.959963984540054**2
+    lo, hi = wilson_interval(30, 30)
+    assert lo == pytest.approx(1.0 / (1.0 + z2 / 30), abs=1e-12) and hi == pytest.approx(1.0)
+    assert lo == pytest.approx(0.8865, abs=5e-5)
+    # 15 of 30: symmetric around 0.5, half-width z sqrt(0.25/30 + z^2/3600) / (1 + z^2/30)
+    lo, hi = wilson_interval(15, 30)
+    half = math.sqrt(z2) * math.sqrt(0.25 / 30 + z2 / 3600) / (1 + z2 / 30)
+    assert (lo, hi) == pytest.approx((0.5 - half, 0.5 + half), abs=1e-12)
+    assert (lo, hi) == pytest.approx((0.3315, 0.6685), abs=5e-5)
+    # 0 of 30 mirrors 30 of 30
+    assert wilson_interval(0, 30) == pytest.approx((0.0, 1.0 - 0.8865), abs=5e-5)
+    with pytest.raises(ValueError, match="successes"):
+        wilson_interval(31, 30)
+
+
+def test_bootstrap_interval_is_the_exact_resampling_distribution():
+    # [0, 1]: resample means 0, 1/2, 1 with weights 1/4, 1/2, 1/4 -> 2.5% and 97.5% quantiles 0, 1
+    assert bootstrap_interval([0.0, 1.0]) == (0.0, 1.0)
+    # [0, 0, 1]: means k/3, k ~ Binomial(3, 1/3): P = 8/27, 12/27, 6/27, 1/27; the 97.5% quantile
+    # is 1 (cumulative 26/27 = 0.963 at 2/3); at level 0.9 (95% quantile) it is 2/3.
+    assert bootstrap_interval([0.0, 0.0, 1.0]) == (0.0, 1.0)
+    assert bootstrap_interval([0.0, 0.0, 1.0], level=0.9) == pytest.approx((0.0, 2 / 3))
+    # [0, 0, 0, 0, 1] at level 0.5 (25% and 75% quantiles of k/5, k ~ Binomial(5, 1/5)):
+    # P(0) = 0.32768 < 0.25? no: >= 0.25 -> 0; P(<= 1) = 0.73728 < 0.75, P(<= 2) = 0.94208 -> 2/5
+    assert bootstrap_interval([0, 0, 0, 0, 1], level=0.5) == pytest.approx((0.0, 0.4))
+    assert bootstrap_interval([0.3]) == (0.3, 0.3)
+    # the Monte-Carlo branch agrees with the exact one's answer on a large symmetric case
+    lo, hi = bootstrap_interval(np.arange(20.0))
+    se = np.arange(20.0).std() / math.sqrt(20)
+    assert lo == pytest.approx(9.5 - 1.96 * se, abs=0.15) and hi == pytest.approx(
+        9.5 + 1.96 * se, abs=0.15
+    )
+
+
+def test_interquartile_mean_drops_the_outer_quarters():
+    assert interquartile_mean([1, 2, 3, 4, 100]) == 3.0  # n = 5: one dropped at each end
+    assert interquartile_mean([5, 1, 2, 3, 4, 6, 7, 100]) == 4.5  # n = 8: two each end
+    assert interquartile_mean([2, 9]) == 5.5  # nothing to drop
+
+
+def test_permutation_test_by_hand():
+    # [1, 2] vs [3, 4]: the six splits give differences -2, -1, 0, 0, 1, 2: |d| >= 2 twice
+    assert permutation_test([1, 2], [3, 4]) == pytest.approx(2 / 6)
+    # five seeds each, fully separated: the two most extreme of C(10, 5) = 252 splits
+    assert permutation_test([0.9, 1, 1, 0.95, 0.97], [0, 0.1, 0.05, 0, 0.2]) == pytest.approx(
+        2 / 252
+    )
+    assert smallest_p_value(5, 5) == pytest.approx(0.0079, abs=1e-4)
+    assert smallest_p_value(2, 2) == pytest.approx(1 / 3)
+    # identical groups: every split is at least as extreme as a zero difference
+    assert permutation_test([1, 1], [1, 1]) == 1.0
+    # [0, 1] vs [1, 3]: observed |0.5 - 2| = 1.5; splits (means a, b): {0,1}{1,3} 1.5,
+    # {0,1}{1,3} (the other 1) 1.5, {0,3}{1,1} 0.5, {1,1}{0,3} 0.5, {1,3}{0,1} 1.5 (twice)
+    assert permutation_test([0, 1], [1, 3]) == pytest.approx(4 / 6)
