@@ -1,5 +1,6 @@
 """Checkpoints and replay survive save / load / resume unchanged."""
 
+import copy
 import json
 
 import numpy as np
@@ -123,7 +124,7 @@ def test_replay_capacity_evicts_oldest_first_and_never_overwrites_files(tmp_path
 
 
 @pytest.mark.determinism
-def test_resume_continues_with_identical_parameters_and_replay(tmp_path):
+def test_resume_continues_with_identical_parameters_and_replay(tmp_path, monkeypatch):
     cfg = _cfg(tmp_path, steps=300)
     first = train(cfg)
     logdir = tmp_path / "run"
@@ -133,8 +134,26 @@ def test_resume_continues_with_identical_parameters_and_replay(tmp_path):
     probe = Agent(cfg)
     load_checkpoint(logdir / "checkpoint.pt", probe)
     assert all(torch.equal(v, ckpt["agent"][k]) for k, v in probe.state_dict().items())
+    # The resumed run's first update starts from the checkpoint's weights and optimizer
+    # moments (a resume that re-initialised either would start elsewhere).
+    seen = []
+    real_step = Agent.train_step
+
+    def spy(agent, batch):
+        if not seen:
+            moments = copy.deepcopy(agent.model_opt.state_dict()["state"])
+            seen.append((copy.deepcopy(agent.state_dict()), moments, agent.updates))
+        return real_step(agent, batch)
+
+    monkeypatch.setattr(Agent, "train_step", spy)
     resumed = train(Config(**{**cfg.__dict__, "steps": 600, "resume": True}))
     assert resumed["step"] >= 600 and resumed["updates"] > first["updates"]
+    weights, moments, updates = seen[0]
+    assert updates == ckpt["updates"] == first["updates"]
+    assert weights.keys() == ckpt["agent"].keys()
+    assert all(torch.equal(weights[k], v) for k, v in ckpt["agent"].items())
+    saved = ckpt["model_opt"]["state"]
+    assert all(torch.equal(moments[k]["exp_avg"], saved[k]["exp_avg"]) for k in saved)
     files_after = sorted(p.name for p in (logdir / "replay").glob("*.npz"))
     assert files_after[: len(files_before)] == files_before
     assert resumed["episodes"] == len(files_after)

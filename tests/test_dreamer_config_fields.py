@@ -109,6 +109,7 @@ def test_reward_weights_default_to_the_scenario_and_are_recorded(tmp_path):
     path.write_text(cfg.to_json())
     assert load_config(path) == cfg and json.loads(path.read_text())["steer_penalty"] == 0.1
     env = racesim.RaceVectorEnv(1, reward=overrides)  # racesim's own names for the terms
+    assert env.reward_terms == overrides  # and they are the terms the env scores with
     env.close()
 
 

@@ -52,20 +52,25 @@ def test_action_map_spans_exactly_the_envs_action_box():
 
 
 def test_lap_time_is_nan_until_the_first_lap_then_the_best_lap():
-    env = make_env(1, sensors=("lidar",), action_repeat=4, max_episode_steps=4000, seed=0)
+    env = make_env(1, sensors=("lidar",), action_repeat=4, max_episode_steps=20000, seed=0)
     env.reset(seed=0)
-    info = {}
-    for _ in range(1000):  # the waypoint follower laps the training track in ~20 s
-        _, _, term, trunc, info = env.step(env.driver_actions("waypoint-follower"))
+    info, laps = {}, []
+    for _ in range(5000):  # the waypoint follower laps the training track in ~30 s
+        action = env.driver_actions("waypoint-follower")
+        if len(laps) == 2:  # the third lap at half the speed: slower than both before it
+            action[:, 0] *= 0.5
+        _, _, term, trunc, info = env.step(action)
         assert not term[0] and not trunc[0]
         if info["laps"][0] == 0:
             assert np.isnan(lap_time(info, 0))
-        else:
-            break
-    assert info["laps"][0] == 1
-    # One lap so far: the best lap is the lap just driven, timed from the start of the episode.
-    assert lap_time(info, 0) == pytest.approx(info["last_lap_time"][0])
-    assert 0.0 < lap_time(info, 0) <= info["time"][0]
+        elif info["laps"][0] > len(laps):
+            laps.append(float(info["last_lap_time"][0]))
+            assert 0.0 < lap_time(info, 0) <= info["time"][0]
+            if len(laps) == 3:
+                break
+    assert len(laps) == 3 and laps[2] > max(laps[:2])
+    # the best lap, not the last one (nor the first, from the standing start)
+    assert lap_time(info, 0) == pytest.approx(min(laps)) and lap_time(info, 0) < laps[2]
     env.close()
 
 

@@ -70,21 +70,65 @@ def test_poe_embed_with_a_missing_modality_ignores_that_sensor(dreamer_replay):
     torch.manual_seed(3)
     z2 = wm.embed(blank, only=("lidar",))
     assert torch.allclose(z1, z2)  # the camera expert is dropped, so its input is irrelevant
+    # ... and the sensor that remains still decides the embedding
+    mirrored = dict(data, lidar=15.0 - data["lidar"])
+    torch.manual_seed(3)
+    z3 = wm.embed(mirrored, only=("lidar",))
+    assert (z3 - z1).abs().max() > 1e-3
 
 
-def test_mvae_adds_one_elbo_per_modality(dreamer_replay):
+def test_mvae_loss_is_the_full_elbo_plus_each_modality_alone(dreamer_replay):
+    # MVAE subsampled training (Wu & Goodman 2018): ELBO(all) + ELBO(lidar) + ELBO(camera),
+    # each subset with the absent experts dropped from the product. The reference: the three
+    # ELBOs computed one by one with the same random draws (the posterior samples, in order).
     torch.manual_seed(0)
     wm = Agent(_cfg("multimodal", mvae=True)).wm
     data = {
         k: torch.as_tensor(v)
         for k, v in dreamer_replay.sample(B, T, np.random.default_rng(2)).items()
     }
-    _, _, metrics = wm.loss(data)
-    assert {"mvae_lidar_loss", "mvae_camera_loss"} <= set(metrics)
-    full = metrics["model_loss"] - metrics["mvae_lidar_loss"] - metrics["mvae_camera_loss"]
-    assert full > 0
+    torch.manual_seed(5)
+    full = wm.elbo_terms(data)[0]
+    lidar = wm.elbo_terms(data, only=("lidar",))[0]
+    camera = wm.elbo_terms(data, only=("camera",))[0]
+    torch.manual_seed(5)
+    loss, _, metrics = wm.loss(data)
+    assert metrics["mvae_lidar_loss"] == lidar and metrics["mvae_camera_loss"] == camera
+    assert loss == metrics["model_loss"]
+    assert loss.item() == pytest.approx((full + lidar + camera).item(), rel=1e-6)
+    # the three terms differ (a subset that kept both experts would give the full ELBO)
+    assert len({full.item(), lidar.item(), camera.item()}) == 3
     with pytest.raises(ValueError, match="mvae"):
         _cfg("lidar", mvae=True).validate()
+
+
+@pytest.mark.parametrize("agent", AGENTS)
+def test_each_variants_embedding_depends_on_exactly_the_sensors_it_encodes(agent, dreamer_replay):
+    # Perturb one sensor's input at one step: the embedding at that step must change for every
+    # sensor the variant encodes (a fused embedding that ignored an input would not), and stay
+    # bit for bit the same for a sensor it does not encode; other steps never change.
+    torch.manual_seed(0)
+    ag = Agent(_cfg(agent))
+    data = ag.to_tensors(dreamer_replay.sample(B, T, np.random.default_rng(4)))
+    torch.manual_seed(1)
+    base = ag.wm.embed(data)  # (B, T, E)
+    for sensor in ("lidar", "camera"):
+        changed = dict(data)
+        x = data[sensor].clone()
+        if sensor == "lidar":
+            x[0, 2] = 15.0 - x[0, 2]  # (1080,) mirrored ranges
+        else:
+            x[0, 2] = 255 - x[0, 2]  # (64, 64, 3) inverted pixels
+        changed[sensor] = x
+        torch.manual_seed(1)
+        out = ag.wm.embed(changed)
+        others = torch.ones(B, T, dtype=torch.bool)
+        others[0, 2] = False
+        assert torch.equal(out[others], base[others]), sensor
+        if sensor in ag.wm.sensors:
+            assert (out[0, 2] - base[0, 2]).abs().max() > 1e-3, f"{agent} ignores its {sensor}"
+        else:
+            assert torch.equal(out[0, 2], base[0, 2]), f"{agent} reads {sensor} it does not encode"
 
 
 @pytest.mark.parametrize("agent", ["lidar", "multimodal"])

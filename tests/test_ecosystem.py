@@ -43,14 +43,20 @@ def test_sb3_vec_env_resets_in_step_with_terminal_observation():
 
 @pytest.mark.slow
 def test_readme_ppo_example_trains():
+    import torch
     from stable_baselines3 import PPO
 
     from racesim.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(8, keys=("lidar",), track="training", action_repeat=8, seed=0)
     model = PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=2, seed=0, device="cpu")
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
     model.learn(total_timesteps=3072)
     assert model.num_timesteps >= 3072
+    # it learned: every gradient step moved the policy and the value net's weights
+    moved = [k for k, v in model.policy.state_dict().items() if not torch.equal(v, before[k])]
+    assert any("policy_net" in k for k in moved) and any("value_net" in k for k in moved)
+    assert model._n_updates == 3 * 2  # 3 rollouts of 8 x 128 steps, 2 epochs each
     assert len(model.ep_info_buffer) > 0, "episodes finished and were logged"
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (8, 2) and np.all(np.abs(action) <= 1.0)
