@@ -27,6 +27,7 @@ INT_FLAGS = {
     "--log-every": "log_every", "--eval-every": "eval_every",
     "--eval-episodes": "eval_episodes", "--video-frames": "video_frames",
     "--checkpoint-every": "checkpoint_every", "--select-every": "select_every",
+    "--keep-every": "keep_every",
     "--select-episodes": "select_episodes",
 }  # fmt: skip
 FLOAT_FLAGS = {

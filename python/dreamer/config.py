@@ -20,6 +20,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import racesim
+
+ENV_DEFAULTS: dict[str, Any] = racesim.DEFAULTS
+"""The simulator's defaults (scenario, max_episode_steps, vehicle_model, ...), defined in Rust."""
+PAPER_TRAIN_STEPS = 2_000_000
+"""The seed paper's training budget per run, physics steps (racing_dreamer's 2M)."""
+EVAL_EPISODE_STEPS = 4000
+"""Physics steps of an evaluation or selection episode: the paper's 40 s (racing_dreamer's
+4,000-step evaluation limit)."""
+EVAL_TRACKS = {"head_to_head": "head_to_head"}
+"""The track a scenario is evaluated on when none is named (the paper races on its head-to-head
+track); every other scenario: the training track."""
+
 AGENTS = ("lidar", "camera", "multi-rssm", "multimodal", "multimodal-map", "lidar-map")
 """The agent variants selectable with `--agent`."""
 
@@ -93,11 +106,17 @@ class Config:
     preset: str = _f("auto", "paper | cpu | tiny | auto (paper with a GPU, cpu without)")
     track: str = _f("training", "training track (shipped name or track file)")
     eval_track: str = _f("", "evaluation track (empty: the training track)")
-    scenario: str = _f("single", "single | obstacles | head_to_head")
-    vehicle_model: str = _f(
-        "kinematic", "vehicle model: kinematic (no tires) | single_track (tires, load transfer)"
+    scenario: str = _f(
+        ENV_DEFAULTS["scenario"], " | ".join(racesim.SCENARIOS), choices=tuple(racesim.SCENARIOS)
     )
-    steps: int = _f(2_000_000, "total physics steps to collect (action repeat counted)", ge=1)
+    vehicle_model: str = _f(
+        ENV_DEFAULTS["vehicle_model"],
+        "vehicle model (racesim.VEHICLE_MODELS): " + " | ".join(racesim.VEHICLE_MODELS),
+        choices=tuple(racesim.VEHICLE_MODELS),
+    )
+    steps: int = _f(
+        PAPER_TRAIN_STEPS, "total physics steps to collect (action repeat counted)", ge=1
+    )
     minutes: float = _f(
         0.0,
         "wall-clock budget of this invocation, minutes (0: none): when it is spent the run "
@@ -133,9 +152,11 @@ class Config:
     action_repeat: int = _f(
         0, "physics steps per action (0: 8 for lidar agents, 4 otherwise)", ge=0
     )
-    max_episode_steps: int = _f(2000, "physics steps per training episode (20 s)", ge=1)
+    max_episode_steps: int = _f(
+        ENV_DEFAULTS["max_episode_steps"], "physics steps per training episode (20 s)", ge=1
+    )
     eval_max_episode_steps: int = _f(
-        4000, "physics steps per evaluation and selection episode (40 s)", ge=1
+        EVAL_EPISODE_STEPS, "physics steps per evaluation and selection episode (40 s)", ge=1
     )
     progress_scale: float | None = _f(
         None,
@@ -273,16 +294,6 @@ class Config:
             _check_field(f, getattr(self, f.name))
         if self.preset not in (*PRESETS, "auto"):
             raise ValueError(f"preset {self.preset!r} is not one of {(*PRESETS, 'auto')}")
-        from racesim import SCENARIOS  # noqa: PLC0415 (the simulator's one definition)
-
-        if self.scenario not in SCENARIOS:
-            raise ValueError(f"scenario {self.scenario!r} is not one of {SCENARIOS}")
-        from racesim import VEHICLE_MODELS  # noqa: PLC0415
-
-        if self.vehicle_model not in VEHICLE_MODELS:
-            raise ValueError(
-                f"vehicle_model {self.vehicle_model!r} is not one of {tuple(VEHICLE_MODELS)}"
-            )
         if not self.track:
             raise ValueError("track must name a shipped track or a track file, got ''")
         if not self.logdir:

@@ -17,16 +17,17 @@ if TYPE_CHECKING:
 def make_env(
     num_envs: int,
     track: str | racesim.Track = "training",
-    scenario: str = "single",
+    scenario: str | None = None,
     sensors: tuple[str, ...] = ("lidar", "camera", "occupancy", "state"),
     action_repeat: int = 4,
-    max_episode_steps: int = 2000,
+    max_episode_steps: int | None = None,
     seed: int = 0,
     reward: dict[str, float] | None = None,
-    vehicle_model: str = "kinematic",
+    vehicle_model: str | None = None,
 ) -> VectorEnv:
     """racesim.RaceVectorEnv with top-down frames (rgb_array) for the evaluation videos;
-    `reward` overrides terms of the scenario's reward (racesim.REWARD_TERMS)."""
+    `reward` overrides terms of the scenario's reward (racesim.REWARD_TERMS). Left None, the
+    scenario, the time limit and the vehicle model are the simulator's defaults."""
     try:
         import racesim  # noqa: PLC0415
     except ImportError as err:

@@ -37,8 +37,9 @@ CHECKPOINTS = ("best", "last")
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.evaluate`."""
+    from dreamer.config import ENV_DEFAULTS, EVAL_EPISODE_STEPS
     from dreamer.rollout import DRIVERS
-    from racesim import EVALUATION_STARTS, PRESETS, SCENARIOS, STARTS
+    from racesim import EVALUATION_STARTS, PRESETS, SCENARIOS, STARTS, VEHICLE_MODELS
 
     p = argparse.ArgumentParser(
         prog="python -m dreamer.evaluate",
@@ -75,9 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="shipped track name or track file (.toml, F1TENTH centerline .csv, map .yaml); "
         "repeat for several (default: training, or head_to_head in that scenario)",
     )
-    p.add_argument("--scenario", default="single", choices=SCENARIOS)
+    p.add_argument("--scenario", default=ENV_DEFAULTS["scenario"], choices=SCENARIOS)
     p.add_argument("--episodes", type=int, default=30)
-    p.add_argument("--max-episode-steps", type=int, default=4000, help="physics steps (40 s)")
+    p.add_argument(
+        "--max-episode-steps", type=int, default=EVAL_EPISODE_STEPS, help="physics steps (40 s)"
+    )
     p.add_argument(
         "--start",
         default=None,
@@ -122,11 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--num-obstacles", type=int, default=None, help="obstacles scenario")
     p.add_argument("--lidar-noise", type=float, default=0.0, help="LiDAR range noise std, m")
-    p.add_argument(
-        "--vehicle-model",
-        default="kinematic",
-        help="kinematic | single_track (racesim.VEHICLE_MODELS; checked by the simulator)",
-    )
+    p.add_argument("--vehicle-model", default=ENV_DEFAULTS["vehicle_model"], choices=VEHICLE_MODELS)
     p.add_argument(
         "--sensor-dropout",
         default=None,
@@ -379,13 +378,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
     import torch
 
+    from dreamer.config import EVAL_TRACKS, Config
     from dreamer.rollout import EvalSpec
     from racesim import EVALUATION_STARTS
 
     torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
-    default_track = "head_to_head" if args.scenario == "head_to_head" else "training"
-    tracks = args.track or [default_track]
+    tracks = args.track or [EVAL_TRACKS.get(args.scenario, Config().track)]
     race_laps = args.race_laps
     if race_laps is None:
         race_laps = 1 if args.scenario == "head_to_head" else 0

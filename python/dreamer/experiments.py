@@ -60,7 +60,7 @@ from typing import Any
 
 import numpy as np
 
-from dreamer.config import AGENTS
+from dreamer.config import AGENTS, EVAL_EPISODE_STEPS, PAPER_TRAIN_STEPS
 from dreamer.evaluate import CHECKPOINTS
 from dreamer.fileio import atomic_write_text, reading
 
@@ -401,11 +401,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("study", choices=sorted(STUDIES))
     p.add_argument("--agents", default=None, help="comma-separated variants (default: study's)")
     p.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,2,7")
-    p.add_argument("--steps", type=int, default=2_000_000, help="physics steps per run")
+    p.add_argument("--steps", type=int, default=PAPER_TRAIN_STEPS, help="physics steps per run")
     p.add_argument("--preset", default="auto", help="dreamer.train preset (auto: GPU or CPU)")
     p.add_argument("--root", type=Path, default=None, help="directory (default runs/<study>)")
     p.add_argument("--episodes", type=int, default=30, help="evaluation episodes")
-    p.add_argument("--max-episode-steps", type=int, default=4000, help="evaluation, physics")
+    p.add_argument(
+        "--max-episode-steps", type=int, default=EVAL_EPISODE_STEPS, help="evaluation, physics"
+    )
     p.add_argument("--eval-seed", type=int, default=0)
     p.add_argument(
         "--checkpoint",

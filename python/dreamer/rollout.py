@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 import racesim
-from dreamer.config import Config, load_config
+from dreamer.config import ENV_DEFAULTS, EVAL_EPISODE_STEPS, Config, load_config
 from racesim import DRIVER_SENSORS, DRIVERS
 
 __all__ = ["DRIVERS", "DRIVER_SENSORS"]  # re-exported: the rule-based drivers, from racesim
@@ -338,11 +338,11 @@ class EvalSpec:
 
     track: Any = "training"
     """A shipped track name, a track file, or a racesim.Track."""
-    scenario: str = "single"
-    """single | obstacles | head_to_head."""
+    scenario: str = ENV_DEFAULTS["scenario"]
+    """single | obstacles | head_to_head (racesim.SCENARIOS)."""
     episodes: int = 30
-    max_episode_steps: int = 4000
-    """Physics steps per episode (4000 = 40 s)."""
+    max_episode_steps: int = EVAL_EPISODE_STEPS
+    """Physics steps per episode (the paper's 40 s)."""
     start: str | None = None
     """grid | random | drawn (None: the scenario's evaluation start, `racesim.EVALUATION_STARTS`:
     grid alone and among obstacles, drawn head-to-head)."""
@@ -361,8 +361,8 @@ class EvalSpec:
     """(episodes, num_cars, 3) start poses (x, y, yaw) in place of the scenario's starts."""
     num_obstacles: int | None = None
     lidar_noise_std_m: float = 0.0
-    vehicle_model: str = "kinematic"
-    """kinematic | single_track (racesim.VEHICLE_MODELS)."""
+    vehicle_model: str = ENV_DEFAULTS["vehicle_model"]
+    """racesim.VEHICLE_MODELS."""
     seed: int = 0
 
 

@@ -26,6 +26,7 @@ from dreamer.analyze.latent_map import latent_map
 from dreamer.analyze.points import parse_points
 from dreamer.analyze.recon_grid import recon_grid
 from dreamer.analyze.reconstruction import reconstruction, reconstruction_markdown
+from dreamer.config import EVAL_EPISODE_STEPS
 from dreamer.fileio import atomic_write_text
 from dreamer.rollout import DRIVERS
 
@@ -57,7 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
             help="drive with this rule-based driver while the agent only filters",
         )
         sp.add_argument(
-            "--max-steps", type=int, default=4000, help="physics steps of the lap (4000 = 40 s)"
+            "--max-steps",
+            type=int,
+            default=EVAL_EPISODE_STEPS,
+            help="physics steps of the lap (40 s)",
         )
         sp.add_argument("--device", default="cpu", help="torch device")
 

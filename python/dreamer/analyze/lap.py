@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from dreamer.analyze.inputs import AnalyzeError
+from dreamer.config import EVAL_EPISODE_STEPS
 from dreamer.rollout import DRIVER_SENSORS, DRIVERS, AgentController
 
 
@@ -56,7 +57,7 @@ def drive_lap(
     run: Path,
     track,
     driver: str | None = None,
-    max_steps: int = 4000,
+    max_steps: int = EVAL_EPISODE_STEPS,
     device: str = "cpu",
     seed: int = 0,
 ) -> Lap:

@@ -13,6 +13,7 @@ from dreamer.analyze.figures import FIG_DPI, save_figure
 from dreamer.analyze.inputs import AnalyzeError, load_track
 from dreamer.analyze.lap import drive_lap
 from dreamer.analyze.turns import centerline_curvature
+from dreamer.config import EVAL_EPISODE_STEPS
 
 
 def tsne_2d(features: np.ndarray, perplexity: float, seed: int = 0) -> tuple[np.ndarray, float]:
@@ -71,7 +72,7 @@ def latent_map(
     track: Any = "training",
     perplexity: float = 30.0,
     driver: str | None = None,
-    max_steps: int = 4000,
+    max_steps: int = EVAL_EPISODE_STEPS,
     device: str = "cpu",
     cmap: str = "twilight",
 ) -> dict[str, Any]:

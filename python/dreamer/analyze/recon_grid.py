@@ -13,6 +13,7 @@ from dreamer.analyze.inputs import lidar_spec, load_track
 from dreamer.analyze.lap import drive_lap
 from dreamer.analyze.points import nearest_steps, parse_points
 from dreamer.analyze.reconstruction import METRIC_KEYS, point_metrics
+from dreamer.config import EVAL_EPISODE_STEPS
 
 
 def recon_grid(
@@ -22,7 +23,7 @@ def recon_grid(
     track: Any = "training",
     points: str = "turns",
     driver: str | None = None,
-    max_steps: int = 4000,
+    max_steps: int = EVAL_EPISODE_STEPS,
     device: str = "cpu",
 ) -> dict[str, Any]:
     """Write the qualitative figure: one column per point, rows camera truth / reconstruction,

@@ -12,6 +12,7 @@ import numpy as np
 from dreamer.analyze.inputs import AnalyzeError, lidar_spec, load_track
 from dreamer.analyze.lap import drive_lap
 from dreamer.analyze.points import nearest_steps, parse_points, point_key
+from dreamer.config import EVAL_EPISODE_STEPS
 
 CAMERA_RANGE = 255.0
 """SSIM data range of the uint8 camera image."""
@@ -86,7 +87,7 @@ def reconstruction(
     points: str = "turns",
     window: int = 5,
     driver: str | None = None,
-    max_steps: int = 4000,
+    max_steps: int = EVAL_EPISODE_STEPS,
     device: str = "cpu",
 ) -> dict[str, Any]:
     """Table I as a dict: {"track", "points", "labels", "window", "agents": {NAME: {point: {...}}},

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from dreamer.config import AGENTS
+from dreamer.config import AGENTS, EVAL_EPISODE_STEPS, PAPER_TRAIN_STEPS
 from dreamer.experiments import STUDIES
 from dreamer.sweep import cluster
 from dreamer.sweep.aggregate import finalize
@@ -56,7 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--axis", action="append", default=[], metavar="FLAG=V1,V2",
         help="sweep a dreamer.train flag, e.g. horizon=10,15 (repeatable)",
     )  # fmt: skip
-    g.add_argument("--steps", type=int, default=None, help="physics steps per trial (2000000)")
+    g.add_argument(
+        "--steps", type=int, default=None, help=f"physics steps per trial ({PAPER_TRAIN_STEPS})"
+    )
     g.add_argument("--preset", default=None, help="dreamer.train preset (auto)")
     g.add_argument(
         "--train-args",
@@ -64,7 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
         help='fixed dreamer.train flags: "--num-envs 8" (one flag: --train-args=--compile)',
     )
     g.add_argument("--episodes", type=int, default=None, help="evaluation episodes (30)")
-    g.add_argument("--max-episode-steps", type=int, default=None, help="evaluation (4000)")
+    g.add_argument(
+        "--max-episode-steps", type=int, default=None, help=f"evaluation ({EVAL_EPISODE_STEPS})"
+    )
     g.add_argument("--eval-tracks", default=None, help="(study's, else the training tracks)")
     g.add_argument("--eval-scenario", default=None, help="(study's, else the first scenario)")
     g.add_argument("--eval-seed", type=int, default=None, help="evaluation seed (0)")

@@ -13,7 +13,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dreamer.config import Config, build_parser
+from dreamer.config import (
+    ENV_DEFAULTS,
+    EVAL_EPISODE_STEPS,
+    PAPER_TRAIN_STEPS,
+    Config,
+    build_parser,
+)
 from dreamer.experiments import STUDIES, Study, parse_agents, parse_seeds
 from dreamer.rollout import DRIVERS
 from racesim import SCENARIOS
@@ -67,13 +73,13 @@ class Sweep:
     scenarios: list[str]
     axes: dict[str, list[str]] = field(default_factory=dict)
     """Config field name -> normalized values, in the order given."""
-    steps: int = 2_000_000
+    steps: int = PAPER_TRAIN_STEPS
     preset: str = "auto"
     train_args: str = ""
     episodes: int = 30
-    max_episode_steps: int = 4000
+    max_episode_steps: int = EVAL_EPISODE_STEPS
     eval_tracks: list[str] = field(default_factory=list)
-    eval_scenario: str = "single"
+    eval_scenario: str = ENV_DEFAULTS["scenario"]
     eval_seed: int = 0
     drivers: list[str] = field(default_factory=list)
     study: str | None = None
@@ -287,7 +293,8 @@ def resolve(raw: dict[str, Any]) -> Sweep:
     _unique(agents, "agents")
     tracks = _listed(raw.get("tracks", [study.train_track] if study else ["training"]), "tracks")
     scenarios = _listed(
-        raw.get("scenarios", [study.train_scenario] if study else ["single"]), "scenarios"
+        raw.get("scenarios", [study.train_scenario] if study else [ENV_DEFAULTS["scenario"]]),
+        "scenarios",
     )
     default_eval_tracks = list(study.eval_tracks) if study else list(dict.fromkeys(tracks))
     eval_tracks = _listed(raw.get("eval_tracks", default_eval_tracks), "eval_tracks")
@@ -306,9 +313,9 @@ def resolve(raw: dict[str, Any]) -> Sweep:
             raise SweepError(f"driver {d!r} is not one of {DRIVERS}")
     ints = {}
     for key, default, low in (
-        ("steps", 2_000_000, 1),
+        ("steps", PAPER_TRAIN_STEPS, 1),
         ("episodes", 30, 1),
-        ("max_episode_steps", 4000, 1),
+        ("max_episode_steps", EVAL_EPISODE_STEPS, 1),
         ("eval_seed", 0, 0),
     ):
         value = raw.get(key, default)
