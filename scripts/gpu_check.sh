@@ -37,7 +37,9 @@ PY
 command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,driver_version,clocks.sm,clocks.mem --format=csv
 
 echo "== 1. per-update timings, paper preset, every variant"
-"$PYTHON" -m dreamer.bench --device cuda --presets paper --updates 20 --json "$OUTDIR/bench_paper.json"
+# One round (a GPU machine is not shared: the rounds of a CPU bench are for a shared one).
+"$PYTHON" -m dreamer.bench --device cuda --presets paper --updates 20 --rounds 1 \
+    --json "$OUTDIR/bench_paper.json"
 
 echo "== 2. timed run: $UPDATES paper-preset updates per agent, end to end"
 # shellcheck disable=SC2086

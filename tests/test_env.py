@@ -471,14 +471,37 @@ def test_track_api():
 
 def test_bench_smoke_prints_json(capsys):
     from racesim import bench
+    from racesim.cpu import HOW_TO_READ, cpu_info
 
     args = ["--configs", "lidar", "--num-envs", "1,2", "--seconds", "0.05", "--json"]
-    assert bench.main([*args, "--single-env"]) == 0
+    assert bench.main([*args, "--single-env", "--rounds", "3"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert [r["num_envs"] for r in out["results"]] == [1, 2, 1]
     assert [r.get("single_env", False) for r in out["results"]] == [False, False, True]
     assert all(r["config"] == "lidar" and r["env_steps_per_s"] > 0 for r in out["results"])
     assert all(r["rust_batch_env_steps_per_s"] > 0 and r["ratio"] > 0 for r in out["results"])
+    # Each number is the median over the rounds, beside their min and max.
+    for r in out["results"]:
+        for key in ("env_steps_per_s", "rust_batch_env_steps_per_s", "ratio"):
+            rounds = r[f"{key}_rounds"]
+            assert len(rounds) == 3 and r[key] == sorted(rounds)[1]
+            assert (r[f"{key}_min"], r[f"{key}_max"]) == (min(rounds), max(rounds))
+    assert out["rounds"] == 3 and out["how_to_read"] == HOW_TO_READ
+    assert out["cpu"] == cpu_info().as_dict() and set(out["cpu"]["flags"]) <= {
+        "avx2", "avx512f", "avx512_bf16", "amx"
+    }  # fmt: skip
+
+
+def test_bench_table_names_the_cpu_and_how_to_read_it(capsys):
+    from racesim import bench
+    from racesim.cpu import HOW_TO_READ, cpu_info
+
+    args = ["--configs", "lidar", "--num-envs", "2", "--seconds", "0.02", "--rounds", "2"]
+    assert bench.main(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert f"cpu: {cpu_info().describe()}" in lines and HOW_TO_READ in lines
+    row = lines[-1].split()
+    assert row[:2] == ["lidar", "2"] and len(row) == 8  # median and min-max of each column
 
 
 @pytest.mark.parametrize("driver", ["waypoint-follower", "pure-pursuit"])

@@ -8,7 +8,13 @@ the host ms of one replay sample (what --prefetch overlaps with the update). Eac
 preset, threading) runs in a fresh subprocess so that OMP_WAIT_POLICY applies before torch is
 imported and peak memory (RSS on CPU, max allocated on CUDA) is per run. `--reference` turns
 every speed option off (fp32, no channels-last, no overlap).
-A benchmark, not a test: numbers depend on the machine and its load; quote medians.
+The table is measured `--rounds` times (5 by default), round-major: every configuration runs
+once per round, so each sees the machine at several moments; each column is the median over
+the rounds, and updates/s also shows their min-max. The CPU (model, AVX2 / AVX-512 /
+AVX512-BF16 / AMX flags: the bf16 path needs the last two) and the load are printed first and
+written into --json.
+A benchmark, not a test: the load of a shared machine moves the numbers 2-3x; compare
+configurations side by side in one run and quote ratios of medians.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import sys
 import time
 
 from dreamer.config import AGENTS, PRESETS, Config
+from racesim.cpu import HOW_TO_READ, machine_json, machine_lines
 
 GOAL_UPDATES = 200_000
 """The paper's 2M-step run at 100 updates per 1000 physics steps."""
@@ -295,7 +302,15 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--agents", nargs="+", default=list(AGENTS), help="agent variants")
     parser.add_argument("--presets", nargs="+", default=["cpu"], help="presets to measure")
-    parser.add_argument("--updates", type=int, default=10, help="timed updates (median)")
+    parser.add_argument(
+        "--updates", type=int, default=5, help="timed updates per round (their median)"
+    )
+    parser.add_argument(
+        "--rounds",
+        type=int,
+        default=5,
+        help="rounds over the table (medians and min-max over them); --timed-run runs once",
+    )
     parser.add_argument("--device", default="auto", help="auto | cpu | cuda")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: preset's)")
     parser.add_argument(
@@ -372,44 +387,94 @@ def main(argv: list[str] | None = None) -> None:
             with open(args.json, "w") as f:
                 json.dump(rows, f, indent=2)
         return
-    header = (
-        f"{'agent':15} {'preset':6} {'prec':5} {'threading':18} {'params':>9} {'batch':>6} "
-        f"{'wm ms':>8} {'imag ms':>8} {'upd/s':>6} {'cpu ms':>7} {'peak MB':>8} "
-        f"{'policy ms':>9} {'sample ms':>9}"
+    if args.rounds < 1:
+        parser.error(f"--rounds must be >= 1, got {args.rounds}")
+    print(
+        f"dreamer.bench: {args.rounds} rounds over the table, {args.updates} timed updates per "
+        "configuration and round"
     )
-    print(header)
+    for line in [*machine_lines(), HOW_TO_READ]:
+        print(line, flush=True)
+    cases = []
     for preset in args.presets:
         for agent in args.agents:
             if args.threading_sweep:
-                settings = THREADINGS.items()
+                settings = list(THREADINGS.items())
             else:
                 settings = [("default", {"threads": args.threads, "passive": None})]
-            for name, s in settings:
-                row = _run_subprocess(
-                    agent,
-                    preset,
-                    args.updates,
-                    args.device,
-                    s["threads"],
-                    s["passive"],
-                    args.reference,
-                    overlap=args.overlap,
-                )
-                row["threading"] = name
-                rows.append(row)
-                label = f"{row['threads']}t/{row['omp_wait_policy']}" if name == "default" else name
-                label += "+overlap" if row["overlap"] else ""
-                print(
-                    f"{agent:15} {preset:6} {row['precision']:5} {label:18} {row['params']:>9} "
-                    f"{row['batch']:>6} {1e3 * row['world_model_s']:8.1f} "
-                    f"{1e3 * row['imagination_s']:8.1f} {row['updates_per_s']:6.2f} "
-                    f"{1e3 * row['update_cpu_s']:7.0f} {row['peak_memory_mb']:8.0f} "
-                    f"{1e3 * row['policy_step_s']:9.2f} {1e3 * row['replay_sample_s']:9.2f}",
-                    flush=True,
-                )
+            cases += [(agent, preset, name, s) for name, s in settings]
+    rounds: list[list[dict]] = [[] for _ in cases]
+    for r in range(args.rounds):  # round-major: each case sees the machine at several moments
+        for (agent, preset, name, s), done in zip(cases, rounds, strict=True):
+            row = _run_subprocess(
+                agent,
+                preset,
+                args.updates,
+                args.device,
+                s["threads"],
+                s["passive"],
+                args.reference,
+                overlap=args.overlap,
+            )
+            done.append(row)
+            print(
+                f"  round {r + 1}/{args.rounds}: {agent} {preset} {name}: "
+                f"{row['updates_per_s']:.2f} updates/s",
+                file=sys.stderr,
+                flush=True,
+            )
+    header = (
+        f"{'agent':15} {'preset':6} {'prec':5} {'threading':18} {'params':>9} {'batch':>6} "
+        f"{'wm ms':>8} {'imag ms':>8} {'upd/s':>6} {'min-max':>11} {'cpu ms':>7} {'peak MB':>8} "
+        f"{'policy ms':>9} {'sample ms':>9}"
+    )
+    print(header)
+    for (_agent, _preset, name, _s), done in zip(cases, rounds, strict=True):
+        row = summarize_rounds(done)
+        row["threading"] = name
+        rows.append(row)
+        label = f"{row['threads']}t/{row['omp_wait_policy']}" if name == "default" else name
+        label += "+overlap" if row["overlap"] else ""
+        ups = row["updates_per_s_rounds"]
+        print(
+            f"{row['agent']:15} {row['preset']:6} {row['precision']:5} {label:18} "
+            f"{row['params']:>9} {row['batch']:>6} {1e3 * row['world_model_s']:8.1f} "
+            f"{1e3 * row['imagination_s']:8.1f} {row['updates_per_s']:6.2f} "
+            f"{f'{min(ups):.2f}-{max(ups):.2f}':>11} "
+            f"{1e3 * row['update_cpu_s']:7.0f} {row['peak_memory_mb']:8.0f} "
+            f"{1e3 * row['policy_step_s']:9.2f} {1e3 * row['replay_sample_s']:9.2f}",
+            flush=True,
+        )
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(rows, f, indent=2)
+            json.dump({"rounds": args.rounds, **machine_json(), "rows": rows}, f, indent=2)
+
+
+MEDIANS = (
+    "world_model_s",
+    "imagination_s",
+    "update_s",
+    "updates_per_s",
+    "update_cpu_s",
+    "peak_memory_mb",
+    "policy_step_s",
+    "replay_sample_s",
+)
+"""The measured columns: their median over the rounds, and every round's value beside it."""
+
+
+def summarize_rounds(rounds: list[dict]) -> dict:
+    """One row from a configuration's rounds: the first round's description, each measured
+    column's median over the rounds, its min and max, and the list of rounds."""
+    import numpy as np
+
+    row = dict(rounds[0])
+    for key in MEDIANS:
+        values = [float(r[key]) for r in rounds]
+        row[key] = float(np.median(values))
+        row[f"{key}_min"], row[f"{key}_max"] = min(values), max(values)
+        row[f"{key}_rounds"] = values
+    return row
 
 
 if __name__ == "__main__":
