@@ -60,8 +60,9 @@ $(VENV)/.ext: $(VENV)/.deps $(RUST_SOURCES)
 
 setup: $(VENV)/.ext
 
+# RACESIM_MAKE_TRAIN: a stopped run then names `make train ARGS="... --resume"` as its resume command.
 train: setup
-	$(PY) -m dreamer.train $(ARGS)
+	RACESIM_MAKE_TRAIN=1 $(PY) -m dreamer.train $(ARGS)
 
 test-rust:
 	cargo test --workspace --quiet

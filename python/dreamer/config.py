@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from racesim._cli import prog
+
 AGENTS = ("lidar", "camera", "multi-rssm", "multimodal", "multimodal-map", "lidar-map")
 """The agent variants selectable with `--agent`."""
 
@@ -471,7 +473,7 @@ def _cuda_available_without_torch() -> bool:
 def build_parser() -> argparse.ArgumentParser:
     """An argparse parser with one flag per Config field, each showing its default."""
     parser = argparse.ArgumentParser(
-        prog="python -m dreamer.train",
+        prog=prog("dreamer.train", "dreamer-train"),
         description="Train a Dreamer agent on racesim. Defaults below are the paper preset; "
         "--preset overrides them (see dreamer/config.py PRESETS) and explicit flags override "
         "the preset. --resume continues the run in --logdir with its stored options.",

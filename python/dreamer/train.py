@@ -34,9 +34,71 @@ from dreamer.config import (
 )
 from dreamer.fileio import atomic_write, atomic_write_text, check_archive, read_jsonl, reading
 from dreamer.prefetch import keep_freed_memory, prefetched
+from racesim._cli import prog
 
 SELECT_SEED_OFFSET = 20_000
 """The selection env's seed is the run's plus this (the side evaluation's is plus 10,000)."""
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+"""Signals that stop training cleanly: Ctrl-C, and SIGTERM (timeouts, schedulers, sweeps)."""
+
+
+class Stopped(KeyboardInterrupt):
+    """Training stopped by a signal (`signum`: SIGINT for Ctrl-C, SIGTERM) or an interrupt.
+
+    Raised out of `run_loop` after the final checkpoint, with `step`, `updates` and
+    `checkpoint` (its path) set; `main` turns it into one line and exit status 128 + signum
+    (130 for SIGINT, 143 for SIGTERM). A KeyboardInterrupt, so code that catches Ctrl-C
+    catches it too.
+    """
+
+    def __init__(self, signum: int = signal.SIGINT) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+        self.step: int | None = None
+        self.updates: int | None = None
+        self.checkpoint: Path | None = None
+
+    @property
+    def exit_status(self) -> int:
+        """The shell's convention for a process ended by the signal: 128 + its number."""
+        return 128 + self.signum
+
+    def what(self) -> str:
+        """`Ctrl-C (SIGINT)` or `SIGTERM`."""
+        name = signal.Signals(self.signum).name
+        return "Ctrl-C (SIGINT)" if self.signum == signal.SIGINT else name
+
+
+class StopSignals:
+    """While installed, SIGINT and SIGTERM raise Stopped in the main thread, once; after
+    `hold()` (the final checkpoint is being written, which a signal must not cut short) they
+    are only recorded in `received`. `restore()` puts the previous handlers back. Outside the
+    main thread, which alone can take signals, it changes nothing."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self.holding = False
+        self.previous: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            self.previous = {sig: signal.signal(sig, self._stop) for sig in STOP_SIGNALS}
+
+    def _stop(self, signum: int, _frame: Any) -> None:
+        first = self.received is None
+        if first:
+            self.received = signum
+        if first and not self.holding:
+            raise Stopped(signum)
+
+    def hold(self) -> None:
+        """From now on a signal is recorded, not raised."""
+        self.holding = True
+
+    def restore(self) -> None:
+        """Put the handlers found at installation back."""
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        self.previous = {}
 
 
 def configure_threads(cfg: Config) -> None:
@@ -467,16 +529,20 @@ def _repair_best(run: Run, ckpt_path: Path, best_path: Path) -> bool:
 
 
 def train(cfg: Config) -> dict[str, Any]:
-    """Run training as configured; returns a summary (steps, updates, episodes, last metrics)."""
+    """Run training as configured; returns a summary (steps, updates, episodes, last metrics).
+    A stop (Ctrl-C, SIGTERM) raises Stopped after the final checkpoint."""
     return run_loop(open_run(cfg))
 
 
-def run_loop(run: Run) -> dict[str, Any]:
-    """Collect, train, evaluate, select and checkpoint until `cfg.steps`; returns a summary."""
+def run_loop(run: Run, plan: Any = None) -> dict[str, Any]:
+    """Collect, train, evaluate, select and checkpoint until `cfg.steps` or the `cfg.minutes`
+    budget; returns a summary. A stop (SIGINT, SIGTERM, or a KeyboardInterrupt raised inside)
+    writes the final checkpoint and raises Stopped with where it stopped. `plan` (a
+    dreamer.plan.Plan) gives the progress bar its first estimate of where the run stops."""
     from torch.utils.tensorboard import SummaryWriter
-    from tqdm import tqdm
 
     from dreamer.agent import save_checkpoint, to_env_action
+    from dreamer.plan import BudgetBar, Forecast
 
     cfg, logdir, env, agent, replay, rng = (
         run.cfg, run.logdir, run.env, run.agent, run.replay, run.rng
@@ -567,7 +633,11 @@ def run_loop(run: Run) -> dict[str, Any]:
         next_multiple(step, cfg.select_every),
     )
     next_keep = next_multiple(step, cfg.keep_every)
-    bar = tqdm(
+    # The bar counts to the step where the run is expected to stop (the step budget or the
+    # minutes budget, whichever comes first) and shows the time left until then.
+    forecast = Forecast(plan, cfg.steps, cfg.minutes, start_time)
+    bar = BudgetBar(
+        forecast,
         total=cfg.steps,
         initial=step,
         unit="step",
@@ -575,11 +645,9 @@ def run_loop(run: Run) -> dict[str, Any]:
         mininterval=1.0,
         desc=f"{cfg.agent}/{cfg.preset}",
     )
-    # SIGTERM (timeouts, schedulers) unwinds like Ctrl-C, so the final checkpoint is written.
-    previous_handler = None
-    if threading.current_thread() is threading.main_thread():
-        previous_handler = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     deadline = start_time + cfg.minutes * 60.0 if cfg.minutes > 0 else float("inf")
+    stopped: Stopped | None = None
+    signals = StopSignals()  # SIGTERM and Ctrl-C unwind to the final checkpoint below
     try:
         while step < cfg.steps and time.time() < deadline:
             if step < cfg.prefill:
@@ -614,6 +682,7 @@ def run_loop(run: Run) -> dict[str, Any]:
                     recent.append(stats)
                     best_progress = max(best_progress, progress)
             pending_reset = term | trunc
+            updates_before = agent.updates
             if step < cfg.prefill or not replay.episodes:
                 last_train = step  # no catch-up for the prefill phase
             elif agent.updates == 0 and cfg.pretrain > 0:  # Dreamer v1: pretrain after prefill
@@ -624,6 +693,8 @@ def run_loop(run: Run) -> dict[str, Any]:
                 for batch in prefetched(sample_batch, cfg.train_steps, cfg.prefetch):
                     train_metrics.append(agent.train_step(batch))
                 last_train += cfg.train_every
+            if agent.updates > updates_before:
+                forecast.trained(step, time.time())
             if step >= next_log:
                 next_log += cfg.log_every
                 if train_metrics:
@@ -667,23 +738,26 @@ def run_loop(run: Run) -> dict[str, Any]:
             if step >= next_ckpt:
                 next_ckpt = next_multiple(step, cfg.checkpoint_every)
                 checkpoint()
+    except KeyboardInterrupt as err:  # a stop: Stopped from the signals, or Ctrl-C elsewhere
+        stopped = err if isinstance(err, Stopped) else Stopped(signal.SIGINT)
     finally:
-        if previous_handler is not None:
-            signal.signal(signal.SIGTERM, previous_handler)
-        checkpoint()
-        bar.close()
-        writer.close()
-        metrics_file.close()
-        env.close()
-        for extra_env in (eval_env, select_env):
-            if extra_env is not None:
-                extra_env.close()
-    if step < cfg.steps:
-        print(
-            f"stopped at step {step:,} of {cfg.steps:,}; continue with: python -m dreamer.train "
-            f"--logdir {logdir} --resume",
-            file=sys.stderr,
-        )
+        signals.hold()  # the final checkpoint is written whatever arrives meanwhile
+        try:
+            checkpoint()
+            bar.close()
+            writer.close()
+            metrics_file.close()
+            env.close()
+            for extra_env in (eval_env, select_env):
+                if extra_env is not None:
+                    extra_env.close()
+        finally:
+            signals.restore()
+    if stopped is None and signals.received is not None:  # arrived during the last checkpoint
+        stopped = Stopped(signals.received)
+    if stopped is not None:
+        stopped.step, stopped.updates, stopped.checkpoint = step, agent.updates, ckpt_path
+        raise stopped
     return {
         "step": step,
         "updates": agent.updates,
@@ -705,22 +779,91 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int = 25) -> None:
     os.replace(tmp, path)
 
 
+MAKE_TRAIN_ENV = "RACESIM_MAKE_TRAIN"
+"""Set by the Makefile's `train` target: the resume command is then `make train ARGS=...`."""
+
+
+def resume_command(logdir: str) -> str:
+    """The command that continues the run in `logdir`: its config.json holds every other
+    option (a resume may still change the RESUME_MUTABLE ones, --steps, --minutes, ...).
+    Spelled as the run was started: `make train ARGS="..."`, `dreamer-train` or
+    `python -m dreamer.train`."""
+    import shlex
+
+    args = f"--logdir {shlex.quote(str(logdir))} --resume"
+    if os.environ.get(MAKE_TRAIN_ENV):
+        quoted = f'"{args}"' if not any(c in args for c in '"$`\\') else shlex.quote(args)
+        return f"make train ARGS={quoted}"
+    return f"{prog('dreamer.train', 'dreamer-train')} {args}"
+
+
+def stop_message(
+    why: str,
+    logdir: str,
+    step: int | None = None,
+    steps: int = 0,
+    updates: int = 0,
+    saved: Path | None = None,
+    resuming: bool = False,
+) -> str:
+    """The one line a stopped run ends with: where it stopped, what was saved, how to go on
+    (`step` None: stopped while setting up, before the loop, so nothing was trained)."""
+    if step is None and resuming:
+        return (
+            f"stopped by {why} before training resumed; the run in {logdir} is as it was; "
+            f"resume with: {resume_command(logdir)}"
+        )
+    if step is None:
+        return f"stopped by {why} before training started; nothing was trained; start again"
+    return (
+        f"stopped by {why} at step {step:,} of {steps:,} ({updates:,} updates); saved {saved}; "
+        f"resume with: {resume_command(logdir)}"
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point: a bad option, a refused resume, a damaged or missing run file
-    ends with `error: ...` naming it (exit status 2) before anything is written."""
+    ends with `error: ...` naming it (exit status 2) before anything is written. A stop
+    (Ctrl-C, SIGTERM) writes the final checkpoint and ends with one line saying where it
+    stopped, what was saved and the command that resumes; exit status 130 for SIGINT, 143 for
+    SIGTERM (128 + the signal's number). The --minutes budget ends with the same line, status 0.
+    """
+    signals = StopSignals()  # a stop while setting up ends with the line too, not a traceback
+    logdir, resuming = Config.logdir, False
     try:
-        cfg = parse_config(argv)
-        configure_threads(cfg)
-        run = open_run(cfg)
-    except (ValueError, OSError) as err:
-        print(f"python -m dreamer.train: error: {err}", file=sys.stderr)
-        raise SystemExit(2) from None
-    from dreamer.plan import measure
+        try:
+            cfg = parse_config(argv)
+            logdir, resuming = cfg.logdir, cfg.resume
+            configure_threads(cfg)
+            run = open_run(cfg)
+        except (ValueError, OSError) as err:
+            print(f"python -m dreamer.train: error: {err}", file=sys.stderr)
+            raise SystemExit(2) from None
+        from dreamer.plan import measure
 
-    obs_space = run.env.single_observation_space
-    repeat = cfg.resolved_action_repeat()
-    print(measure(cfg, run.device, obs_space, run.step, repeat).describe(), flush=True)
-    summary = run_loop(run)
+        obs_space = run.env.single_observation_space
+        repeat = cfg.resolved_action_repeat()
+        pretrained = run.agent.updates > 0
+        plan = measure(cfg, run.device, obs_space, run.step, repeat, pretrained=pretrained)
+        print(plan.describe(), flush=True)
+        summary = run_loop(run, plan)
+    except KeyboardInterrupt as err:  # Stopped, or Ctrl-C before the handlers were in place
+        stop = err if isinstance(err, Stopped) else Stopped(signal.SIGINT)
+        if stop.step is None:
+            line = stop_message(stop.what(), logdir, resuming=resuming)
+        else:
+            line = stop_message(
+                stop.what(), logdir, stop.step, cfg.steps, stop.updates or 0, stop.checkpoint
+            )
+        print(line, file=sys.stderr, flush=True)
+        raise SystemExit(stop.exit_status) from None
+    finally:
+        signals.restore()
+    if summary["step"] < cfg.steps:  # the --minutes budget ended it
+        why = f"the {cfg.minutes:g} min budget (--minutes)"
+        saved = Path(cfg.logdir) / "checkpoint.pt"
+        line = stop_message(why, logdir, summary["step"], cfg.steps, summary["updates"], saved)
+        print(line, file=sys.stderr, flush=True)
     print(json.dumps({k: v for k, v in summary.items() if k != "recent"}))
 
 

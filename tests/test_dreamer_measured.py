@@ -1,0 +1,45 @@
+"""The measured learning curves the plan reads (dreamer/measured.py) are the numbers the README
+publishes, and each run still names a configuration this code can build."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from dreamer.measured import RUNS
+
+README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+
+
+def test_the_2026_12_15_multimodal_curve_is_the_readmes_table():
+    # | minutes | physics steps | updates | laps per 20 s episode | crashed |
+    row = re.compile(
+        r"^\| ([\d.]+) \| (\d+)k(?: \([^)]*\))? \| ([\d,]+) \| ([\d.]+) \| ([\d.]+)% \|$", re.M
+    )
+    table = [
+        (float(m[1]), int(m[2]) * 1000, int(m[3].replace(",", "")), float(m[4]), float(m[5]))
+        for m in row.finditer(README)
+    ]
+    run = next(r for r in RUNS if r.agent == "multimodal" and r.date == "2026-12-15")
+    curve = [(c.minutes, c.steps, c.updates, c.laps, round(100 * c.crashed, 1))
+             for c in run.checkpoints]  # fmt: skip
+    assert table and curve == table
+
+
+def test_the_first_60_minute_runs_are_the_readmes_rows():
+    for agent in ("lidar", "multimodal"):
+        run = next(r for r in RUNS if r.agent == agent and r.date == "2026-12-13")
+        (c,) = run.checkpoints
+        row = re.search(rf"^\| `{agent}`.*$", README, re.M)[0]
+        cells = [x.strip() for x in row.split("|")[1:-1]]
+        assert cells[1] == f"{c.updates:,}" and cells[2] == f"{c.steps // 1000}k", cells
+        assert cells[4].startswith(f"{c.laps:.2f} laps") and f"{c.crashed:.0%} crashed" in cells[4]
+
+
+def test_every_run_is_a_configuration_of_this_code_with_increasing_checkpoints():
+    for run in RUNS:
+        cfg = run.config()  # raises on an option this code no longer has
+        cfg.validate()
+        steps = [c.steps for c in run.checkpoints]
+        assert steps == sorted(set(steps)) and all(0 <= c.crashed <= 1 for c in run.checkpoints)
+        assert run.command.startswith("python -m dreamer.train") and run.cpu and run.date
