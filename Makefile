@@ -4,6 +4,8 @@
 #                determinism tests again with the ISA capped: test-portable)
 #   make bench   set up, then run the simulator and agent benchmarks
 #   make lint    cargo fmt --check, cargo clippy -D warnings, ruff
+#   make wheel   build the abi3 wheel and the sdist into dist/ (maturin)
+#   make wheel-check  install them into fresh venvs as a user would (scripts/wheel_check.sh)
 #   make lock    re-resolve uv.lock to the newest versions pyproject.toml allows
 #
 # Nothing here relies on a tool found on PATH except cargo and python3 (>= 3.11): uv is
@@ -31,7 +33,7 @@ ARGS ?=
 # The extension is rebuilt when any of these change (and only then).
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml Cargo.lock
 
-.PHONY: setup train test test-rust test-python test-portable bench lint lock clean
+.PHONY: setup train test test-rust test-python test-portable bench lint lock clean wheel wheel-check
 
 # uv, in a venv of our own. Falls back to `pip install --target` for a python3 without ensurepip.
 $(UV):
@@ -87,8 +89,20 @@ bench: setup
 lint: $(VENV)/.deps
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets -- -D warnings
-	$(VENV)/bin/ruff check python tests
-	$(VENV)/bin/ruff format --check python tests
+	$(VENV)/bin/ruff check python tests scripts
+	$(VENV)/bin/ruff format --check python tests scripts
+
+# What `pip install racesim` installs: one abi3 wheel (CPython >= 3.11) and the sdist, in dist/.
+# The wheel is compiled in the same target dir and profile as `setup`'s extension (so it costs no
+# second compile); `setup` first, as `uv sync` would otherwise leave the dev venv without racesim.
+wheel: setup
+	rm -f dist/racesim-*.whl dist/racesim-*.tar.gz
+	$(VENV)/bin/maturin build --release --quiet --interpreter $(PY) --out dist
+	$(VENV)/bin/maturin sdist --out dist
+
+# The wheel with only its core dependencies, and ".[train]" from the sdist, each in a fresh venv.
+wheel-check: wheel | $(UV)
+	scripts/wheel_check.sh
 
 # Upgrading the lock: re-resolve, then run `make test` and commit uv.lock if it passes.
 lock: | $(UV)

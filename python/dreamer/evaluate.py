@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from dreamer.fileio import atomic_write_text
+from racesim._cli import prog
 
 CHECKPOINTS = ("best", "last")
 """Which model of a run `--checkpoint` picks: best.pt or checkpoint.pt."""
@@ -41,7 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     from racesim import PRESETS, SCENARIOS
 
     p = argparse.ArgumentParser(
-        prog="python -m dreamer.evaluate",
+        prog=prog("dreamer.evaluate", "dreamer-evaluate"),
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -364,6 +365,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.markdown is not None:
         atomic_write_text(args.markdown, text)
     return results
+
+
+def cli() -> None:
+    """The `dreamer-evaluate` script (pyproject.toml): main without its return value."""
+    main(sys.argv[1:])
 
 
 if __name__ == "__main__":

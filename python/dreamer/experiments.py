@@ -52,6 +52,7 @@ import numpy as np
 from dreamer.config import AGENTS
 from dreamer.evaluate import CHECKPOINTS
 from dreamer.fileio import atomic_write_text, reading
+from racesim._cli import prog
 
 
 @dataclass(frozen=True)
@@ -346,7 +347,7 @@ def _run_parallel(jobs: list[tuple[list, Path | None]], width: int, dry_run: boo
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.experiments`."""
     p = argparse.ArgumentParser(
-        prog="python -m dreamer.experiments",
+        prog=prog("dreamer.experiments", "dreamer-experiments"),
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -463,6 +464,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
     atomic_write_text(root / "results.md", text)
     print(text)
     return summary
+
+
+def cli() -> None:
+    """The `dreamer-experiments` script (pyproject.toml): main without its return value."""
+    main(sys.argv[1:])
 
 
 if __name__ == "__main__":

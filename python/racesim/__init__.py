@@ -10,7 +10,8 @@ names (SCENARIOS, SENSORS, DRIVERS and which sensors each needs in DRIVER_SENSOR
 COLLISION_MODES, AUTORESET_MODES, REWARD_TERMS, LIDAR_OPTIONS, COLORS, VEHICLE_MODELS,
 VEHICLE_PARAMS, SIM_TO_REAL_OPTIONS, STATE_FIELDS), the
 defaults (DEFAULTS) and scenario presets (PRESETS), the physics step DT_S, and the action box
-(ACTION_LOW, ACTION_HIGH) with its map onto and from [-1, 1] (unit_to_box, box_to_unit).
+(ACTION_LOW, ACTION_HIGH) with its map onto and from [-1, 1] (unit_to_box, box_to_unit), and
+the version (__version__, the Cargo workspace's).
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from racesim._racesim import (
     VEHICLE_PARAMS,
     Batch,
     Track,
+    __version__,
     box_to_unit,
     list_tracks,
     unit_to_box,
@@ -47,6 +49,7 @@ from racesim.env import RaceEnv
 from racesim.vector import RaceVectorEnv
 
 __all__ = [
+    "__version__",
     "ACTION_HIGH",
     "ACTION_LOW",
     "AUTORESET_MODES",
@@ -74,7 +77,6 @@ __all__ = [
     "list_tracks",
     "unit_to_box",
 ]
-__version__ = "0.1.0"
 
 if "racesim/Race-v0" not in gymnasium.registry:
     gymnasium.register(

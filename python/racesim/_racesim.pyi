@@ -6,6 +6,8 @@ from typing import Any, overload
 import numpy as np
 import numpy.typing as npt
 
+__version__: str
+"""The Cargo workspace's version (Cargo.toml), the package's one definition of it."""
 SCENARIOS: list[str]
 SENSORS: list[str]
 DRIVERS: list[str]

@@ -20,6 +20,9 @@ fn _racesim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // numpy's C API is imported on first use, running Python code: a Ctrl-C pending then
     // would make rust-numpy panic. Import it now, while importing the module may fail.
     numpy::PyArray1::<f32>::zeros(m.py(), 0, false);
+    // The one definition of the version: the Cargo workspace's, which maturin also writes
+    // into the Python package's metadata.
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<track::PyTrack>()?;
     m.add_class::<batch::PyBatch>()?;
     m.add_function(wrap_pyfunction!(track::list_tracks, m)?)?;
