@@ -492,6 +492,26 @@ def test_bench_smoke_prints_json(capsys):
     }  # fmt: skip
 
 
+def test_bench_rates_count_env_steps_of_every_environment(monkeypatch):
+    """On a clock that advances 1 ms per vector-env step and 0.25 ms per bare batch step, 4
+    envs make 4,000 and 16,000 env-steps/s, a ratio of 1/4 (independent of the machine)."""
+    from racesim import bench
+
+    clock = [0.0]
+
+    def advance(seconds):
+        def step():
+            clock[0] += seconds
+
+        return step
+
+    monkeypatch.setattr(bench.time, "perf_counter", lambda: clock[0])
+    cell = bench.Cell("lidar", 4, False, {"env": advance(1e-3), "batch": advance(2.5e-4)}, None)
+    bench.measure_round(cell, seconds=0.2, pairs=4)
+    assert cell.env == [pytest.approx(4000)] and cell.batch == [pytest.approx(16_000)]
+    assert cell.ratio == [pytest.approx(0.25)]
+
+
 def test_bench_table_names_the_cpu_and_how_to_read_it(capsys):
     from racesim import bench
     from racesim.cpu import HOW_TO_READ, cpu_info

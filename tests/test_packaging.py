@@ -67,6 +67,13 @@ flags		: fpu sse2 avx avx2 avx512f avx512bw avx512_bf16 amx_bf16 amx_tile amx_in
 processor	: 1
 vendor_id	: GenuineIntel
 """
+ZEN4 = """processor	: 0
+vendor_id	: AuthenticAMD
+cpu family	: 25
+model		: 17
+model name	: AMD EPYC 9B14
+flags		: fpu avx avx2 avx512f avx512_bf16 avx512_vnni
+"""
 EPYC = """processor	: 0
 vendor_id	: AuthenticAMD
 cpu family	: 25
@@ -83,6 +90,8 @@ def test_the_cpu_line_names_the_flags_that_decide_the_learners_path():
         "Intel(R) Xeon(R) Platinum 8481C CPU @ 2.70GHz (GenuineIntel family 6 model 143), "
         "2 cores; avx2 yes, avx512f yes, avx512_bf16 yes, amx yes"
     )
+    zen4 = parse_cpuinfo(ZEN4, cores=2)  # bf16 dot products without AMX tiles
+    assert zen4.flags == {"avx2": True, "avx512f": True, "avx512_bf16": True, "amx": False}
     epyc = parse_cpuinfo(EPYC, cores=2)
     assert epyc.flags == {"avx2": True, "avx512f": False, "avx512_bf16": False, "amx": False}
     assert epyc.describe().endswith("avx2 yes, avx512f no, avx512_bf16 no, amx no")
