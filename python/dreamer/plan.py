@@ -4,7 +4,9 @@ before it starts; and the progress bar's forecast of where the run stops.
 The cost comes from this machine, measured just before the run: a few updates of a throwaway
 copy of the agent (same configuration, its own random state, so the run itself is unchanged)
 on a batch of the observation space's shapes, and a few policy calls. Training first collects
-`prefill` physics steps with random actions (no update, no policy call: counted as free),
+`prefill` physics steps with random actions (no update, no policy call: counted as free,
+though its env steps and episode files took ~2 min of the cpu preset's hour on a loaded 2-core
+machine; the progress bar corrects for it once the run has measured its own speed),
 then runs `pretrain` updates once, then alternates `train_steps` updates with `train_every`
 physics steps of collection, so from there a physics step costs `train_steps / train_every`
 updates plus its share of a policy call.

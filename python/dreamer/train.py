@@ -810,8 +810,8 @@ def stop_message(
     (`step` None: stopped while setting up, before the loop, so nothing was trained)."""
     if step is None and resuming:
         return (
-            f"stopped by {why} before training resumed; the run in {logdir} is as it was; "
-            f"resume with: {resume_command(logdir)}"
+            f"stopped by {why} before training resumed; nothing was trained; resume with: "
+            f"{resume_command(logdir)}"
         )
     if step is None:
         return f"stopped by {why} before training started; nothing was trained; start again"
