@@ -115,7 +115,7 @@ def _cpu_hour(**kw) -> Plan:
         prefill=5000,
         pretrain_updates=100,
         measured=run,
-        unmatched=tuple(unmatched),
+        unmatched=unmatched,
     )
     return _plan(**{**base, **kw})
 
@@ -151,8 +151,9 @@ def test_the_plan_says_what_the_budget_gives_from_the_measured_curve():
 def test_without_a_measured_curve_the_plan_says_so_and_gives_no_number():
     laps = re.compile(r"\d\.\d\d laps")
     for argv, why in (
-        (["--preset", "cpu", "--agent", "camera"], "no learning curve of 'camera' with preset cpu"),
-        (["--preset", "tiny"], "no learning curve of 'multimodal' with preset tiny"),
+        (["--preset", "cpu", "--agent", "camera"], "no run of camera/cpu (single scenario on"),
+        (["--preset", "tiny"], "no run of multimodal/tiny (single scenario on training"),
+        (["--preset", "cpu", "--scenario", "obstacles"], "multimodal/cpu (obstacles scenario"),
         (["--preset", "cpu", "--num-envs", "8"], "differs in --num-envs 8 (measured: 4)"),
         (["--preset", "cpu", "--model-lr", "0.001"], "differs in --model-lr 0.001"),
     ):
@@ -160,7 +161,7 @@ def test_without_a_measured_curve_the_plan_says_so_and_gives_no_number():
         run, unmatched = find(cfg)
         assert run is None, argv
         text = "\n".join(_cpu_hour(agent=cfg.agent, preset=cfg.preset, measured=None,
-                                   unmatched=tuple(unmatched)).outlook())  # fmt: skip
+                                   unmatched=unmatched).outlook())  # fmt: skip
         assert "likely outcome: not measured" in text and why in text, text
         assert not laps.search(text), text
 
@@ -170,7 +171,7 @@ def test_options_that_do_not_change_learning_keep_the_measured_curve():
     assert newest.agent == "multimodal" and newest.date == "2026-12-15"
     argv = ["--preset", "cpu", "--seed", "3", "--threads", "2", "--precision", "fp32"]
     argv += ["--select-every", "0", "--minutes", "30", "--logdir", "elsewhere"]
-    assert find(parse_config(argv)) == (newest, [])  # the newest multimodal/cpu run
+    assert find(parse_config(argv)) == (newest, "")  # the newest multimodal/cpu run
     lidar, _ = find(parse_config(["--preset", "cpu", "--agent", "lidar"]))
     assert lidar is not None and lidar.checkpoints[-1].steps == 164_000
     tires, _ = find(

@@ -201,12 +201,20 @@ def differences(cfg: Config, run: MeasuredRun) -> list[str]:
     return out
 
 
-def find(cfg: Config) -> tuple[MeasuredRun | None, list[str]]:
-    """The newest run measured with `cfg`'s configuration, or (None, why none applies)."""
+def describe(cfg: Config) -> str:
+    """`multimodal/cpu (single scenario on training, kinematic)`: what MATCHED compares."""
+    return f"{cfg.agent}/{cfg.preset} ({cfg.scenario} scenario on {cfg.track}, {cfg.vehicle_model})"
+
+
+def find(cfg: Config) -> tuple[MeasuredRun | None, str]:
+    """The newest run measured with `cfg`'s configuration and "", or None and why none
+    applies (in words, for the plan)."""
     same = [r for r in RUNS if all(getattr(r.config(), k) == getattr(cfg, k) for k in MATCHED)]
     if not same:
-        return None, []
+        measured = ", ".join(sorted({describe(r.config()) for r in RUNS}))
+        return None, f"no run of {describe(cfg)} was measured (measured: {measured})"
     for run in reversed(same):
         if not differences(cfg, run):
-            return run, []
-    return None, differences(cfg, same[-1])
+            return run, ""
+    changed = "; ".join(differences(cfg, same[-1]))
+    return None, f"the measured run of {describe(cfg)} differs in {changed}"

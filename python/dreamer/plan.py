@@ -28,7 +28,7 @@ import numpy as np
 from tqdm import tqdm
 
 from dreamer.config import Config
-from dreamer.measured import GOOD_LAPS, RUNS, Checkpoint, MeasuredRun
+from dreamer.measured import GOOD_LAPS, Checkpoint, MeasuredRun
 
 STEP_TOLERANCE = 0.025
 """A checkpoint counts as reached by a budget that ends at most this fraction before it."""
@@ -55,8 +55,8 @@ class Plan:
     precision: str = ""
     measured: MeasuredRun | None = None
     """the measured run whose curve applies (dreamer.measured.find)"""
-    unmatched: tuple[str, ...] = ()
-    """why no measured run applies: the options a run of this agent and preset differs in"""
+    unmatched: str = ""
+    """why no measured run applies (dreamer.measured.find)"""
 
     @property
     def steps_per_s(self) -> float:
@@ -121,16 +121,8 @@ class Plan:
     def outlook(self) -> list[str]:
         """What the run is likely to give at its budget, from the measured curve."""
         if self.measured is None:
-            if self.unmatched:
-                return [
-                    f"  likely outcome: not measured for this configuration: the measured "
-                    f"{self.agent}/{self.preset} run differs in {'; '.join(self.unmatched)}"
-                ]
-            measured = sorted({f"{r.agent}/{r.preset}" for r in RUNS})
-            return [
-                f"  likely outcome: not measured: no learning curve of {self.agent!r} with "
-                f"preset {self.preset} exists (measured: {', '.join(measured)})"
-            ]
+            why = self.unmatched or "no measured run was looked up"
+            return [f"  likely outcome: not measured: {why}; no number can be given"]
         run, stop = self.measured, self.stop_step()
         approx = "~" if self.ends_by_minutes() else ""
         return [
@@ -392,5 +384,5 @@ def measure(
         cpu=cpu_info().describe(),
         precision=f"learner precision {precision} (--precision {cfg.precision})",
         measured=measured,
-        unmatched=tuple(unmatched),
+        unmatched=unmatched,
     )

@@ -848,6 +848,7 @@ def main(argv: list[str] | None = None) -> None:
         print(plan.describe(), flush=True)
         summary = run_loop(run, plan)
     except KeyboardInterrupt as err:  # Stopped, or Ctrl-C before the handlers were in place
+        signals.hold()  # a further Ctrl-C must not cut the line short with a traceback
         stop = err if isinstance(err, Stopped) else Stopped(signal.SIGINT)
         if stop.step is None:
             line = stop_message(stop.what(), logdir, resuming=resuming)
