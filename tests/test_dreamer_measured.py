@@ -6,7 +6,10 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from dreamer.measured import RUNS
+import pytest
+
+from dreamer import config
+from dreamer.measured import RUNS, find, fingerprint
 
 README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
 
@@ -43,3 +46,20 @@ def test_every_run_is_a_configuration_of_this_code_with_increasing_checkpoints()
         steps = [c.steps for c in run.checkpoints]
         assert steps == sorted(set(steps)) and all(0 <= c.crashed <= 1 for c in run.checkpoints)
         assert run.command.startswith("python -m dreamer.train") and run.cpu and run.date
+
+
+@pytest.mark.parametrize("run", RUNS, ids=lambda r: r.name)
+def test_each_run_is_rebuilt_with_the_options_it_learned_with(run):
+    assert fingerprint(run.config()) == run.fingerprint, (
+        f"{run.name}: the options its configuration is rebuilt with changed since it was "
+        "measured (a preset or a default). Give the run the values it used in `options`, or "
+        "remove it; if the change cannot alter what it learned (a new option whose default "
+        "is the old behaviour), record the new fingerprint, or list the option in NOT_LEARNING"
+    )
+
+
+def test_a_preset_changed_since_the_measurement_has_no_curve(monkeypatch):
+    cpu = {**config.PRESETS["cpu"], "train_steps": 50}  # e.g. twice the updates per step
+    monkeypatch.setitem(config.PRESETS, "cpu", cpu)
+    run, why = find(config.parse_config(["--preset", "cpu"]))
+    assert run is None and "stale" in why, why

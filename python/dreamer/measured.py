@@ -11,16 +11,21 @@ number.
 
 A run matches a training configuration when its agent, preset, track, scenario and vehicle
 model are the same and no other option that changes what is learned differs (`differences`).
-Changing a preset's learning options makes its runs stale: re-measure or remove them.
+A run's configuration is rebuilt from today's preset, so each run keeps the `fingerprint` of
+its learning options as measured: when a preset changes, the runs measured with the old one no
+longer match (`find` skips them, and tests/test_dreamer_measured.py fails until each is given
+the old values in `options`, or removed).
 
 Adding a run: append a `MeasuredRun` (the newest matching one is used) with its command, date,
-CPU, precision and every evaluated checkpoint; the README table it comes from shows the same
-numbers (tests/test_dreamer_measured.py compares them).
+CPU, precision, `fingerprint(run.config())` and every evaluated checkpoint; the README table it
+comes from shows the same numbers (tests/test_dreamer_measured.py compares them).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -81,6 +86,8 @@ class MeasuredRun:
     source: str
     """where the numbers are published"""
     checkpoints: tuple[Checkpoint, ...]
+    fingerprint: str
+    """`fingerprint()` of the options it learned with, as measured"""
     conditions: str = ""
     """what else ran on the machine meanwhile"""
     options: dict[str, Any] = field(default_factory=dict)
@@ -91,6 +98,10 @@ class MeasuredRun:
         """The configuration it trained with, as this code's presets give it."""
         preset = PRESETS[self.preset]
         return Config(**{**preset, "agent": self.agent, "preset": self.preset, **self.options})
+
+    def stale(self) -> bool:
+        """Whether today's presets no longer rebuild the configuration it was measured with."""
+        return fingerprint(self.config()) != self.fingerprint
 
     def first_reaching(self, laps: float) -> Checkpoint | None:
         """The first checkpoint with at least `laps`."""
@@ -115,6 +126,7 @@ RUNS: tuple[MeasuredRun, ...] = (
         conditions="its first ~35 min shared the cores with builds",
         precision="fp32",
         learner=OLD_LEARNER,
+        fingerprint="9d59a9b2d17b",
         source='README.md, "The agents"',
         checkpoints=(Checkpoint(164_000, 60.0, 8_025, 0.91, 0.0, "last"),),
     ),
@@ -128,6 +140,7 @@ RUNS: tuple[MeasuredRun, ...] = (
         cpu=AMX_XEON,
         precision="fp32",
         learner=OLD_LEARNER,
+        fingerprint="2bcbb6823188",
         source='README.md, "The agents"',
         checkpoints=(Checkpoint(86_000, 60.0, 4_125, 0.91, 0.0, "last"),),
     ),
@@ -145,6 +158,7 @@ RUNS: tuple[MeasuredRun, ...] = (
         conditions="four other jobs shared the machine",
         precision="bf16",
         learner="the 2026-12-15 fast-path (before Dreamer's update order)",
+        fingerprint="7bbe0818dbdc",
         source='README.md, "Vehicle models and sim-to-real options"',
         checkpoints=(Checkpoint(164_000, 59.0, 8_025, 0.94, 0.0, "last; best.pt 0.95"),),
         options={"vehicle_model": "single_track"},
@@ -160,6 +174,7 @@ RUNS: tuple[MeasuredRun, ...] = (
         conditions="idle but for light editing and, for ~25 min, a test run at nice 19",
         precision="bf16",
         learner="the 2026-12-15",  # Dreamer's update order, overlapped backward, bf16 autocast
+        fingerprint="2bcbb6823188",
         source='README.md, "The agents"',
         checkpoints=(
             Checkpoint(20_000, 4.0, 825, 0.39, 0.425),
@@ -179,6 +194,24 @@ RUNS: tuple[MeasuredRun, ...] = (
 )
 """Every measured run, oldest first."""
 
+
+def learning_options(cfg: Config) -> dict[str, Any]:
+    """The options of `cfg` that change what a run learns (action repeat resolved)."""
+    out = {
+        f.name: getattr(cfg, f.name)
+        for f in dataclasses.fields(Config)
+        if f.name not in NOT_LEARNING
+    }
+    out["action_repeat"] = cfg.resolved_action_repeat()
+    return out
+
+
+def fingerprint(cfg: Config) -> str:
+    """A short hash of `learning_options(cfg)`."""
+    text = json.dumps(learning_options(cfg), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
 MATCHED = ("agent", "preset", "track", "scenario", "vehicle_model")
 """What a run must share with a configuration before its other options are compared."""
 
@@ -188,17 +221,12 @@ def differences(cfg: Config, run: MeasuredRun) -> list[str]:
     `--flag value (measured: value)`."""
     from dreamer.config import flag_of
 
-    ref = run.config()
-    out = []
-    for f in dataclasses.fields(Config):
-        if f.name in NOT_LEARNING:
-            continue
-        mine, theirs = getattr(cfg, f.name), getattr(ref, f.name)
-        if f.name == "action_repeat":
-            mine, theirs = cfg.resolved_action_repeat(), ref.resolved_action_repeat()
-        if mine != theirs:
-            out.append(f"{flag_of(f.name)} {mine!r} (measured: {theirs!r})")
-    return out
+    mine, theirs = learning_options(cfg), learning_options(run.config())
+    return [
+        f"{flag_of(name)} {mine[name]!r} (measured: {theirs[name]!r})"
+        for name in mine
+        if mine[name] != theirs[name]
+    ]
 
 
 def describe(cfg: Config) -> str:
@@ -209,9 +237,15 @@ def describe(cfg: Config) -> str:
 def find(cfg: Config) -> tuple[MeasuredRun | None, str]:
     """The newest run measured with `cfg`'s configuration and "", or None and why none
     applies (in words, for the plan)."""
-    same = [r for r in RUNS if all(getattr(r.config(), k) == getattr(cfg, k) for k in MATCHED)]
+    fresh = [r for r in RUNS if not r.stale()]
+    same = [r for r in fresh if all(getattr(r.config(), k) == getattr(cfg, k) for k in MATCHED)]
     if not same:
-        measured = ", ".join(sorted({describe(r.config()) for r in RUNS}))
+        if any(all(getattr(r.config(), k) == getattr(cfg, k) for k in MATCHED) for r in RUNS):
+            return None, (
+                f"the runs of {describe(cfg)} were measured with other {cfg.preset} preset "
+                "options than today's (dreamer/measured.py: stale)"
+            )
+        measured = ", ".join(sorted({describe(r.config()) for r in fresh}))
         return None, f"no run of {describe(cfg)} was measured (measured: {measured})"
     for run in reversed(same):
         if not differences(cfg, run):
