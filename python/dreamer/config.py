@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import racesim
+from racesim._cli import prog
 
 ENV_DEFAULTS: dict[str, Any] = racesim.DEFAULTS
 """The simulator's defaults (scenario, max_episode_steps, vehicle_model, ...), defined in Rust."""
@@ -482,7 +483,7 @@ def _cuda_available_without_torch() -> bool:
 def build_parser() -> argparse.ArgumentParser:
     """An argparse parser with one flag per Config field, each showing its default."""
     parser = argparse.ArgumentParser(
-        prog="python -m dreamer.train",
+        prog=prog("dreamer.train", "dreamer-train"),
         description="Train a Dreamer agent on racesim. Defaults below are the paper preset; "
         "--preset overrides them (see dreamer/config.py PRESETS) and explicit flags override "
         "the preset. --resume continues the run in --logdir with its stored options.",

@@ -63,6 +63,7 @@ import numpy as np
 from dreamer.config import AGENTS, EVAL_EPISODE_STEPS, PAPER_TRAIN_STEPS
 from dreamer.evaluate import CHECKPOINTS
 from dreamer.fileio import atomic_write_text, reading
+from racesim._cli import prog
 
 
 @dataclass(frozen=True)
@@ -394,7 +395,7 @@ def _run_parallel(jobs: list[tuple[list, Path | None]], width: int, dry_run: boo
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.experiments`."""
     p = argparse.ArgumentParser(
-        prog="python -m dreamer.experiments",
+        prog=prog("dreamer.experiments", "dreamer-experiments"),
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -677,6 +678,11 @@ def parse_numbers(text: str, flag: str, kind: type) -> list:
     if not values or any(not (v > 0) or v != v for v in values):
         raise ValueError(f"{flag} {text!r} must name at least one value, all > 0")
     return values
+
+
+def cli() -> None:
+    """The `dreamer-experiments` script (pyproject.toml): main without its return value."""
+    main(sys.argv[1:])
 
 
 if __name__ == "__main__":
