@@ -531,7 +531,10 @@ impl PyBatch {
     fn race_draws<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let envs = self.batch.envs();
         let speeds: Vec<Vec<f32>> = envs.iter().map(|e| e.opponent_speeds_mps()).collect();
-        let phases: Vec<i64> = envs.iter().map(|e| e.decision_phase_steps() as i64).collect();
+        let phases: Vec<i64> = envs
+            .iter()
+            .map(|e| e.decision_phase_steps() as i64)
+            .collect();
         let d = PyDict::new(py);
         let opponents = speeds.first().map_or(0, Vec::len);
         let flat: Vec<f32> = speeds.into_iter().flatten().collect();
@@ -539,7 +542,10 @@ impl PyBatch {
             "opponent_speed_mps",
             numpy::PyArray1::from_vec(py, flat).reshape([envs.len(), opponents])?,
         )?;
-        d.set_item("decision_phase_steps", numpy::PyArray1::from_vec(py, phases))?;
+        d.set_item(
+            "decision_phase_steps",
+            numpy::PyArray1::from_vec(py, phases),
+        )?;
         Ok(d)
     }
 

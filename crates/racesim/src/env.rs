@@ -523,7 +523,10 @@ impl Env {
         )?;
         for (k, d) in self.drivers.iter_mut().enumerate() {
             let kind = &cfg.scenario.opponents[k];
-            let cruise = cfg.scenario.opponent_speed_mps.unwrap_or(kind.cruise_speed_mps());
+            let cruise = cfg
+                .scenario
+                .opponent_speed_mps
+                .unwrap_or(kind.cruise_speed_mps());
             d.restart(kind.with_cruise_speed(cruise * placement.pace[k]));
         }
         self.decision_phase_steps = placement.decision_phase_steps;
@@ -579,7 +582,10 @@ impl Env {
     /// Each opponent's cruise speed this episode, m/s (its driver's, or the scenario's
     /// `opponent_speed_mps`, times its drawn pace).
     pub fn opponent_speeds_mps(&self) -> Vec<f32> {
-        self.drivers.iter().map(|d| d.kind().cruise_speed_mps()).collect()
+        self.drivers
+            .iter()
+            .map(|d| d.kind().cruise_speed_mps())
+            .collect()
     }
 
     /// The physics step of the opponents' first decision this episode (their clock's phase).

@@ -146,9 +146,18 @@ impl StartDraws {
     /// Every option's value, in the order of [`StartDraws::OPTIONS`].
     pub fn values(&self) -> [(&'static str, f64); 5] {
         [
-            ("gap_jitter_m", crate::config::decimal_f64(self.gap_jitter_m)),
-            ("lateral_jitter_m", crate::config::decimal_f64(self.lateral_jitter_m)),
-            ("yaw_jitter_deg", crate::config::decimal_f64(self.yaw_jitter_deg)),
+            (
+                "gap_jitter_m",
+                crate::config::decimal_f64(self.gap_jitter_m),
+            ),
+            (
+                "lateral_jitter_m",
+                crate::config::decimal_f64(self.lateral_jitter_m),
+            ),
+            (
+                "yaw_jitter_deg",
+                crate::config::decimal_f64(self.yaw_jitter_deg),
+            ),
             ("pace_jitter", crate::config::decimal_f64(self.pace_jitter)),
             ("decision_phase_steps", self.decision_phase_steps as f64),
         ]
@@ -371,7 +380,11 @@ fn drawn_cars(
         let yaw_jitter = (d.yaw_jitter_deg as f64).to_radians();
         let yaw = heading as f64 + rng.range(-yaw_jitter, yaw_jitter);
         let p = c + Vector::new(-heading.sin(), heading.cos()) * lateral;
-        cars.push(CarState::at(p.x as f64, p.y as f64, crate::vehicle::wrap_angle(yaw)));
+        cars.push(CarState::at(
+            p.x as f64,
+            p.y as f64,
+            crate::vehicle::wrap_angle(yaw),
+        ));
     }
     let pace = (1..cfg.num_cars())
         .map(|_| 1.0 + rng.range(-d.pace_jitter as f64, d.pace_jitter as f64) as f32)

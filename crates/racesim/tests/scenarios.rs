@@ -195,7 +195,11 @@ fn drawn_starts_fill_their_bands_and_keep_every_car_on_the_track() {
         let track = shipped(name);
         let len = track.length_m();
         let mut cfg = ScenarioConfig::preset(ScenarioKind::HeadToHead);
-        assert_eq!(cfg.start, StartMode::Drawn, "head_to_head races are drawn by default");
+        assert_eq!(
+            cfg.start,
+            StartMode::Drawn,
+            "head_to_head races are drawn by default"
+        );
         cfg.opponents = vec![DriverKind::WaypointFollower(WaypointParams::default()); 2];
         let d = cfg.draws.clone();
         let mut rng = Rng::new(11, 4);
@@ -212,7 +216,10 @@ fn drawn_starts_fill_their_bands_and_keep_every_car_on_the_track() {
                 }
                 laterals.push(pr[k].lateral_m as f64);
                 let body = p.cars[k].footprint(&vehicle);
-                assert!(!hits_wall(&track, &body), "{name}: car {k} starts in a wall");
+                assert!(
+                    !hits_wall(&track, &body),
+                    "{name}: car {k} starts in a wall"
+                );
             }
             paces.extend(p.pace.iter().map(|&x| x as f64));
             phases[p.decision_phase_steps as usize] += 1;
@@ -239,27 +246,54 @@ fn drawn_starts_fill_their_bands_and_keep_every_car_on_the_track() {
         // Within the band (the arc length between projections agrees with the drawn gap to a
         // few mm where the lateral offsets bend it) and filling it.
         let (lo, hi) = span(&gaps);
-        assert!(lo > g - jitter - 0.02 && hi < g + jitter + 0.02, "{name}: gaps {lo}..{hi}");
-        assert!(lo < g - 0.8 * jitter && hi > g + 0.8 * jitter, "{name}: gaps {lo}..{hi}");
+        assert!(
+            lo > g - jitter - 0.02 && hi < g + jitter + 0.02,
+            "{name}: gaps {lo}..{hi}"
+        );
+        assert!(
+            lo < g - 0.8 * jitter && hi > g + 0.8 * jitter,
+            "{name}: gaps {lo}..{hi}"
+        );
         let (lo, hi) = span(&laterals);
         let lj = d.lateral_jitter_m as f64;
-        assert!(lo >= -lj - 1e-3 && hi <= lj + 1e-3, "{name}: laterals {lo}..{hi}");
-        assert!(lo < -0.8 * lj && hi > 0.8 * lj, "{name}: laterals {lo}..{hi}");
+        assert!(
+            lo >= -lj - 1e-3 && hi <= lj + 1e-3,
+            "{name}: laterals {lo}..{hi}"
+        );
+        assert!(
+            lo < -0.8 * lj && hi > 0.8 * lj,
+            "{name}: laterals {lo}..{hi}"
+        );
         let (lo, hi) = span(&yaws);
         let yj = d.yaw_jitter_deg as f64;
-        assert!(lo >= -yj - 0.01 && hi <= yj + 0.01, "{name}: yaw offsets {lo}..{hi} deg");
-        assert!(lo < -0.8 * yj && hi > 0.8 * yj, "{name}: yaw offsets {lo}..{hi} deg");
+        assert!(
+            lo >= -yj - 0.01 && hi <= yj + 0.01,
+            "{name}: yaw offsets {lo}..{hi} deg"
+        );
+        assert!(
+            lo < -0.8 * yj && hi > 0.8 * yj,
+            "{name}: yaw offsets {lo}..{hi} deg"
+        );
         let (lo, hi) = span(&paces);
         let pj = d.pace_jitter as f64;
-        assert!(lo >= 1.0 - pj - 1e-6 && hi <= 1.0 + pj + 1e-6, "{name}: paces {lo}..{hi}");
-        assert!(lo < 1.0 - 0.8 * pj && hi > 1.0 + 0.8 * pj, "{name}: paces {lo}..{hi}");
+        assert!(
+            lo >= 1.0 - pj - 1e-6 && hi <= 1.0 + pj + 1e-6,
+            "{name}: paces {lo}..{hi}"
+        );
+        assert!(
+            lo < 1.0 - 0.8 * pj && hi > 1.0 + 0.8 * pj,
+            "{name}: paces {lo}..{hi}"
+        );
         assert!(phases.iter().all(|&n| n > 60), "{name}: phases {phases:?}");
         // The start is uniform over the lap: every tenth of it is visited.
         let mut tenths = [0usize; 10];
         for s in &starts {
             tenths[((s / len * 10.0) as usize).min(9)] += 1;
         }
-        assert!(tenths.iter().all(|&n| n > 15), "{name}: starts per tenth {tenths:?}");
+        assert!(
+            tenths.iter().all(|&n| n > 15),
+            "{name}: starts per tenth {tenths:?}"
+        );
     }
 }
 
@@ -277,7 +311,11 @@ fn a_drawn_race_depends_on_its_seed_and_index_alone() {
     .unwrap();
     let first = |seed, index| {
         let env = Env::new(&world, seed, index).unwrap();
-        (env.cars().to_vec(), env.opponent_speeds_mps(), env.decision_phase_steps())
+        (
+            env.cars().to_vec(),
+            env.opponent_speeds_mps(),
+            env.decision_phase_steps(),
+        )
     };
     let a = first(5, 3);
     assert_eq!(a, first(5, 3));
@@ -289,7 +327,11 @@ fn a_drawn_race_depends_on_its_seed_and_index_alone() {
     env.reseed(5, 3);
     env.reset(&world, None).unwrap();
     assert_eq!(
-        (env.cars().to_vec(), env.opponent_speeds_mps(), env.decision_phase_steps()),
+        (
+            env.cars().to_vec(),
+            env.opponent_speeds_mps(),
+            env.decision_phase_steps()
+        ),
         a
     );
     // Another index or seed: another race (negative control).
@@ -328,7 +370,10 @@ fn the_opponent_first_decides_at_its_drawn_phase_and_cruises_at_its_drawn_pace()
             seen[phase as usize] = true;
             let cruise = env.opponent_speeds_mps()[0];
             let base = speed.unwrap_or(3.4);
-            assert!((cruise / base - 1.0).abs() <= 0.05 + 1e-6, "{cruise} vs {base}");
+            assert!(
+                (cruise / base - 1.0).abs() <= 0.05 + 1e-6,
+                "{cruise} vs {base}"
+            );
             let start = env.cars()[1];
             // Before its first decision the opponent holds the zero command and stays put;
             // the step of that decision moves it.
