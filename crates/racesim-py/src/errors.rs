@@ -5,8 +5,8 @@ use std::io::ErrorKind;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use pyo3::exceptions::{
-    PyFileNotFoundError, PyIsADirectoryError, PyKeyboardInterrupt, PyOSError, PyPermissionError,
-    PyRuntimeError, PyValueError,
+    PyFileNotFoundError, PyFloatingPointError, PyIsADirectoryError, PyKeyboardInterrupt, PyOSError,
+    PyPermissionError, PyRuntimeError, PyValueError,
 };
 use pyo3::prelude::*;
 
@@ -19,8 +19,9 @@ thread_local! {
 }
 
 /// A simulator error as a Python exception (a bad value or name: ValueError; a step that needs
-/// a reset: gymnasium's ResetNeeded; an interrupted build: the signal handler's exception,
-/// KeyboardInterrupt for Ctrl-C).
+/// a reset: gymnasium's ResetNeeded; a physics step whose state is not finite:
+/// FloatingPointError; an interrupted build: the signal handler's exception, KeyboardInterrupt
+/// for Ctrl-C).
 pub(crate) fn sim_err(e: SimError) -> PyErr {
     match e {
         SimError::Track(t) => track_err(t),
@@ -28,6 +29,7 @@ pub(crate) fn sim_err(e: SimError) -> PyErr {
             .with(|p| p.borrow_mut().take())
             .unwrap_or_else(|| PyKeyboardInterrupt::new_err(e.to_string())),
         SimError::ResetNeeded(_) => reset_needed(e.to_string()),
+        SimError::NonFinite(_) => PyFloatingPointError::new_err(e.to_string()),
         other => PyValueError::new_err(other.to_string()),
     }
 }

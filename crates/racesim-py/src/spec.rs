@@ -35,12 +35,16 @@ pub(crate) fn count<T: TryFrom<i64>>(name: &str, v: &Bound<'_, PyAny>) -> PyResu
     if v.is_instance_of::<pyo3::types::PyBool>() {
         return Err(not_int());
     }
-    let n: i64 = v.extract().map_err(|_| not_int())?;
-    T::try_from(n).map_err(|_| {
+    let out_of_range = || {
         PyValueError::new_err(format!(
-            "{name} must be a non-negative integer within range, got {n}"
+            "{name} must be a non-negative integer within range, got {v}"
         ))
-    })
+    };
+    if !v.is_instance_of::<pyo3::types::PyInt>() {
+        return Err(not_int());
+    }
+    let n: i64 = v.extract().map_err(|_| out_of_range())?; // an int beyond 64 bits
+    T::try_from(n).map_err(|_| out_of_range())
 }
 
 /// `(name, number)` pairs of a `{name: number}` dict, in its order; the names in `integers`
@@ -268,12 +272,21 @@ fn map_rows<'py>(
         )));
     }
     let flat: Vec<f32> = actions.as_array().iter().copied().collect();
+    if let Some(k) = flat.iter().position(|a| !a.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "actions must be finite, got {} at row {} ({}); finite values are clamped",
+            flat[k],
+            k / 2,
+            if k % 2 == 0 { "motor" } else { "steering" }
+        )));
+    }
     let out: Vec<f32> = flat.chunks(2).flat_map(|r| f([r[0], r[1]])).collect();
     PyArray1::from_vec(py, out).reshape(shape)
 }
 
 /// Maps actions from the unit box [-1, 1]^2 onto the action box (`low`, `high`; default the
-/// paper's: motor [0.005, 1], steering [-1, 1]), clamping into [-1, 1] first.
+/// paper's: motor [0.005, 1], steering [-1, 1]), clamping into [-1, 1] first; NaN or infinite
+/// values are a ValueError.
 #[pyfunction]
 #[pyo3(signature = (actions, low = None, high = None))]
 pub(crate) fn unit_to_box<'py>(
@@ -287,7 +300,8 @@ pub(crate) fn unit_to_box<'py>(
 }
 
 /// Maps actions in the action box (`low`, `high`; default the paper's) onto the unit box
-/// [-1, 1]^2, clamping into it: the inverse of `unit_to_box`.
+/// [-1, 1]^2, clamping into it: the inverse of `unit_to_box` (NaN or infinite values are a
+/// ValueError).
 #[pyfunction]
 #[pyo3(signature = (actions, low = None, high = None))]
 pub(crate) fn box_to_unit<'py>(
@@ -310,6 +324,11 @@ pub(crate) fn add(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("COLLISION_MODES", CollisionMode::NAMES.to_vec())?;
     m.add("AUTORESET_MODES", AutoReset::NAMES.to_vec())?;
     m.add("REWARD_TERMS", RewardConfig::TERMS.to_vec())?;
+    let ranges = PyDict::new(py);
+    for (name, r) in RewardConfig::RANGES {
+        ranges.set_item(name, (r.low, r.high, !r.low_open))?;
+    }
+    m.add("REWARD_RANGES", ranges)?;
     m.add("LIDAR_OPTIONS", LidarConfig::OPTIONS.to_vec())?;
     m.add("COLORS", CameraConfig::COLORS.to_vec())?;
     m.add("VEHICLE_MODELS", VehicleModel::NAMES.to_vec())?;

@@ -375,7 +375,11 @@ impl Batch {
     /// Steps every environment with `actions` (`[N * 2]`: motor, steering per env).
     ///
     /// Actions must be finite (NaN or infinite values are an error naming the env);
-    /// finite out-of-range values are clipped into the action box.
+    /// finite out-of-range values are clipped into the action box. A physics step that leaves
+    /// a car's state non-finite is [`SimError::NonFinite`] naming the env, the car and its
+    /// state; that environment's episode is over (the next step resets it first, returning the
+    /// reset observation in [`AutoReset::NextStep`]; with [`AutoReset::Disabled`] the caller
+    /// resets it).
     pub fn step(&mut self, actions: &[f32], bufs: StepBuffers) -> Result<(), SimError> {
         let n = self.num_envs();
         if actions.len() != 2 * n {
@@ -451,19 +455,23 @@ impl Batch {
                 .zip(bufs.terminated.par_iter_mut())
                 .zip(bufs.truncated.par_iter_mut())
                 .zip(bufs.info.par_iter_mut())
+                .enumerate()
                 .try_for_each(
                     |(
+                        i,
                         (
                             (
                                 (
-                                    (((((env, needs), action), slot), final_slot), final_info),
-                                    reward,
+                                    (
+                                        (((((env, needs), action), slot), final_slot), final_info),
+                                        reward,
+                                    ),
+                                    terminated,
                                 ),
-                                terminated,
+                                truncated,
                             ),
-                            truncated,
+                            info,
                         ),
-                        info,
                     )| {
                         if autoreset == AutoReset::NextStep && *needs {
                             env.reset(world, None)?;
@@ -473,6 +481,11 @@ impl Batch {
                             (*reward, *terminated, *truncated) = (0.0, false, false);
                             return Ok(());
                         }
+                        if same_step && *needs {
+                            // An error ended its episode in an earlier step.
+                            env.reset(world, None)?;
+                            *needs = false;
+                        }
                         let control = Control {
                             motor: action[0],
                             steer: action[1],
@@ -481,7 +494,10 @@ impl Batch {
                             reward: r,
                             terminated: te,
                             truncated: tr,
-                        } = env.step(world, control);
+                        } = env.step(world, control).map_err(|e| {
+                            *needs = true; // its episode is over: a reset comes first
+                            e.in_env(i)
+                        })?;
                         (*reward, *terminated, *truncated) = (r, te, tr);
                         let done = te || tr;
                         if same_step && done {

@@ -146,6 +146,17 @@ pub const GRAVITY_MPS2: f64 = 9.81;
 ///
 /// A linear tire never saturates: `mu` scales the tire forces but does not cap them at
 /// `mu * F_z`, so at large slip angles the model corners harder than `mu * g` (see the README).
+///
+/// Bounds: every value positive and finite (`cg_height_m` >= 0), no axle lifting at
+/// `accel_limit_mps2` ([`SingleTrackParams::validate`]), and, jointly with the car's limits,
+/// integrable at the 0.01 s physics step: RK4 must not amplify any mode of the yaw-rate/slip
+/// dynamics at any speed the tire model runs at
+/// ([`crate::vehicle::single_track::check_integrable`]). Those modes are fastest at the lowest
+/// tire-model speed (`kinematic_below_mps`) and scale with `friction`, the cornering
+/// stiffnesses and `mass_kg / yaw_inertia_kgm2`: friction 30 makes them about 30 times faster
+/// than RK4 at 0.01 s can follow, and the state was infinite after 14 steps and NaN after 59.
+/// With the other values at their defaults, friction up to about 1.15 integrates; a larger
+/// value needs a higher `kinematic_below_mps` (the error says how high).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SingleTrackParams {
     /// Friction coefficient `mu` (dimensionless).
@@ -330,6 +341,8 @@ pub struct SimToRealConfig {
 impl SimToRealConfig {
     /// Largest actuator delay, physics steps (10 s at 100 Hz).
     pub const MAX_DELAY_STEPS: u32 = 1000;
+    /// Largest camera noise standard deviation, 0-255 intensity units (the whole range).
+    pub const MAX_CAMERA_NOISE_STD: f32 = 255.0;
 
     /// The options [`SimToRealConfig::set`] takes (the field names).
     pub const OPTIONS: &'static [&'static str] = &[
@@ -371,7 +384,8 @@ impl SimToRealConfig {
     }
 
     /// Checks every value: delay at most [`Self::MAX_DELAY_STEPS`], the camera's standard
-    /// deviation finite and >= 0, the dropout probability in `[0, 1]`, the gain spread in `[0, 1]`.
+    /// deviation in `[0, MAX_CAMERA_NOISE_STD]`, the dropout probability in `[0, 1]`, the gain
+    /// spread in `[0, 1]`.
     pub fn validate(&self) -> Result<(), SimError> {
         if self.actuator_delay_steps > Self::MAX_DELAY_STEPS {
             return Err(SimError::Config(format!(
@@ -381,9 +395,11 @@ impl SimToRealConfig {
             )));
         }
         let x = self.camera_noise_std;
-        if !(x.is_finite() && x >= 0.0) {
+        if !(0.0..=Self::MAX_CAMERA_NOISE_STD).contains(&x) {
             return Err(SimError::Config(format!(
-                "camera_noise_std must be >= 0 and finite, got {x}"
+                "camera_noise_std must be in [0, {}] (0-255 intensity units; a wider noise, \
+                 clipped into 0..255, leaves no image), got {x}",
+                Self::MAX_CAMERA_NOISE_STD
             )));
         }
         for (name, x) in [
@@ -477,6 +493,48 @@ impl LidarConfig {
         ]
     }
 
+    /// Checks every value: `num_rays` in 1..=[`LidarConfig::MAX_RAYS`], the field of view in
+    /// (0, 2 pi], `max_range_m` in (0, [`LidarConfig::MAX_RANGE_M`]], `noise_std_m` in
+    /// [0, `max_range_m`] (a wider noise, clipped into [0, max_range_m], only says "0 or the
+    /// maximum" at random: no range is left in the scan), a finite mount offset.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if !(1..=Self::MAX_RAYS).contains(&self.num_rays) {
+            return Err(SimError::Config(format!(
+                "lidar num_rays is {}; it must be in 1..={}",
+                self.num_rays,
+                Self::MAX_RAYS
+            )));
+        }
+        let tau = std::f32::consts::TAU;
+        if !(self.fov_rad.is_finite() && self.fov_rad > 0.0 && self.fov_rad <= tau * (1.0 + 1e-6)) {
+            return Err(SimError::Config(format!(
+                "lidar fov_rad is {}; it must be in (0, 2*pi] (fov_deg in (0, 360])",
+                self.fov_rad
+            )));
+        }
+        if !(self.max_range_m > 0.0 && self.max_range_m <= Self::MAX_RANGE_M) {
+            return Err(SimError::Config(format!(
+                "lidar max_range_m is {}; it must be in (0, {}] meters",
+                self.max_range_m,
+                Self::MAX_RANGE_M
+            )));
+        }
+        if !(0.0..=self.max_range_m).contains(&self.noise_std_m) {
+            return Err(SimError::Config(format!(
+                "lidar noise_std_m is {}; it must be in [0, max_range_m] = [0, {}] meters (a \
+                 noise wider than the range leaves no range in the scan)",
+                self.noise_std_m, self.max_range_m
+            )));
+        }
+        if !self.mount_offset_m.is_finite() {
+            return Err(SimError::Config(format!(
+                "lidar mount_offset_m is {}; it must be finite",
+                self.mount_offset_m
+            )));
+        }
+        Ok(())
+    }
+
     /// Angle of ray `i` relative to the car's heading, radians.
     pub fn ray_angle(&self, i: usize) -> f32 {
         if self.num_rays == 1 {
@@ -505,6 +563,42 @@ pub struct RewardConfig {
     pub steer_change_penalty: f32,
 }
 
+/// An interval of allowed values, `[low, high]`, or `(low, high]` when `low_open`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    /// Lower end.
+    pub low: f64,
+    /// Upper end (included).
+    pub high: f64,
+    /// Whether `low` itself is excluded.
+    pub low_open: bool,
+}
+
+impl Range {
+    /// Whether `x` lies in the interval (NaN never does).
+    pub fn contains(&self, x: f64) -> bool {
+        (if self.low_open {
+            x > self.low
+        } else {
+            x >= self.low
+        }) && x <= self.high
+    }
+
+    /// The interval in words: `in (0, 1000000]`.
+    pub fn describe(&self) -> String {
+        format!(
+            "in {}{}, {}]",
+            if self.low_open { "(" } else { "[" },
+            self.low,
+            self.high
+        )
+    }
+}
+
+/// Largest magnitude of a reward term: 10^4 times the paper's progress scale (100). A larger
+/// term is a typo, not a reward design, and keeps f32 rewards and f64 returns finite.
+pub const MAX_REWARD_TERM: f64 = 1e6;
+
 impl RewardConfig {
     /// The names of the terms, as [`RewardConfig::set`] takes them (the field names).
     pub const TERMS: &'static [&'static str] = &[
@@ -512,6 +606,51 @@ impl RewardConfig {
         "collision_penalty",
         "steer_change_penalty",
     ];
+
+    /// The allowed values of each term, in the order of [`RewardConfig::TERMS`], defined once
+    /// here (the Dreamer command line reads them through `racesim.REWARD_RANGES`): progress
+    /// rewarded or not counted (a scale >= 0; a negative one rewards driving backwards), a
+    /// collision penalized (<= 0), a steering change penalized (a weight >= 0), each at most
+    /// [`MAX_REWARD_TERM`] in magnitude. (A zero term isolates the others.)
+    pub const RANGES: [(&'static str, Range); 3] = [
+        (
+            "progress_scale",
+            Range {
+                low: 0.0,
+                high: MAX_REWARD_TERM,
+                low_open: false,
+            },
+        ),
+        (
+            "collision_penalty",
+            Range {
+                low: -MAX_REWARD_TERM,
+                high: 0.0,
+                low_open: false,
+            },
+        ),
+        (
+            "steer_change_penalty",
+            Range {
+                low: 0.0,
+                high: MAX_REWARD_TERM,
+                low_open: false,
+            },
+        ),
+    ];
+
+    /// Checks every term lies in its range ([`RewardConfig::RANGES`]).
+    pub fn validate(&self) -> Result<(), SimError> {
+        for ((name, v), (_, range)) in self.terms().into_iter().zip(Self::RANGES) {
+            if !range.contains(v as f64) {
+                return Err(SimError::Config(format!(
+                    "reward {name} must be {}, got {v}",
+                    range.describe()
+                )));
+            }
+        }
+        Ok(())
+    }
 
     /// The seed paper's single-agent reward: 100 per lap of progress, -1 on a collision.
     pub fn single_agent() -> Self {
@@ -540,7 +679,8 @@ impl RewardConfig {
         ]
     }
 
-    /// Sets the term `name` (one of [`RewardConfig::TERMS`]) to `value` (finite).
+    /// Sets the term `name` (one of [`RewardConfig::TERMS`]) to `value`, which must lie in
+    /// the term's range ([`RewardConfig::RANGES`]).
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
         let slot = match name {
             "progress_scale" => &mut self.progress_scale,
@@ -548,13 +688,18 @@ impl RewardConfig {
             "steer_change_penalty" => &mut self.steer_change_penalty,
             _ => return Err(SimError::unknown("reward term", name, Self::TERMS)),
         };
-        let v = value as f32;
-        if !v.is_finite() {
+        let range = Self::RANGES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, r)| r)
+            .expect("every term has a range");
+        if !range.contains(value) {
             return Err(SimError::Config(format!(
-                "reward {name} must be finite, got {value}"
+                "reward {name} must be {}, got {value}",
+                range.describe()
             )));
         }
-        *slot = v;
+        *slot = value as f32;
         Ok(())
     }
 }

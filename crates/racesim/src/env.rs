@@ -179,21 +179,32 @@ impl EnvConfig {
                 v.min_motor
             )));
         }
-        self.vehicle_model.validate()?;
-        self.sim_to_real.validate()?;
-        let r = &self.reward;
-        for (name, x) in [
-            ("progress_scale", r.progress_scale),
-            ("collision_penalty", r.collision_penalty),
-            ("steer_change_penalty", r.steer_change_penalty),
-        ] {
-            if !x.is_finite() {
-                return Err(SimError::Config(format!(
-                    "reward {name} must be finite, got {x}"
-                )));
-            }
+        // The collision test looks at each physics step's end pose: a car that moved more
+        // than its own length in one step could pass through a wall (a zero-thick segment).
+        if v.max_speed_mps as f64 * DT_S > v.length_m as f64 {
+            return Err(SimError::Config(format!(
+                "vehicle max_speed_mps {} moves a car farther than its length_m {} in one \
+                 {DT_S} s physics step, so it could pass through walls: it must be at most {:.2}",
+                v.max_speed_mps,
+                v.length_m,
+                v.length_m as f64 / DT_S
+            )));
         }
-        self.scenario.validate()
+        self.vehicle_model.validate()?;
+        self.vehicle_model.check_step(&self.vehicle, DT_S)?;
+        self.sim_to_real.validate()?;
+        self.lidar.validate()?; // also when only the drivers or nobody scans
+        self.reward.validate()?;
+        self.scenario.validate()?;
+        let cars = self.scenario.num_cars();
+        if cars > 1 && self.scenario.opponent_gap_m < v.length_m {
+            return Err(SimError::Config(format!(
+                "opponent_gap_m {} is shorter than a car (length_m {}): the cars would start \
+                 on top of each other; it must be at least {}",
+                self.scenario.opponent_gap_m, v.length_m, v.length_m
+            )));
+        }
+        Ok(())
     }
 }
 
@@ -209,12 +220,17 @@ pub struct World {
     pub camera: Option<Camera>,
     /// Occupancy grid (built when observed).
     pub occupancy: Option<OccupancyMap>,
+    /// The bounds (low, high) of every value of the `state` observation
+    /// ([`crate::spec::state_bounds`]): every car's state is kept inside them, a physics step
+    /// that leaves them is refused ([`SimError::NonFinite`]).
+    pub state_bounds: [(f64, f64); STATE_DIM],
 }
 
 impl World {
     /// Validates `cfg` and builds the sensors it needs.
     pub fn new(track: Arc<Track>, cfg: EnvConfig) -> Result<World, SimError> {
         cfg.validate()?;
+        cfg.scenario.check_fits(&track, &cfg.vehicle)?;
         let needs_lidar =
             cfg.sensors.lidar || cfg.scenario.opponents.iter().any(|d| d.needs_scan());
         let lidar = if needs_lidar {
@@ -233,6 +249,7 @@ impl World {
             None
         };
         Ok(World {
+            state_bounds: crate::spec::state_bounds(&cfg, &track),
             track,
             cfg,
             lidar,
@@ -560,7 +577,12 @@ impl Env {
     /// One agent step with the ego's `action` (clipped into the action box): `action_repeat`
     /// physics steps, each through the phases in order (see `env/step.rs`), then the
     /// agent step's reward.
-    pub fn step(&mut self, world: &World, action: Control) -> StepOutcome {
+    ///
+    /// A physics step that leaves any car's state non-finite or outside the bounds of the
+    /// `state` observation ([`World::state_bounds`]) is refused: [`SimError::NonFinite`] names
+    /// the car and its state, and the episode is over (reset the environment before stepping
+    /// it again).
+    pub fn step(&mut self, world: &World, action: Control) -> Result<StepOutcome, SimError> {
         let ego = action.clipped(&world.cfg.vehicle);
         let progress_before = self.progress[0].progress_laps(&world.track);
         let mut out = StepOutcome::default();
@@ -568,7 +590,10 @@ impl Env {
         for _ in 0..world.cfg.action_repeat {
             let controls = self.drive(world, ego);
             let before = self.integrate(world, &controls);
-            self.collide(world, &before);
+            self.check_states(world)?;
+            if self.collide(world, &before) {
+                self.check_states(world)?; // contact mode moved cars
+            }
             self.advance_progress(world);
             (out.terminated, out.truncated) = self.episode_end(world);
             if out.terminated || out.truncated {
@@ -576,7 +601,7 @@ impl Env {
             }
         }
         out.reward = self.reward(world, ego, progress_before);
-        out
+        Ok(out)
     }
 
     /// The command `driver` gives car `i` now (computing that car's LiDAR scan if it needs one);

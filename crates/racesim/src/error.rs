@@ -70,6 +70,12 @@ pub enum SimError {
     /// A caller-provided buffer or array of the wrong size.
     #[error("invalid buffer: {0}")]
     Buffer(String),
+    /// A physics step left a car's state outside the range the simulator represents (a NaN,
+    /// an infinity, or a value outside the bounds of the `state` observation): the step is
+    /// refused and its episode is over. The message names the environment, the car and its
+    /// state.
+    #[error("state not finite: {0}")]
+    NonFinite(String),
     /// A name (scenario, sensor, driver, start, collision mode, option key...) that is not one
     /// of the allowed ones.
     #[error("unknown {what} {name:?}; allowed: {}", allowed.join(", "))]
@@ -84,6 +90,15 @@ pub enum SimError {
 }
 
 impl SimError {
+    /// This error as raised by environment `index` of a batch: a [`SimError::NonFinite`]
+    /// message gets the environment's index in front; other errors are unchanged.
+    pub fn in_env(self, index: usize) -> SimError {
+        match self {
+            SimError::NonFinite(m) => SimError::NonFinite(format!("env {index}: {m}")),
+            other => other,
+        }
+    }
+
     /// The error for `name`, which is not one of the `allowed` names of a `what`.
     pub fn unknown(what: &'static str, name: &str, allowed: &'static [&'static str]) -> SimError {
         SimError::UnknownName {

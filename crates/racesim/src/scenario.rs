@@ -191,6 +191,33 @@ impl ScenarioConfig {
         }
         Ok(())
     }
+
+    /// Checks the start grid fits on `track`: the cars, `opponent_gap_m` apart along the
+    /// centerline, take less than one lap, the last at least a car length behind the ego
+    /// around it (else they would wrap onto each other, or anywhere for a huge gap).
+    pub fn check_fits(&self, track: &Track, vehicle: &VehicleParams) -> Result<(), SimError> {
+        let cars = self.num_cars();
+        if cars < 2 {
+            return Ok(());
+        }
+        let (len, gap, car) = (
+            track.length_m(),
+            self.opponent_gap_m as f64,
+            vehicle.length_m as f64,
+        );
+        let span = (cars - 1) as f64 * gap;
+        if len - span < car {
+            return Err(SimError::Config(format!(
+                "{cars} cars {gap} m apart (opponent_gap_m) need {:.2} m of centerline, more \
+                 than the {len:.2} m lap of track {:?} less one car length ({car} m): lower \
+                 opponent_gap_m to at most {:.2} m or use fewer opponents",
+                span,
+                track.name,
+                (len - car) / (cars - 1) as f64
+            )));
+        }
+        Ok(())
+    }
 }
 
 /// Most opponents in one environment (the per-step scratch of the cars lives on the stack).
@@ -211,8 +238,33 @@ pub fn centerline_car(track: &Track, s_m: f64) -> CarState {
     CarState::at(p.x as f64, p.y as f64, yaw as f64)
 }
 
-/// Tries per obstacle before giving up.
+/// Tries per obstacle (and per random start) before giving up.
 const PLACEMENT_TRIES: usize = 2000;
+
+/// Why the start `cars` cannot race, if they cannot: a car's footprint touches a wall, or
+/// overlaps another car's.
+fn start_blocked(track: &Track, vehicle: &VehicleParams, cars: &[CarState]) -> Option<String> {
+    let footprints: Vec<Obb> = cars.iter().map(|c| c.footprint(vehicle)).collect();
+    for (i, f) in footprints.iter().enumerate() {
+        let who = if i == 0 {
+            "the ego".to_string()
+        } else {
+            format!("opponent {i}")
+        };
+        let (x, y) = (cars[i].x, cars[i].y);
+        if hits_wall(track, f) {
+            return Some(format!(
+                "car {i} ({who}) at ({x:.2}, {y:.2}) touches a wall"
+            ));
+        }
+        if let Some(j) = footprints[..i].iter().position(|g| bodies_overlap(g, f)) {
+            return Some(format!(
+                "car {i} ({who}) at ({x:.2}, {y:.2}) overlaps car {j}"
+            ));
+        }
+    }
+    None
+}
 
 /// Places the cars (unless `poses` gives them) and the obstacles for a new episode.
 pub fn place(
@@ -223,17 +275,46 @@ pub fn place(
     rng: &mut Rng,
 ) -> Result<Placement, SimError> {
     let len = track.length_m();
+    let grid = |s0: f64| -> Vec<CarState> {
+        (0..cfg.num_cars())
+            .map(|i| centerline_car(track, s0 + i as f64 * cfg.opponent_gap_m as f64))
+            .collect()
+    };
     let cars: Vec<CarState> = match poses {
         Some(p) => p.to_vec(),
-        None => {
-            let s0 = match cfg.start {
-                StartMode::Grid => 0.0,
-                StartMode::Random => rng.range(0.0, len),
-            };
-            (0..cfg.num_cars())
-                .map(|i| centerline_car(track, s0 + i as f64 * cfg.opponent_gap_m as f64))
-                .collect()
-        }
+        None => match cfg.start {
+            StartMode::Grid => {
+                let cars = grid(0.0);
+                if let Some(why) = start_blocked(track, vehicle, &cars) {
+                    return Err(SimError::Config(format!(
+                        "the grid start on track {:?} is blocked: {why}; every episode would \
+                         end at its first step (move the wall off the start line, or start \
+                         \"random\")",
+                        track.name
+                    )));
+                }
+                cars
+            }
+            // A start whose cars touch something is drawn again (a wall across the track).
+            StartMode::Random => {
+                let mut tries = 1;
+                loop {
+                    let cars = grid(rng.range(0.0, len));
+                    match start_blocked(track, vehicle, &cars) {
+                        None => break cars,
+                        Some(_) if tries < PLACEMENT_TRIES => tries += 1,
+                        Some(why) => {
+                            return Err(SimError::Config(format!(
+                                "no random start on track {:?} is clear after \
+                                 {PLACEMENT_TRIES} tries (the last: {why}): the cars do not \
+                                 fit between its walls",
+                                track.name
+                            )))
+                        }
+                    }
+                }
+            }
+        },
     };
     let ego_s = track.project(cars[0].position()).s_m;
     let footprints: Vec<Obb> = cars.iter().map(|c| c.footprint(vehicle)).collect();

@@ -78,7 +78,7 @@ fn head_on_into_the_wall_stops_the_car_at_the_wall() {
     };
     let mut first_contact = None;
     for t in 0..300 {
-        let out = env.step(&w, full);
+        let out = env.step(&w, full).expect("finite state");
         assert!(!out.terminated, "contact mode never ends the episode");
         assert!(
             !overlaps_anything(&w, &env, 0),
@@ -130,7 +130,7 @@ fn a_glancing_hit_slides_along_the_wall_and_keeps_speed() {
     let mut contacts = 0;
     let mut theta_prev = 0.0;
     for t in 0..200 {
-        env.step(&w, cruise);
+        env.step(&w, cruise).expect("finite state");
         assert!(!overlaps_anything(&w, &env, 0), "step {t}: inside the wall");
         let c = env.cars()[0];
         let theta = c.y.atan2(c.x);
@@ -178,7 +178,7 @@ fn a_car_rear_ending_another_slows_down_and_never_overlaps_it() {
         } else {
             speed_before
         };
-        let out = env.step(&w, full);
+        let out = env.step(&w, full).expect("finite state");
         assert!(!out.terminated);
         let fps = footprints(&w, &env);
         assert!(

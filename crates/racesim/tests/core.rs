@@ -611,13 +611,15 @@ fn reward_world(reward: RewardConfig) -> (World, Env) {
 #[test]
 fn a_step_of_known_progress_earns_progress_scale_per_lap() {
     let (world, mut env) = reward_world(RewardConfig::single_agent());
-    let out = env.step(
-        &world,
-        Control {
-            motor: 1.0,
-            steer: 0.0,
-        },
-    );
+    let out = env
+        .step(
+            &world,
+            Control {
+                motor: 1.0,
+                steer: 0.0,
+            },
+        )
+        .expect("finite state");
     // From rest at the 7.5 m/s^2 acceleration limit (the servo asks for (5 - v) / 0.25 s >
     // 18 m/s^2) for 4 x 10 ms, straight: 0.5 * 7.5 * 0.04^2 = 6 mm along the first segment
     // (87 mm long), so 6 mm of progress: 100 * 0.006 / L.
@@ -649,7 +651,7 @@ fn a_collision_step_adds_the_collision_penalty() {
     };
     let mut steps = 0;
     loop {
-        let out = env.step(&world, full);
+        let out = env.step(&world, full).expect("finite state");
         steps += 1;
         if out.terminated {
             assert!(env.info(&world).collision);
@@ -666,7 +668,7 @@ fn a_collision_step_adds_the_collision_penalty() {
     env.reset(&world, Some(&[outward])).unwrap();
     let mut before = env.info(&world).progress;
     loop {
-        let out = env.step(&world, full);
+        let out = env.step(&world, full).expect("finite state");
         let after = env.info(&world).progress;
         let progress = 100.0 * (after - before);
         if out.terminated {
@@ -696,13 +698,15 @@ fn a_steering_change_costs_its_weight_per_unit_of_normalized_steering() {
     let steers = [0.5f32, -0.25, 3.0, 1.0, 1.0];
     let want = [-0.05f32, -0.075, -0.125, 0.0, 0.0];
     for (steer, want) in steers.into_iter().zip(want) {
-        let out = env.step(
-            &world,
-            Control {
-                motor: 0.005,
-                steer,
-            },
-        );
+        let out = env
+            .step(
+                &world,
+                Control {
+                    motor: 0.005,
+                    steer,
+                },
+            )
+            .expect("finite state");
         assert!(!out.terminated);
         assert!(
             (out.reward - want).abs() < 1e-8,
@@ -714,12 +718,14 @@ fn a_steering_change_costs_its_weight_per_unit_of_normalized_steering() {
     let c = env.cars()[0];
     env.reset(&world, Some(&[CarState::at(c.x, c.y, c.yaw)]))
         .unwrap();
-    let out = env.step(
-        &world,
-        Control {
-            motor: 0.005,
-            steer: -1.0,
-        },
-    );
+    let out = env
+        .step(
+            &world,
+            Control {
+                motor: 0.005,
+                steer: -1.0,
+            },
+        )
+        .expect("finite state");
     assert!((out.reward + 0.1).abs() < 1e-8, "reward {}", out.reward);
 }

@@ -74,7 +74,7 @@ fn drive(world: &World, kind: &DriverKind, seed: u64) -> Run {
             vehicle_model: &cfg.vehicle_model,
             dt_s: (racesim::config::DT_S * cfg.action_repeat as f64) as f32,
         });
-        let out = env.step(world, control);
+        let out = env.step(world, control).expect("finite state");
         states.push(env.cars()[0]);
         let info = env.info(world);
         if out.terminated || out.truncated || info.laps >= 1 {
@@ -237,9 +237,15 @@ fn pure_pursuit_steering_law_hand_computed() {
         Vector::new(0.0, 2.0),
         Vector::new(-1.0, 1.0),
     ];
-    let far_wall = Wall {
-        points: vec![Vector::new(-5.0, -5.0), Vector::new(5.0, -5.0)],
-        closed: false,
+    // A box around it (the driver never looks at walls; a track must have some near).
+    let wall = Wall {
+        points: vec![
+            Vector::new(-2.5, -1.0),
+            Vector::new(2.5, -1.0),
+            Vector::new(2.5, 3.0),
+            Vector::new(-2.5, 3.0),
+        ],
+        closed: true,
     };
     let track = Track::from_parts(
         "diamond",
@@ -247,7 +253,7 @@ fn pure_pursuit_steering_law_hand_computed() {
         center,
         vec![0.5; 4],
         vec![0.5; 4],
-        vec![far_wall],
+        vec![wall],
     )
     .unwrap();
     let params = PurePursuitParams {

@@ -227,7 +227,7 @@ fn race(world: &World, ego: WaypointParams, ego_ahead: bool) -> (RaceResult, u32
             vehicle_model: &cfg.vehicle_model,
             dt_s: DT_S as f32,
         });
-        let out = env.step(world, control);
+        let out = env.step(world, control).expect("finite state");
         assert!(
             !out.terminated,
             "no collision in a clean race (step {step}, cars {:?})",
@@ -331,7 +331,7 @@ fn without_opponents_the_race_stays_undecided() {
             vehicle_model: &world.cfg.vehicle_model,
             dt_s: DT_S as f32,
         });
-        if env.step(&world, control).truncated {
+        if env.step(&world, control).expect("finite state").truncated {
             break;
         }
     }
@@ -372,7 +372,7 @@ fn an_ego_that_rear_ends_the_opponent_collides_and_terminates() {
     let (x0, y0) = (env.cars()[0].x, env.cars()[0].y);
     let mut terminated_at = None;
     for step in 1..=200 {
-        let out = env.step(&world, full);
+        let out = env.step(&world, full).expect("finite state");
         if out.terminated {
             terminated_at = Some((step, out.reward));
             break;
@@ -411,7 +411,7 @@ fn an_ego_that_rear_ends_the_opponent_collides_and_terminates() {
         steer: 0.0,
     };
     for _ in 0..200 {
-        assert!(!env.step(&world, stay).terminated);
+        assert!(!env.step(&world, stay).expect("finite state").terminated);
     }
 }
 
@@ -428,7 +428,7 @@ fn an_ego_that_steers_into_the_wall_reports_the_wall_alone() {
     };
     let mut ended = false;
     for _ in 0..200 {
-        let out = env.step(&world, turn);
+        let out = env.step(&world, turn).expect("finite state");
         let info = env.info(&world);
         assert_eq!(info.collision, info.contact.any());
         if out.terminated {

@@ -170,7 +170,7 @@ fn options_override_the_preset_and_bad_values_name_themselves() {
             reward: vec![("progress_scale".into(), f64::NAN)],
             ..Default::default()
         }),
-        "invalid config: reward progress_scale must be finite, got NaN"
+        "invalid config: reward progress_scale must be in [0, 1000000], got NaN"
     );
     assert_eq!(
         err(EnvOptions {

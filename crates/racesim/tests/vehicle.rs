@@ -750,7 +750,7 @@ mod env_level {
         controls
             .iter()
             .map(|&c| {
-                let out = env.step(world, c);
+                let out = env.step(world, c).expect("finite state");
                 assert!(!out.terminated, "the car stays on the ring");
                 env.cars()[0]
             })
@@ -841,8 +841,8 @@ mod env_level {
         for episode in 0..3 {
             assert_eq!(a.cars(), b.cars(), "episode {episode}: same start");
             for c in commands(50) {
-                a.step(&quiet, c);
-                b.step(&loud, c);
+                a.step(&quiet, c).expect("finite state");
+                b.step(&loud, c).expect("finite state");
                 observe(&mut a, &quiet, &mut la, &mut ca);
                 observe(&mut b, &loud, &mut lb, &mut cb);
             }
@@ -861,7 +861,7 @@ mod env_level {
         ));
         let mut env = Env::new(&w, 1, 0).unwrap();
         for c in commands(100) {
-            env.step(&w, c);
+            env.step(&w, c).expect("finite state");
         }
         let mut state = vec![0.0f32; STATE_DIM];
         env.observe(
@@ -986,7 +986,7 @@ mod laps {
                 vehicle_model: &cfg.vehicle_model,
                 dt_s: DT_S as f32,
             });
-            let out = env.step(&world, control);
+            let out = env.step(&world, control).expect("finite state");
             let info = env.info(&world);
             if info.laps >= 1 {
                 return Ok(info.last_lap_time_s);

@@ -1,13 +1,18 @@
 //! The phases of one physics step of [`Env::step`], in the order it runs them: drivers,
-//! integration, collisions and contact, progress and race result, the episode's end;
-//! then the agent step's reward.
+//! integration (and the state check), collisions and contact, progress and race result, the
+//! episode's end; then the agent step's reward.
 
-use super::{CollisionMode, Env, RaceResult, World, MAX_CARS};
+use super::{CollisionMode, Env, RaceResult, World, MAX_CARS, STATE_FIELDS};
 use crate::collision::car_contacts;
 use crate::config::DT_S;
 use crate::contact::tolerant_footprint;
+use crate::error::SimError;
 use crate::geometry::Obb;
 use crate::reward::step_reward;
+
+/// Relative slack of the state check ([`Env::check_states`]): rounding at a bound (a speed
+/// of -1e-17 m/s) is not a state leaving it.
+const STATE_SLACK: f64 = 1e-6;
 use crate::vehicle::{CarState, Control};
 
 impl Env {
@@ -55,10 +60,51 @@ impl Env {
         before
     }
 
+    /// The state check after the cars moved: every car's state (x, y, yaw, speed, steer, yaw
+    /// rate, slip) must be finite and inside the bounds of the `state` observation
+    /// ([`World::state_bounds`], a rounding's slack allowed), whatever the vehicle model; else
+    /// the error names the car, the value and its bounds, and the whole state.
+    pub(super) fn check_states(&self, world: &World) -> Result<(), SimError> {
+        for (i, c) in self.cars.iter().enumerate() {
+            let values = [c.x, c.y, c.yaw, c.speed, c.steer, c.yaw_rate, c.slip];
+            let bounds = &world.state_bounds;
+            let Some(k) = (0..values.len()).find(|&k| {
+                let (lo, hi) = bounds[k];
+                let slack = STATE_SLACK * (1.0 + (hi - lo).abs());
+                !(values[k] >= lo - slack && values[k] <= hi + slack)
+            }) else {
+                continue;
+            };
+            let who = if i == 0 {
+                "the ego".to_string()
+            } else {
+                format!("opponent {i}")
+            };
+            let state: Vec<String> = STATE_FIELDS
+                .iter()
+                .zip(values)
+                .map(|(name, v)| format!("{name} {v:?}"))
+                .collect();
+            return Err(SimError::NonFinite(format!(
+                "car {i} ({who}, {} model) left the simulated range at physics step {} of its \
+                 episode: {} {:?} is outside [{}, {}] (state: {}); the episode is over: reset it",
+                world.cfg.vehicle_model.name(),
+                self.physics_steps,
+                STATE_FIELDS[k],
+                values[k],
+                bounds[k].0,
+                bounds[k].1,
+                state.join(", ")
+            )));
+        }
+        Ok(())
+    }
+
     /// Collisions and contact: flags every car whose footprint touches a wall, an obstacle
     /// or another car (the ego's touch is this step's collision; in terminate mode the car
-    /// is crashed); in contact mode the touching moves from `before` are resolved.
-    pub(super) fn collide(&mut self, world: &World, before: &[CarState]) {
+    /// is crashed); in contact mode the touching moves from `before` are resolved. Returns
+    /// whether contacts moved cars.
+    pub(super) fn collide(&mut self, world: &World, before: &[CarState]) -> bool {
         let cfg = &world.cfg;
         let n = self.cars.len();
         let mut footprints = [Obb::new(Default::default(), 0.0, 0.0, 0.0); MAX_CARS];
@@ -78,9 +124,11 @@ impl Env {
                 }
             }
         }
-        if cfg.collision == CollisionMode::Contact && touched[..n].contains(&true) {
+        let resolve = cfg.collision == CollisionMode::Contact && touched[..n].contains(&true);
+        if resolve {
             self.resolve_contacts(world, &before[..n], &touched[..n]);
         }
+        resolve
     }
 
     /// Progress and race result: every car's progress tracker sees its new pose, then the

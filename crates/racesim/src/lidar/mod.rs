@@ -151,42 +151,6 @@ pub const MAX_LIST_CELLS: usize = 1 << 20;
 /// Most fine culling cells; a larger track scans without back-face culling (as exact).
 pub const MAX_FLAG_CELLS: usize = 1 << 24;
 
-fn validate(cfg: &LidarConfig) -> Result<(), SimError> {
-    if !(1..=LidarConfig::MAX_RAYS).contains(&cfg.num_rays) {
-        return Err(SimError::Config(format!(
-            "lidar num_rays is {}; it must be in 1..={}",
-            cfg.num_rays,
-            LidarConfig::MAX_RAYS
-        )));
-    }
-    if !(cfg.fov_rad.is_finite() && cfg.fov_rad > 0.0 && cfg.fov_rad <= TAU * (1.0 + 1e-6)) {
-        return Err(SimError::Config(format!(
-            "lidar fov_rad is {}; it must be in (0, 2*pi]",
-            cfg.fov_rad
-        )));
-    }
-    if !(cfg.max_range_m > 0.0 && cfg.max_range_m <= LidarConfig::MAX_RANGE_M) {
-        return Err(SimError::Config(format!(
-            "lidar max_range_m is {}; it must be in (0, {}] meters",
-            cfg.max_range_m,
-            LidarConfig::MAX_RANGE_M
-        )));
-    }
-    if !(cfg.noise_std_m.is_finite() && cfg.noise_std_m >= 0.0) {
-        return Err(SimError::Config(format!(
-            "lidar noise_std_m is {}; it must be >= 0 and finite",
-            cfg.noise_std_m
-        )));
-    }
-    if !cfg.mount_offset_m.is_finite() {
-        return Err(SimError::Config(format!(
-            "lidar mount_offset_m is {}; it must be finite",
-            cfg.mount_offset_m
-        )));
-    }
-    Ok(())
-}
-
 fn opts_error(opts: &LidarOptions) -> Option<String> {
     if !(opts.cell_m.is_finite() && opts.cell_m > 0.0) {
         return Some(format!(
@@ -198,9 +162,7 @@ fn opts_error(opts: &LidarOptions) -> Option<String> {
 }
 
 impl Lidar {
-    /// Validates `cfg` (1 <= num_rays <= [`LidarConfig::MAX_RAYS`], 0 < fov_rad <= 2*pi,
-    /// 0 < max_range_m <= [`LidarConfig::MAX_RANGE_M`], noise_std_m >= 0 and finite) and
-    /// precomputes the track's lists.
+    /// Validates `cfg` ([`LidarConfig::validate`]) and precomputes the track's lists.
     pub fn new(track: &Track, cfg: LidarConfig) -> Result<Lidar, SimError> {
         Self::with_options(track, cfg, LidarOptions::default())
     }
@@ -211,7 +173,7 @@ impl Lidar {
         cfg: LidarConfig,
         opts: LidarOptions,
     ) -> Result<Lidar, SimError> {
-        validate(&cfg)?;
+        cfg.validate()?;
         if let Some(msg) = opts_error(&opts) {
             return Err(SimError::Config(msg));
         }

@@ -77,6 +77,17 @@ impl VehicleModel {
             VehicleModel::SingleTrack(p) => p.validate(),
         }
     }
+
+    /// Checks that the model integrates cars with `vehicle`'s limits at the physics step
+    /// `dt_s`: the kinematic bicycle moves along an exact arc per step, so any positive,
+    /// finite parameters give a finite state; the single-track model's RK4 must not amplify
+    /// any mode of its tire dynamics ([`single_track::check_integrable`]).
+    pub fn check_step(&self, vehicle: &VehicleParams, dt_s: f64) -> Result<(), SimError> {
+        match self {
+            VehicleModel::Kinematic => Ok(()),
+            VehicleModel::SingleTrack(p) => single_track::check_integrable(p, vehicle, dt_s),
+        }
+    }
 }
 
 /// A normalized command: motor in `[min_motor, 1]`, steering in `[-1, 1]`.

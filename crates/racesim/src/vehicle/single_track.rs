@@ -36,6 +36,7 @@
 //! of gravity (`lr` ahead along the heading) and back, exactly.
 
 use crate::config::{SingleTrackParams, VehicleParams, GRAVITY_MPS2};
+use crate::error::SimError;
 use crate::vehicle::{wrap_angle, CarState, Control};
 
 /// The single-track state in CommonRoad's order (reference point: the center of gravity).
@@ -289,4 +290,173 @@ pub fn step(
     let u = servo_input(car, control, params, dt_s);
     let next = rk4_step(&state_of(car, st), u, st, &Limits::of(params), dt_s);
     *car = car_of(&next, st);
+}
+
+// ---- what the model can integrate at its physics step ------------------------------------
+
+/// Speeds sampled from [`SingleTrackParams::kinematic_below_mps`] to the top speed when
+/// checking the model's modes (geometrically spaced, both ends included).
+const CHECK_SPEEDS: usize = 32;
+/// Accelerations sampled over the range the servos and the acceleration limit allow.
+const CHECK_ACCELS: usize = 9;
+/// Slack on "no growth" in [`mode_gain`]'s comparison (rounding of the eigenvalues).
+const GAIN_SLACK: f64 = 1e-9;
+
+/// The rates (eigenvalues, as (re, im) in 1/s) of the tire model's yaw-rate/slip dynamics at
+/// speed `v` (m/s) and longitudinal acceleration `a` (m/s^2): the Jacobian of
+/// [`derivative`]'s `(r', beta')` with respect to `(r, beta)`, exact for the model (which is
+/// linear in `r` and `beta` at a given speed and acceleration),
+///
+/// ```text
+/// J = [ -k (lf^2 F + lr^2 R) / v        k (lr R - lf F)
+///       mu (lr R - lf F) / (v^2 L) - 1  -mu (R + F) / (v L) ]
+/// ```
+///
+/// with `k = mu m / (I L)`, `F = C_Sf (g lr - a h)`, `R = C_Sr (g lf + a h)`.
+pub fn lateral_modes(p: &SingleTrackParams, v: f64, a: f64) -> [(f64, f64); 2] {
+    let (lf, lr, mu) = (p.cg_to_front_m, p.cg_to_rear_m, p.friction);
+    let l = lf + lr;
+    let front = p.cornering_stiffness_front_per_rad * (GRAVITY_MPS2 * lr - a * p.cg_height_m);
+    let rear = p.cornering_stiffness_rear_per_rad * (GRAVITY_MPS2 * lf + a * p.cg_height_m);
+    let k = mu * p.mass_kg / (p.yaw_inertia_kgm2 * l);
+    let j00 = -k * (lf * lf * front + lr * lr * rear) / v;
+    let j01 = k * (lr * rear - lf * front);
+    let j10 = mu * (lr * rear - lf * front) / (v * v * l) - 1.0;
+    let j11 = -mu * (rear + front) / (v * l);
+    let half_trace = 0.5 * (j00 + j11);
+    let disc = half_trace * half_trace - (j00 * j11 - j01 * j10);
+    if disc >= 0.0 {
+        let r = disc.sqrt();
+        [(half_trace - r, 0.0), (half_trace + r, 0.0)]
+    } else {
+        let i = (-disc).sqrt();
+        [(half_trace, -i), (half_trace, i)]
+    }
+}
+
+/// How much one RK4 step of `dt_s` multiplies a mode of rate `lambda` (re, im), relative to
+/// the exact solution's growth where the mode grows: `|R(z)| / max(1, e^Re z)` with
+/// `z = lambda dt` and RK4's stability polynomial `R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24`
+/// (Hairer and Wanner, "Solving ODEs II", IV.2). Above 1 the integration itself makes the
+/// mode grow: the state blows up (to NaN within a few dozen steps) whatever the physics.
+pub fn mode_gain(lambda: (f64, f64), dt_s: f64) -> f64 {
+    let z = (lambda.0 * dt_s, lambda.1 * dt_s);
+    let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
+    // Horner: 1 + z (1 + z/2 (1 + z/3 (1 + z/4))).
+    let mut r = (1.0, 0.0);
+    for k in [4.0, 3.0, 2.0, 1.0] {
+        let t = mul(z, r);
+        r = (1.0 + t.0 / k, t.1 / k);
+    }
+    r.0.hypot(r.1) / z.0.exp().max(1.0)
+}
+
+/// The worst [`mode_gain`] of the model over the speeds the tire model runs at (from
+/// [`SingleTrackParams::kinematic_below_mps`] to the top speed) and the accelerations the
+/// speed servo and [`acceleration_constraint`] allow: `(gain, speed, acceleration, rate)`;
+/// `None` when the tire model never runs (the kinematic switch above the top speed). A NaN
+/// gain (parameters so large that the rates overflow) counts as the worst.
+pub fn worst_mode_gain(
+    p: &SingleTrackParams,
+    params: &VehicleParams,
+    dt_s: f64,
+) -> Option<(f64, f64, f64, (f64, f64))> {
+    let (v0, v1) = (p.kinematic_below_mps, params.max_speed_mps as f64);
+    if v0 >= v1 {
+        return None;
+    }
+    let drag = params.drag_per_m as f64 * v1 * v1;
+    let a_lo = -(params.max_decel_mps2 as f64 + drag).min(p.accel_limit_mps2);
+    let a_hi = (params.max_accel_mps2 as f64).min(p.accel_limit_mps2);
+    let mut worst: Option<(f64, f64, f64, (f64, f64))> = None;
+    for i in 0..CHECK_SPEEDS {
+        let v = v0 * (v1 / v0).powf(i as f64 / (CHECK_SPEEDS - 1) as f64);
+        for j in 0..CHECK_ACCELS {
+            let a = a_lo + (a_hi - a_lo) * j as f64 / (CHECK_ACCELS - 1) as f64;
+            for lambda in lateral_modes(p, v, a) {
+                let g = mode_gain(lambda, dt_s);
+                // A NaN gain is the worst: it replaces anything.
+                if worst.is_none_or(|w| g.is_nan() || g > w.0) {
+                    worst = Some((g, v, a, lambda));
+                }
+            }
+        }
+    }
+    worst
+}
+
+/// Checks that RK4 at `dt_s` integrates the model with `p` on cars with `params`'s limits:
+/// no mode of the yaw-rate/slip dynamics may grow by the integration alone
+/// ([`worst_mode_gain`] at most 1). The modes are stiffest at the lowest speed the tire model
+/// runs at, so the error names the smallest `kinematic_below_mps` that would pass, if any.
+///
+/// Why it matters: at the F1TENTH parameters RK4 at 0.01 s damps the stiffest mode 0.43x per
+/// step at 0.5 m/s; friction 30 makes it about 30x faster, RK4 then multiplies it by about
+/// 10^6 per step, and the state is infinite within 15 steps and NaN soon after.
+pub fn check_integrable(
+    p: &SingleTrackParams,
+    params: &VehicleParams,
+    dt_s: f64,
+) -> Result<(), SimError> {
+    let passes = |p: &SingleTrackParams| {
+        worst_mode_gain(p, params, dt_s).is_none_or(|w| w.0 <= 1.0 + GAIN_SLACK)
+    };
+    if passes(p) {
+        return Ok(());
+    }
+    let Some((gain, v, a, lambda)) = worst_mode_gain(p, params, dt_s) else {
+        return Ok(());
+    };
+    // Bisection on the switch speed (the gain falls as the lowest tire-model speed rises).
+    let (mut lo, mut hi) = (p.kinematic_below_mps, params.max_speed_mps as f64);
+    let fix = if passes(&SingleTrackParams {
+        kinematic_below_mps: hi,
+        ..p.clone()
+    }) {
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if passes(&SingleTrackParams {
+                kinematic_below_mps: mid,
+                ..p.clone()
+            }) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        format!(
+            ", or raise kinematic_below_mps from {} to at least {:.3} m/s",
+            p.kinematic_below_mps,
+            (hi * 1000.0).ceil() / 1000.0
+        )
+    } else {
+        String::new()
+    };
+    Err(SimError::Config(format!(
+        "single_track parameters {} cannot be integrated at the {dt_s} s physics step: at \
+         {v:.3} m/s and {a:.2} m/s^2 a yaw-rate/slip mode has the rate {:.1}{:+.1}i /s, which \
+         RK4 multiplies by {gain:.3} per step beyond its true growth (stable needs at most 1), \
+         so the state would blow up to NaN; lower friction, the cornering stiffnesses or \
+         mass_kg, raise yaw_inertia_kgm2{fix}",
+        describe(p),
+        lambda.0,
+        lambda.1,
+    )))
+}
+
+/// The parameters that differ from the F1TENTH defaults, as `name value` pairs.
+fn describe(p: &SingleTrackParams) -> String {
+    let d = SingleTrackParams::default().values();
+    let changed: Vec<String> = p
+        .values()
+        .into_iter()
+        .zip(d)
+        .filter(|((_, v), (_, dv))| v != dv)
+        .map(|((k, v), _)| format!("{k} {v}"))
+        .collect();
+    if changed.is_empty() {
+        "(the defaults)".into()
+    } else {
+        format!("({})", changed.join(", "))
+    }
 }
