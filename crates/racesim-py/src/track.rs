@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use racesim::progress::lap_fraction;
-use racesim::track::checks::check_point;
+use racesim::track::checks::{check_point, MAX_ARC_LENGTH_M};
 use racesim::track::Track;
 use racesim::Vector;
 
@@ -104,11 +104,13 @@ impl PyTrack {
         Ok(lap_fraction(&self.inner, p.s_m))
     }
 
-    /// Point (x, y) and heading (radians) on the centerline at arc length `s_m`.
+    /// Point (x, y) and heading (radians) on the centerline at arc length `s_m` (wrapped
+    /// into the lap; finite and within +-MAX_ARC_LENGTH_M).
     fn pose_at(&self, s_m: f64) -> PyResult<(f64, f64, f64)> {
-        if !s_m.is_finite() {
+        if !(s_m.is_finite() && s_m.abs() <= MAX_ARC_LENGTH_M) {
             return Err(PyValueError::new_err(format!(
-                "s_m must be finite, got {s_m}"
+                "s_m must be finite and within +-{MAX_ARC_LENGTH_M:e} m (beyond, f64 cannot \
+                 place it within a lap), got {s_m:?}"
             )));
         }
         let (p, yaw) = self.inner.pose_at(s_m);

@@ -26,6 +26,31 @@ pub fn available_bytes() -> Option<u64> {
     kib.checked_mul(1024)
 }
 
+/// Whether `bytes` can be allocated now: within [`MAX_MEMORY_FRACTION`] of the available
+/// memory, and obtainable (reserved and at once released, so an address-space limit such as
+/// `ulimit -v` is seen too, which the available memory does not show). Builds that allocate
+/// in many pieces (loading a track, decoding a map image) ask this first with their peak, so
+/// they are refused with a message instead of aborting halfway. `Err` says why, in words.
+pub fn allocatable(bytes: u64) -> Result<(), String> {
+    if let Some(a) = available_bytes() {
+        if bytes as f64 > a as f64 * MAX_MEMORY_FRACTION {
+            return Err(format!(
+                "about {}, more than {:.0}% of the {} of memory available",
+                human_bytes(bytes as u128),
+                100.0 * MAX_MEMORY_FRACTION,
+                human_bytes(a as u128)
+            ));
+        }
+    }
+    let mut probe: Vec<u8> = Vec::new();
+    probe.try_reserve_exact(bytes as usize).map_err(|_| {
+        format!(
+            "about {}, which this process cannot allocate (an address-space limit?)",
+            human_bytes(bytes as u128)
+        )
+    })
+}
+
 /// Bytes of one environment's observations of `world` (every observed sensor and the state
 /// once).
 pub fn observation_bytes(world: &World) -> u64 {

@@ -327,11 +327,18 @@ fn a_centerline_that_crosses_itself_is_refused_with_offset_walls() {
         .collect();
     let e = assert_refused(parse_toml(&rows_toml(&rows), "eight"), &["crosses itself"]);
     assert!(e.to_string().contains("0.000, 0.000)"), "{e}");
-    // The same centerline with explicit walls is the user's business.
-    let explicit = format!(
-        "walls = \"explicit\"\n{}[[wall]]\npoints = [[-30, -30], [30, -30], [30, 30], [-30, 30]]\nclosed = true\n",
-        rows_toml(&rows)
-    );
+    // The same centerline with explicit walls (here its two offsets, crossing where it does)
+    // is the user's business; walls far from it are not (walls_far_from_the_centerline_...).
+    let points: Vec<P64> = rows.iter().map(|r| [r[0], r[1]]).collect();
+    let mut walls = String::new();
+    for side in [Side::Right, Side::Left] {
+        let pts: Vec<String> = offset_curve(&points, &[0.5; 200], side)
+            .iter()
+            .map(|p| format!("[{}, {}]", p[0], p[1]))
+            .collect();
+        walls += &format!("[[wall]]\npoints = [{}]\nclosed = true\n", pts.join(", "));
+    }
+    let explicit = format!("walls = \"explicit\"\n{}{walls}", rows_toml(&rows));
     parse_toml(&explicit, "eight").unwrap();
 }
 
@@ -756,4 +763,182 @@ fn projection_of_a_far_point_matches_brute_force_in_f64() {
             best.0
         );
     }
+}
+
+// ---------- special files, size caps, allocations (issue 25, items 2 and 7) ----------
+
+/// `f()` on another thread, which must return within `secs` (a hang fails the test; the
+/// blocked thread is left behind).
+fn within<T: Send + 'static>(secs: u64, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(secs))
+        .expect("the read did not return: it hung")
+}
+
+fn mkfifo(path: &Path) {
+    let ok = std::process::Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .expect("mkfifo runs")
+        .success();
+    assert!(ok, "mkfifo {}", path.display());
+}
+
+#[test]
+fn special_files_are_refused_before_they_are_read() {
+    let dir = temp_dir("special");
+    let yaml = write_map(&dir, &map_pixels(None), MAP_YAML, 0.0, 0.0);
+    // The map's image a FIFO (would block forever), /dev/zero (would read forever), a folder.
+    std::fs::remove_file(dir.join("m.pgm")).unwrap();
+    mkfifo(&dir.join("m.pgm"));
+    for (image, kind) in [
+        ("m.pgm", "a FIFO (named pipe), not a regular file"),
+        ("/dev/zero", "a character device, not a regular file"),
+        (".", "a directory, not a regular file"),
+    ] {
+        let text = MAP_YAML.replace("m.pgm", image);
+        std::fs::write(&yaml, text).unwrap();
+        let p = yaml.clone();
+        let e = within(10, move || err_of(load_map(&p)));
+        assert!(matches!(e, TrackError::Io { .. }), "{e}");
+        assert!(e.to_string().contains(kind), "{e}");
+    }
+    // A FIFO as the track file itself, in every format.
+    for name in ["t.toml", "t_centerline.csv", "t_map.yaml"] {
+        let p = dir.join(name);
+        mkfifo(&p);
+        let shown = p.display().to_string();
+        let e = within(10, move || err_of(Track::load(p.to_str().unwrap())));
+        assert!(
+            e.to_string().contains("FIFO") && e.to_string().contains(&shown),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn files_larger_than_their_format_allows_are_refused_unread() {
+    use racesim::track::checks::{MAX_MAP_IMAGE_BYTES, MAX_MAP_YAML_BYTES, MAX_TRACK_TEXT_BYTES};
+    let dir = temp_dir("large");
+    let yaml = write_map(&dir, &map_pixels(None), MAP_YAML, 0.0, 0.0);
+    // Sparse files: their size is what counts, nothing is written.
+    let sparse = |p: &Path, len: u64| {
+        std::fs::File::create(p).unwrap().set_len(len).unwrap();
+    };
+    sparse(&dir.join("m.pgm"), MAX_MAP_IMAGE_BYTES + 1);
+    let m = err_of(load_map(&yaml)).to_string();
+    assert!(
+        m.contains("map image") && m.contains(&MAX_MAP_IMAGE_BYTES.to_string()),
+        "{m}"
+    );
+    sparse(&dir.join("big.toml"), MAX_TRACK_TEXT_BYTES + 1);
+    let m = err_of(Track::load(dir.join("big.toml").to_str().unwrap())).to_string();
+    assert!(m.contains("track TOML") && m.contains("at most"), "{m}");
+    sparse(&yaml, MAX_MAP_YAML_BYTES + 1);
+    let m = err_of(load_map(&yaml)).to_string();
+    assert!(m.contains("map YAML"), "{m}");
+}
+
+#[test]
+fn a_file_that_grows_while_it_is_read_is_cut_at_its_cap() {
+    // /proc files report a size of 0 and then read on: a stream that grows past any stat.
+    let e = racesim::track::read_capped(Path::new("/proc/self/maps"), 64, "map YAML")
+        .expect_err("more than 64 bytes");
+    assert!(e.to_string().contains("growing past"), "{e}");
+    let ok = racesim::track::read_capped(Path::new("/proc/self/maps"), 1 << 24, "map YAML");
+    assert!(!ok.unwrap().is_empty());
+}
+
+#[test]
+fn a_centerline_beyond_the_point_cap_is_refused_before_it_is_indexed() {
+    use racesim::track::checks::MAX_CENTERLINE_POINTS;
+    let n = MAX_CENTERLINE_POINTS + 1;
+    let rows = circle_rows(20_000.0, n, 1.0);
+    let e = Centerline::from_rows(&rows, "huge").expect_err("refused");
+    let m = e.to_string();
+    assert!(m.contains(&n.to_string()) && m.contains("at most"), "{m}");
+}
+
+// ---------- walls and map YAMLs that say the wrong thing (issue 25, item 6) ----------
+
+#[test]
+fn walls_far_from_the_centerline_are_refused() {
+    // A 20 m circle 2 m wide whose only walls are a box 500 m out: no car could touch them.
+    let mut text = rows_toml(&circle_rows(20.0, 120, 1.0));
+    text += "walls = \"explicit\"\n[[wall]]\npoints = [[-500.0, -500.0], [500.0, -500.0], \
+             [500.0, 500.0], [-500.0, 500.0]]\nclosed = true\n";
+    assert_refused(
+        parse_toml(&text, "far"),
+        &[
+            "no wall comes within 4 m of centerline point 0",
+            "do not bound this track",
+        ],
+    );
+    // The same walls where the widths say, given explicitly: loads.
+    let ring = |r: f64, rev: bool| {
+        let mut pts: Vec<String> = (0..120)
+            .map(|i| {
+                let a = std::f64::consts::TAU * i as f64 / 120.0;
+                format!("[{}, {}]", r * a.cos(), r * a.sin())
+            })
+            .collect();
+        if rev {
+            pts.reverse();
+        }
+        format!("[[wall]]\npoints = [{}]\nclosed = true\n", pts.join(", "))
+    };
+    let text = rows_toml(&circle_rows(20.0, 120, 1.0))
+        + "walls = \"explicit\"\n"
+        + &ring(21.0, false)
+        + &ring(19.0, true);
+    parse_toml(&text, "near").expect("walls where the widths say");
+}
+
+#[test]
+fn every_real_track_has_its_walls_near_its_centerline() {
+    // The shipped tracks here; the F1TENTH maps and centerlines in track_files.rs.
+    for name in list_shipped() {
+        Track::load(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    let Some(dir) = common::f1tenth_data_dir() else {
+        return;
+    };
+    for name in ["Spielberg", "Catalunya"] {
+        let yaml = dir.join(name).join(format!("{name}_map.yaml"));
+        Track::load(yaml.to_str().unwrap()).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+}
+
+#[test]
+fn map_yaml_in_other_valid_layouts_reads_the_same_and_nonsense_is_named() {
+    let flat = parse_map_yaml(MAP_YAML, "flat").unwrap();
+    let block = "image: m.pgm\nresolution: 0.1\norigin:\n  - -2.0\n  - -3.0\n  - 0.0\nnegate: 0\n\
+                 occupied_thresh: 0.65\nfree_thresh: 0.196\n";
+    assert_eq!(parse_map_yaml(block, "block").unwrap(), flat);
+    let flow = "{image: m.pgm, resolution: 0.1, origin: [-2.0, -3.0, 0.0], negate: 0,\n \
+                occupied_thresh: 0.65, free_thresh: 0.196}\n";
+    assert_eq!(parse_map_yaml(flow, "flow").unwrap(), flat);
+    let nested = "image: m.pgm\nmeta:\n  resolution: 0.1\n";
+    let e = parse_map_yaml(nested, "nested").unwrap_err().to_string();
+    assert!(
+        e.contains("line 3") && e.contains("belongs to no key"),
+        "{e}"
+    );
+    let swapped = MAP_YAML.replace("0.65", "0.1");
+    let e = parse_map_yaml(&swapped, "swapped").unwrap_err().to_string();
+    assert!(
+        e.contains("`free_thresh` 0.196 must be below `occupied_thresh` 0.1"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_build_the_machine_cannot_hold_is_refused_saying_how_much() {
+    // 2^62 bytes: far beyond any machine's memory, and any address space's.
+    let why = racesim::memory::allocatable(1 << 62).expect_err("refused");
+    assert!(why.starts_with("about 4611.7 PB, more than"), "{why}");
+    racesim::memory::allocatable(1 << 20).expect("a megabyte");
 }

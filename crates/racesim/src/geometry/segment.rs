@@ -27,6 +27,18 @@ impl Segment {
     pub fn length(&self) -> f32 {
         (self.b - self.a).length()
     }
+
+    /// Squared distance from `p` to the nearest point of the segment, m^2.
+    pub fn distance_squared(&self, p: Vector) -> f32 {
+        let e = self.b - self.a;
+        let len2 = e.length_squared();
+        let t = if len2 > 0.0 {
+            ((p - self.a).dot(e) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (self.a + e * t - p).length_squared()
+    }
 }
 
 /// Distance along the unit-direction ray `origin + t * dir` to `seg`, if it hits.

@@ -3,12 +3,17 @@
 
 use super::crossing::{crossing, lerp, CellIndex};
 use super::offset::{offset_curve, Side, P64};
+use super::Track;
 use crate::error::TrackError;
+use parry2d::math::Vector;
 
 /// Largest coordinate magnitude accepted anywhere on a track (centerline and wall points,
 /// map origins and extents, positions asked of a track), meters. The simulator is f32, which
 /// still resolves 8 mm at this distance from the origin.
 pub const MAX_COORDINATE_M: f64 = 1e5;
+/// Largest arc length magnitude a pose may be asked at, meters: 10,000 laps of a 100 km
+/// circuit, where f64 still resolves 0.2 um (at 1e300 m it resolves nothing within a lap).
+pub const MAX_ARC_LENGTH_M: f64 = 1e9;
 /// Shortest centerline accepted, meters: a shorter loop cannot hold a car.
 pub const MIN_LENGTH_M: f64 = 1.0;
 /// Narrowest total width (right plus left) accepted at any centerline point, meters:
@@ -25,6 +30,35 @@ pub const MAX_MAP_YAW_RAD: f64 = std::f64::consts::TAU;
 pub const MAX_GRID_CELLS: usize = 1 << 20;
 /// Most (cell, segment) entries of that grid; long diagonal walls get coarser cells.
 pub const MAX_GRID_ENTRIES: usize = 1 << 24;
+/// Most centerline points a track may have: a 50 km circuit at 5 cm spacing (the F1TENTH
+/// centerlines have 500 to 3,000). Loading builds several indexes per point, so this also
+/// bounds what loading a track allocates.
+pub const MAX_CENTERLINE_POINTS: usize = 1 << 20;
+/// Memory loading a track needs per centerline point at its peak, bytes: measured 540 (a 1M
+/// point centerline peaked at 580 MB: offsets, loop removal, crossing indexes, the track),
+/// doubled. Loading asks for this much first ([`crate::memory::allocatable`]).
+pub const TRACK_BYTES_PER_POINT: u64 = 1024;
+/// Memory parsing a track TOML needs per byte of text, bytes: measured 17.5 (the parsed
+/// document), doubled.
+pub const TOML_BYTES_PER_BYTE: u64 = 36;
+/// Memory decoding a map image and tracing its walls needs per pixel, bytes: the decoded rows
+/// (up to 8, 16-bit RGBA), the gray values (4), the occupancy (1) and the contours, with room.
+pub const IMAGE_BYTES_PER_PIXEL: u64 = 32;
+
+/// Refuses a build of `bytes` that cannot be allocated now ([`crate::memory::allocatable`]);
+/// `what` says what needs it.
+pub fn check_allocatable(bytes: u64, what: &str) -> Result<(), TrackError> {
+    crate::memory::allocatable(bytes)
+        .map_err(|why| TrackError::OutOfRange(format!("{what} needs {why}")))
+}
+/// Largest track text file read (TOML track, centerline CSV), bytes: room for
+/// [`MAX_CENTERLINE_POINTS`] rows of four 25-digit numbers with comments.
+pub const MAX_TRACK_TEXT_BYTES: u64 = 128 << 20;
+/// Largest map YAML read, bytes: a ROS map YAML is six short keys (about 200 bytes).
+pub const MAX_MAP_YAML_BYTES: u64 = 1 << 20;
+/// Largest map image file read, bytes: the largest image [`super::image::MAX_PIXELS`]
+/// allows as uncompressed 16-bit RGBA (8 bytes per pixel).
+pub const MAX_MAP_IMAGE_BYTES: u64 = 8 * super::image::MAX_PIXELS as u64;
 
 /// Whether `v` is a finite coordinate within ±[`MAX_COORDINATE_M`].
 pub fn coordinate_ok(v: f64) -> bool {
@@ -156,6 +190,57 @@ pub fn check_offset_circuit(
                 fmt_point(p),
                 if side == Side::Right { "right" } else { "left" },
                 widths[i]
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Farthest the nearest wall may be from a centerline point, in track widths (right plus left
+/// width there). Any corridor the widths describe has a wall within one width of its
+/// centerline, the crossing of a figure eight 0.71 widths from its center; walls farther than
+/// two widths away are not this track's walls (or the widths do not describe them), and a
+/// car could never touch them.
+pub const MAX_WALL_DISTANCE_WIDTHS: f64 = 2.0;
+
+/// Whether a wall segment comes within `reach` of `p`: the grid cells in rings of growing
+/// distance around `p`'s cell, so a near wall is found after a few cells.
+fn wall_within(track: &Track, p: Vector, reach: f32) -> bool {
+    let grid = track.grid();
+    let (cx, cy) = grid.cell_clamped(p);
+    let (cx, cy, nx, ny) = (cx as i64, cy as i64, grid.nx as i64, grid.ny as i64);
+    let hit = |x: i64, y: i64| {
+        (0..nx).contains(&x)
+            && (0..ny).contains(&y)
+            && grid
+                .cell((y * nx + x) as usize)
+                .iter()
+                .any(|&k| track.segments()[k as usize].distance_squared(p) <= reach * reach)
+    };
+    let rings = ((reach / grid.cell_m).ceil() as i64 + 1).min(nx.max(ny));
+    for r in 0..=rings {
+        let row = |y: i64| (cx - r..=cx + r).any(|x| hit(x, y));
+        let column = |x: i64| (cy - r + 1..cy + r).any(|y| hit(x, y));
+        if row(cy - r) || (r > 0 && (row(cy + r) || column(cx - r) || column(cx + r))) {
+            return true;
+        }
+    }
+    false
+}
+
+/// Checks that a wall lies within [`MAX_WALL_DISTANCE_WIDTHS`] track widths of every
+/// centerline point (walls given explicitly, or a map's, can be anywhere).
+pub fn check_walls_near(track: &Track) -> Result<(), TrackError> {
+    for (i, &p) in track.centerline.iter().enumerate() {
+        let width = (track.width_right[i] + track.width_left[i]) as f64;
+        let reach = (MAX_WALL_DISTANCE_WIDTHS * width) as f32;
+        if !wall_within(track, p, reach) {
+            return Err(TrackError::Geometry(format!(
+                "no wall comes within {reach} m of centerline point {i} at ({:.3}, {:.3}), \
+                 {MAX_WALL_DISTANCE_WIDTHS} times the track's width there ({width} m): the \
+                 walls do not bound this track (a car could never touch them), or its widths \
+                 do not describe them",
+                p.x, p.y
             )));
         }
     }

@@ -2,12 +2,13 @@
 //! w_tr_left_m`) and ROS map_server maps (YAML + PNG/PGM image).
 
 use super::checks::{
-    coordinate_ok, MAX_COORDINATE_M, MAX_MAP_RESOLUTION_M, MAX_MAP_YAW_RAD, MIN_MAP_RESOLUTION_M,
+    coordinate_ok, MAX_COORDINATE_M, MAX_MAP_IMAGE_BYTES, MAX_MAP_RESOLUTION_M, MAX_MAP_YAML_BYTES,
+    MAX_MAP_YAW_RAD, MAX_TRACK_TEXT_BYTES, MIN_MAP_RESOLUTION_M,
 };
 use super::contour::{closed_perimeter, marching_squares, simplify_closed};
 use super::image::{decode, GrayImage};
 use super::offset::{to_f32, Centerline, P64};
-use super::{read_text, Track, Wall};
+use super::{read_capped, read_text, Track, Wall};
 use crate::error::TrackError;
 use std::path::{Path, PathBuf};
 
@@ -55,7 +56,10 @@ pub fn parse_centerline_csv(text: &str, what: &str) -> Result<Centerline, TrackE
 /// Loads a centerline CSV as a track with walls offset from the centerline.
 pub fn load_centerline_csv(path: &Path) -> Result<Track, TrackError> {
     let what = path.display().to_string();
-    let cl = parse_centerline_csv(&read_text(path)?, &what)?;
+    let cl = parse_centerline_csv(
+        &read_text(path, MAX_TRACK_TEXT_BYTES, "centerline CSV")?,
+        &what,
+    )?;
     let name = stem(path).trim_end_matches("_centerline").to_string();
     cl.into_track(name, format!("F1TENTH centerline {what}"), true, Vec::new())
 }
@@ -108,23 +112,106 @@ fn strip_comment(line: &str) -> &str {
     line
 }
 
-/// Parses the flat `key: value` YAML of a ROS map (keys image, resolution, origin, negate,
-/// occupied_thresh, free_thresh are required; others such as `mode` are ignored).
-pub fn parse_map_yaml(text: &str, what: &str) -> Result<MapYaml, TrackError> {
-    let mut kv: Vec<(String, String)> = Vec::new();
-    for (lineno, raw) in text.lines().enumerate() {
-        let line = strip_comment(raw).trim();
-        if line.is_empty() || line == "---" {
-            continue;
+/// Splits `text` at the commas outside brackets and quotes.
+fn split_top_level(text: &str) -> Vec<&str> {
+    let (mut parts, mut depth, mut quote, mut start) = (Vec::new(), 0i32, None, 0);
+    for (i, ch) in text.char_indices() {
+        match (quote, ch) {
+            (None, '"' | '\'') => quote = Some(ch),
+            (Some(q), c) if c == q => quote = None,
+            (None, '[' | '{') => depth += 1,
+            (None, ']' | '}') => depth -= 1,
+            (None, ',') if depth == 0 => {
+                parts.push(&text[start..i]);
+                start = i + 1;
+            }
+            _ => {}
         }
-        let Some((k, v)) = line.split_once(':') else {
+    }
+    parts.push(&text[start..]);
+    parts
+}
+
+/// The `(key, value)` pairs of a ROS map YAML: the block form (`key: value` lines; a list
+/// either in flow form `[x, y, yaw]` or as `- item` lines under its key) or a whole-document
+/// flow mapping `{key: value, ...}`. Lists come back in flow form. Anything else (a nested
+/// mapping, an item outside a key) is an error naming its line.
+fn map_yaml_pairs(text: &str, what: &str) -> Result<Vec<(String, String)>, TrackError> {
+    let lines: Vec<(usize, &str)> = text
+        .lines()
+        .enumerate()
+        .map(|(i, raw)| (i + 1, strip_comment(raw).trim_end()))
+        .filter(|(_, l)| !l.trim().is_empty() && !matches!(l.trim(), "---" | "..."))
+        .collect();
+    let pair = |item: &str, at: String| -> Result<(String, String), TrackError> {
+        let (k, v) = item.split_once(':').ok_or_else(|| {
+            parse_err(
+                what,
+                format!("{at}: expected `key: value`, got {:?}", item.trim()),
+            )
+        })?;
+        Ok((unquote(k).to_string(), v.trim().to_string()))
+    };
+    let first = lines.first().map_or("", |(_, l)| l.trim_start());
+    if first.starts_with('{') {
+        let doc = lines
+            .iter()
+            .map(|(_, l)| l.trim())
+            .collect::<Vec<_>>()
+            .join(" ");
+        let inner = doc
+            .strip_prefix('{')
+            .and_then(|d| d.strip_suffix('}'))
+            .ok_or_else(|| {
+                parse_err(
+                    what,
+                    "the flow mapping `{...}` that opens the file is not closed",
+                )
+            })?;
+        return split_top_level(inner)
+            .into_iter()
+            .filter(|item| !item.trim().is_empty())
+            .map(|item| pair(item, "flow mapping".into()))
+            .collect();
+    }
+    let mut kv = Vec::new();
+    let mut k = 0;
+    while k < lines.len() {
+        let (lineno, line) = lines[k];
+        let item = line.trim();
+        if item.starts_with('-') || line.starts_with(char::is_whitespace) {
             return Err(parse_err(
                 what,
-                format!("line {}: expected `key: value`, got {line:?}", lineno + 1),
+                format!(
+                    "line {lineno}: {item:?} belongs to no key; a ROS map YAML is flat `key: \
+                     value` lines, a list given as [x, y, yaw] or as `- item` lines right \
+                     under its key (nested mappings are not part of the format)"
+                ),
             ));
-        };
-        kv.push((k.trim().to_string(), v.trim().to_string()));
+        }
+        let (key, value) = pair(item, format!("line {lineno}"))?;
+        k += 1;
+        if value.is_empty() {
+            let mut items = Vec::new();
+            while k < lines.len() && lines[k].1.trim_start().starts_with('-') {
+                items.push(lines[k].1.trim_start()[1..].trim().to_string());
+                k += 1;
+            }
+            if !items.is_empty() {
+                kv.push((key, format!("[{}]", items.join(", "))));
+                continue;
+            }
+        }
+        kv.push((key, value));
     }
+    Ok(kv)
+}
+
+/// Parses a ROS map YAML ([`map_yaml_pairs`]: flat `key: value` lines with flow or block
+/// lists, or one flow mapping); keys image, resolution, origin, negate, occupied_thresh,
+/// free_thresh are required, others such as `mode` are ignored.
+pub fn parse_map_yaml(text: &str, what: &str) -> Result<MapYaml, TrackError> {
+    let kv = map_yaml_pairs(text, what)?;
     let get = |key: &str| -> Result<&str, TrackError> {
         kv.iter()
             .rev()
@@ -214,6 +301,15 @@ pub fn parse_map_yaml(text: &str, what: &str) -> Result<MapYaml, TrackError> {
                 format!("`{key}` must be in [0, 1], got {t}"),
             ));
         }
+    }
+    if free_thresh >= occupied_thresh {
+        return Err(parse_err(
+            what,
+            format!(
+                "`free_thresh` {free_thresh} must be below `occupied_thresh` \
+                 {occupied_thresh} (a cell cannot be both free and occupied)"
+            ),
+        ));
     }
     Ok(MapYaml {
         image,
@@ -371,17 +467,20 @@ pub fn find_centerline(yaml_path: &Path) -> Result<PathBuf, TrackError> {
 /// centerline and widths from the CSV.
 pub fn load_map(yaml_path: &Path) -> Result<Track, TrackError> {
     let what = yaml_path.display().to_string();
-    let meta = parse_map_yaml(&read_text(yaml_path)?, &what)?;
+    let meta = parse_map_yaml(
+        &read_text(yaml_path, MAX_MAP_YAML_BYTES, "map YAML")?,
+        &what,
+    )?;
     let dir = yaml_path.parent().unwrap_or(Path::new("."));
     let image_path = dir.join(&meta.image);
-    let bytes = std::fs::read(&image_path).map_err(|source| TrackError::Io {
-        path: image_path.display().to_string(),
-        source,
-    })?;
+    let bytes = read_capped(&image_path, MAX_MAP_IMAGE_BYTES, "map image")?;
     let img = decode(&bytes, &image_path.display().to_string())?;
     let csv_path = find_centerline(yaml_path)?;
     let csv_what = csv_path.display().to_string();
-    let cl = parse_centerline_csv(&read_text(&csv_path)?, &csv_what)?;
+    let cl = parse_centerline_csv(
+        &read_text(&csv_path, MAX_TRACK_TEXT_BYTES, "centerline CSV")?,
+        &csv_what,
+    )?;
     check_map_circuit(&img, &occupancy(&img, &meta), &meta, &cl, &what)?;
     let walls = map_walls(&img, &meta);
     if walls.is_empty() {

@@ -13,7 +13,7 @@
 //! closed = false
 //! ```
 
-use super::checks::{coordinate_ok, MAX_COORDINATE_M};
+use super::checks::{check_allocatable, coordinate_ok, MAX_COORDINATE_M, TOML_BYTES_PER_BYTE};
 use super::offset::{to_f32, Centerline};
 use super::{Track, Wall};
 use crate::error::TrackError;
@@ -55,6 +55,10 @@ struct WallTable {
 /// error messages.
 pub fn parse_toml(text: &str, name_hint: &str) -> Result<Track, TrackError> {
     let what = format!("track TOML {name_hint:?}");
+    check_allocatable(
+        TOML_BYTES_PER_BYTE * text.len() as u64,
+        &format!("parsing {what} ({} bytes)", text.len()),
+    )?;
     let file: TrackFile = toml::from_str(text).map_err(|e| TrackError::Parse {
         what: what.clone(),
         message: e.to_string(),

@@ -1,6 +1,7 @@
 //! Grayscale decoding of ROS map images: PNG (8/16-bit gray, gray+alpha, RGB, RGBA, palette)
 //! and PGM (binary P5 and ASCII P2, 8 or 16 bit), parsed by hand.
 
+use super::checks::{check_allocatable, IMAGE_BYTES_PER_PIXEL};
 use crate::error::TrackError;
 use std::io::Cursor;
 
@@ -39,7 +40,10 @@ fn check_size(what: &str, width: usize, height: usize) -> Result<(), TrackError>
             format!("image is {width} x {height} pixels; allowed is 1 to {MAX_PIXELS} pixels"),
         ));
     }
-    Ok(())
+    check_allocatable(
+        IMAGE_BYTES_PER_PIXEL * (width * height) as u64,
+        &format!("decoding map image {what} ({width} x {height} pixels)"),
+    )
 }
 
 /// Decodes PNG or PGM bytes (chosen by their magic number); `what` names the file in errors.

@@ -6,7 +6,7 @@ use crate::error::TrackError;
 use crate::geometry::{Segment, SegmentGrid};
 use checks::{
     coordinate_ok, point_bound_message, MAX_COORDINATE_M, MAX_GRID_CELLS, MAX_GRID_ENTRIES,
-    MIN_LENGTH_M, MIN_TRACK_WIDTH_M,
+    MAX_TRACK_TEXT_BYTES, MIN_LENGTH_M, MIN_TRACK_WIDTH_M,
 };
 use parry2d::math::Vector;
 use std::path::Path;
@@ -43,12 +43,74 @@ fn grid_cell_m(segments: &[Segment]) -> f32 {
     }
 }
 
-/// Reads a text file, telling a missing or unreadable file (I/O) from one that is not UTF-8.
-pub fn read_text(path: &Path) -> Result<String, TrackError> {
-    let bytes = std::fs::read(path).map_err(|source| TrackError::Io {
+/// Reads the file at `path` (`what` names its kind in errors, e.g. "map image"), the one
+/// reader of every track file: it must be a regular file (a FIFO, a device such as
+/// /dev/zero, a socket or a directory is refused before it is opened, so nothing blocks or
+/// reads forever) of at most `max_bytes` (checked before reading and again while reading,
+/// for a file that grows).
+pub fn read_capped(path: &Path, max_bytes: u64, what: &str) -> Result<Vec<u8>, TrackError> {
+    use std::io::Read;
+    let io = |source: std::io::Error| TrackError::Io {
         path: path.display().to_string(),
         source,
-    })?;
+    };
+    let too_large = |size: String| {
+        TrackError::OutOfRange(format!(
+            "{what} {} is {size}; a {what} is at most {max_bytes} bytes",
+            path.display()
+        ))
+    };
+    let kind = std::fs::metadata(path).map_err(io)?.file_type();
+    if !kind.is_file() {
+        return Err(io(std::io::Error::new(
+            if kind.is_dir() {
+                std::io::ErrorKind::IsADirectory
+            } else {
+                std::io::ErrorKind::InvalidInput
+            },
+            format!("it is {}, not a regular file", file_kind(&kind)),
+        )));
+    }
+    let file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    if size > max_bytes {
+        return Err(too_large(format!("{size} bytes")));
+    }
+    let mut bytes = Vec::new();
+    bytes
+        .try_reserve_exact(size as usize)
+        .map_err(|e| io(std::io::Error::new(std::io::ErrorKind::OutOfMemory, e)))?;
+    file.take(max_bytes + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(too_large("growing past that while it is read".into()));
+    }
+    Ok(bytes)
+}
+
+/// What a file that is not a regular file is, in words.
+fn file_kind(kind: &std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if kind.is_dir() {
+        "a directory"
+    } else if kind.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if kind.is_char_device() {
+        "a character device"
+    } else if kind.is_block_device() {
+        "a block device"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Reads a text file (at most `max_bytes`, see [`read_capped`]), telling a missing or
+/// unreadable file (I/O) from one that is not UTF-8.
+pub fn read_text(path: &Path, max_bytes: u64, what: &str) -> Result<String, TrackError> {
+    let bytes = read_capped(path, max_bytes, what)?;
     String::from_utf8(bytes).map_err(|e| {
         let at = e.utf8_error().valid_up_to();
         let bytes = e.as_bytes();
@@ -114,7 +176,8 @@ impl Track {
     /// Builds a track from its parts, validating them: at least 3 points, coordinates finite
     /// and within ±[`checks::MAX_COORDINATE_M`], no coinciding neighbours, widths positive with
     /// a total of at least [`checks::MIN_TRACK_WIDTH_M`], a length of at least
-    /// [`checks::MIN_LENGTH_M`], and walls present.
+    /// [`checks::MIN_LENGTH_M`], and walls present, near every centerline point
+    /// ([`checks::check_walls_near`]).
     pub fn from_parts(
         name: impl Into<String>,
         description: impl Into<String>,
@@ -205,7 +268,7 @@ impl Track {
             return Err(TrackError::Geometry("track has no wall segments".into()));
         }
         let grid = SegmentGrid::new(&segments, grid_cell_m(&segments), GRID_PAD_M, 0.0);
-        Ok(Track {
+        let track = Track {
             name: name.into(),
             description: description.into(),
             centerline,
@@ -215,7 +278,9 @@ impl Track {
             segments,
             grid,
             cum_s,
-        })
+        };
+        checks::check_walls_near(&track)?;
+        Ok(track)
     }
 
     /// Centerline length, meters.
@@ -387,7 +452,7 @@ impl Track {
             .map(|e| e.to_string_lossy().to_ascii_lowercase());
         match ext.as_deref() {
             Some("toml") => {
-                let text = read_text(path)?;
+                let text = read_text(path, MAX_TRACK_TEXT_BYTES, "track TOML")?;
                 let stem = path
                     .file_stem()
                     .map(|s| s.to_string_lossy().into_owned())

@@ -1,7 +1,10 @@
 //! Walls from a centerline: offset by the widths, then cut out the loops a tight
 //! corner folds into the offset curve. All math in f64.
 
-use super::checks::{check_offset_circuit, coordinate_ok, MAX_COORDINATE_M};
+use super::checks::{
+    check_allocatable, check_offset_circuit, coordinate_ok, MAX_CENTERLINE_POINTS,
+    MAX_COORDINATE_M, TRACK_BYTES_PER_POINT,
+};
 use super::{Track, Wall};
 use crate::error::TrackError;
 use crate::geometry::p64::sub;
@@ -40,6 +43,17 @@ impl Centerline {
             what: what.to_string(),
             message,
         };
+        if rows.len() > MAX_CENTERLINE_POINTS {
+            return Err(TrackError::OutOfRange(format!(
+                "{what} has {} centerline points; a track has at most {MAX_CENTERLINE_POINTS} \
+                 (a 50 km circuit at 5 cm spacing): resample the centerline",
+                rows.len()
+            )));
+        }
+        check_allocatable(
+            TRACK_BYTES_PER_POINT * rows.len() as u64,
+            &format!("loading {what}, {} centerline points,", rows.len()),
+        )?;
         for (i, r) in rows.iter().enumerate() {
             if r.iter().any(|v| !v.is_finite()) {
                 return Err(parse(format!(
