@@ -375,3 +375,307 @@ def test_ctrl_c_stops_a_long_camera_build(tmp_path: Path):
             proc.kill()
     assert "INTERRUPTED" in out, f"not interrupted: {out!r} {err[-2000:]!r}"
     print(f"Ctrl-C latency {latency:.2f} s")
+
+
+# -- issue 25: the second pass --------------------------------------------------------------------
+def expect_errors(cases: dict[str, tuple[str, str, list[str]]], timeout: float = TIMEOUT_S):
+    """Runs every case of `cases` (id -> (body, exception name, needles)) in one interpreter
+    with one timeout, each body in a namespace of its own; checks each as `expect_error` does
+    (the cases here raise at once, so sharing the interpreter keeps the suite fast)."""
+    blocks = []
+    for key, (body, _, _) in cases.items():
+        lines = textwrap.dedent(body).strip().splitlines()
+        setup = "\n".join(lines[:-1])
+        blocks.append(
+            f"def case_{key}():\n"
+            + textwrap.indent(f"{setup}\nreturn {lines[-1]}", "    ")
+            + f"\nresults[{key!r}] = case_{key}\n"
+        )
+    code = (
+        SETUP
+        + "results = {}\n"
+        + "\n".join(blocks)
+        + """
+import json
+out = {}
+for key, fn in results.items():
+    try:
+        value = fn()
+    except BaseException as err:
+        out[key] = {"type": type(err).__name__, "mro": [c.__name__ for c in type(err).__mro__],
+                    "message": str(err)}
+    else:
+        out[key] = {"type": None, "value": repr(value)[:200]}
+report(lambda: out)
+"""
+    )
+    got = run_python(code, timeout=timeout)["value"]
+    for key, (_, exc, needles) in cases.items():
+        r = got[key]
+        assert r["type"] is not None, f"{key}: no exception; returned {r.get('value')}"
+        assert exc in r["mro"], f"{key}: {r['type']} (mro {r['mro']}), not {exc}: {r['message']}"
+        for n in needles:
+            assert n in r["message"], f"{key}: {n!r} not in {r['message']!r}"
+
+
+BLOCKED_START = (
+    "centerline = ["
+    + ", ".join(
+        f"[{20 * math.cos(2 * math.pi * k / 120)!r}, {20 * math.sin(2 * math.pi * k / 120)!r},"
+        " 1.5, 1.5]"
+        for k in range(120)
+    )
+    + "]\n[[wall]]\npoints = [[18.0, 0.0], [22.0, 0.0]]\n"
+)
+"""A 20 m circle whose start line at (20, 0) a [[wall]] crosses."""
+
+
+def test_values_that_make_no_sense_are_refused_by_the_simulator(tmp_path: Path):
+    """Item 1 (parameters the model cannot integrate) and item 6 (nonsense tracks, scenarios
+    and options), each a ValueError naming the value and the rule."""
+    far = _write(
+        tmp_path,
+        "far.toml",
+        _toml(_circle_rows(n=120, r=20.0))
+        + 'walls = "explicit"\n[[wall]]\npoints = [[-500.0, -500.0], [500.0, -500.0], '
+        "[500.0, 500.0], [-500.0, 500.0]]\nclosed = true\n",
+    )
+    blocked = _write(tmp_path, "blocked.toml", BLOCKED_START)
+    small = _write(tmp_path, "small.toml", _toml(_circle_rows(n=60, r=5.0)))
+    st = "RaceVectorEnv(1, vehicle_model='single_track', start='grid', vehicle_params="
+    expect_errors(
+        {
+            "friction_30": (st + "{'friction': 30.0})", "ValueError", ["friction 30", "RK4"]),
+            "friction_2": (st + "{'friction': 2.0})", "ValueError", ["kinematic_below_mps"]),
+            "inertia": (st + "{'yaw_inertia_kgm2': 1e-4})", "ValueError", ["yaw_inertia"]),
+            "switch_0_1": (st + "{'kinematic_below_mps': 0.1})", "ValueError", ["0.01 s"]),
+            "far_walls": (f"Track.load({far!r})", "ValueError", ["do not bound this track"]),
+            "wall_on_start": (
+                f"RaceVectorEnv(1, track={blocked!r}, start='grid')",
+                "ValueError",
+                ["grid start", "touches a wall"],
+            ),
+            "gap_0": (
+                "RaceVectorEnv(1, scenario='head_to_head', opponent_gap_m=0.0)",
+                "ValueError",
+                ["opponent_gap_m 0", "on top of each other"],
+            ),
+            "gap_1e30": (
+                "RaceVectorEnv(1, scenario='head_to_head', opponent_gap_m=1e30)",
+                "ValueError",
+                ["opponent_gap_m", "at most"],
+            ),
+            "15_opponents": (
+                f"RaceVectorEnv(1, track={small!r}, scenario='head_to_head', "
+                "opponents=['waypoint-follower'] * 15)",
+                "ValueError",
+                ["16 cars", "lap of track"],
+            ),
+            "lidar_noise": (
+                "RaceVectorEnv(1, lidar={'noise_std_m': 1e30})",
+                "ValueError",
+                ["noise_std_m", "[0, 15]"],
+            ),
+            "lidar_noise_unobserved": (
+                "RaceVectorEnv(1, sensors=['camera'], lidar={'noise_std_m': 1e30})",
+                "ValueError",
+                ["noise_std_m"],
+            ),
+            "camera_noise": (
+                "RaceVectorEnv(1, sim_to_real={'camera_noise_std': 1e30})",
+                "ValueError",
+                ["camera_noise_std", "[0, 255]"],
+            ),
+            "penalty_5": (
+                "RaceVectorEnv(1, reward={'collision_penalty': 5})",
+                "ValueError",
+                ["collision_penalty", "in [-1000000, 0]"],
+            ),
+        }
+    )
+
+
+def test_accepted_single_track_parameters_drive_the_issue_manoeuvre_inside_the_space():
+    """The issue's drive (full throttle, steering +-1 every 20 steps) at the largest friction
+    the default car integrates stays finite and inside the observation space."""
+    out = run_python(
+        SETUP
+        + """
+env = RaceVectorEnv(1, vehicle_model="single_track", vehicle_params={"friction": 1.1},
+                    start="grid", sensors=["lidar", "state"], collision="contact")
+obs, _ = env.reset(seed=0)
+space = env.single_observation_space
+bad = []
+for t in range(400):
+    a = np.array([[1.0, 1.0 if (t // 20) % 2 == 0 else -1.0]], np.float32)
+    obs, reward, term, trunc, info = env.step(a)
+    one = {k: v[0] for k, v in obs.items()}
+    if not (space.contains(one) and np.isfinite(reward).all()):
+        bad.append((t, one["state"].tolist()))
+report(lambda: bad[:3])
+"""
+    )
+    assert out["type"] is None and out["value"] == [], out
+
+
+def _map_files(tmp_path: Path, image: str, yaml: str | None = None) -> str:
+    """The box map of `_map` at 0.1 m per pixel, its YAML `yaml` (default MAP_YAML) naming
+    `image` as its image."""
+    path = _map(tmp_path, "0.1")
+    text = MAP_YAML.format(res="0.1") if yaml is None else yaml
+    Path(path).write_text(text.replace("m.pgm", image))
+    return path
+
+
+@pytest.mark.parametrize("kind", ["fifo_image", "dev_zero_image", "fifo_track", "dir_image"])
+def test_special_files_are_refused_without_blocking(tmp_path: Path, kind: str):
+    """Item 2: a FIFO would block the read forever (and Ctrl-C with it), /dev/zero would read
+    until memory runs out: both are refused before they are opened, within the timeout."""
+    if kind == "fifo_track":
+        os.mkfifo(tmp_path / "t.toml")
+        path, needles = str(tmp_path / "t.toml"), ["FIFO", "t.toml"]
+    else:
+        image = {"fifo_image": "pipe.pgm", "dev_zero_image": "/dev/zero", "dir_image": "."}[kind]
+        if kind == "fifo_image":
+            os.mkfifo(tmp_path / "pipe.pgm")
+        path = _map_files(tmp_path, image)
+        needles = {
+            "fifo_image": ["FIFO (named pipe), not a regular file"],
+            "dev_zero_image": ["character device, not a regular file"],
+            "dir_image": ["a directory, not a regular file"],
+        }[kind]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    out = expect_error(f"RaceVectorEnv(1, track={path!r})", "OSError", *needles, timeout=30)
+    assert out["type"] != "FileNotFoundError"
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize(
+    "kind, limit, needles",
+    [
+        ("points_2M", 1_200_000_000, ["2000001 centerline points", "at most 1048576"]),
+        ("points_1M", 700_000_000, ["1000000 centerline points", "needs about 1.0 GB"]),
+        ("image_64M_pixels", 1_200_000_000, ["8000 x 8000 pixels", "needs about 2.0 GB"]),
+    ],
+)
+def test_builds_too_large_for_a_memory_limit_are_refused_not_aborted(
+    tmp_path: Path, kind: str, limit: int, needles: list[str]
+):
+    """Item 7: under an address-space limit (ulimit -v), a 2M-point centerline (the issue's:
+    it aborted in the crossing index's allocation), a 1M-point one (below the point cap) and a
+    64M-pixel map image are ValueErrors saying how much they need, not aborts."""
+    if kind.startswith("points"):
+        n = 2_000_001 if kind == "points_2M" else 1_000_000
+        path = tmp_path / "huge_centerline.csv"
+        path.write_text("0.0, 0.0, 1.0, 1.0\n" * n)  # refused before the rows are checked
+    else:
+        path = Path(_map_files(tmp_path, "big.pgm"))
+        (tmp_path / "big.pgm").write_bytes(b"P5\n8000 8000\n255\n" + bytes(64))
+    out = run_python(
+        SETUP
+        + f"""
+import resource
+resource.setrlimit(resource.RLIMIT_AS, ({limit}, {limit}))
+report(lambda: Track.load({str(path)!r}))
+"""
+    )
+    assert out["type"] == "ValueError", out
+    for n in needles:
+        assert n in out["message"], (n, out["message"])
+
+
+def test_map_yaml_written_in_other_valid_layouts_loads(tmp_path: Path):
+    """Item 6: a block-list origin and a whole-file flow mapping are valid YAML of the same
+    map; free_thresh above occupied_thresh is refused."""
+    flat = MAP_YAML.format(res="0.1")
+    block = flat.replace("origin: [-2.0, -3.0, 0.0]", "origin:\n  - -2.0\n  - -3.0\n  - 0.0")
+    flow = (
+        "{image: m.pgm, resolution: 0.1, origin: [-2.0, -3.0, 0.0], negate: 0,\n"
+        "  occupied_thresh: 0.65, free_thresh: 0.196}\n"
+    )
+    paths = {}
+    for name, text in (("flat", flat), ("block", block), ("flow", flow)):
+        d = tmp_path / name
+        d.mkdir()
+        paths[name] = _map_files(d, "m.pgm", text)
+    out = run_python(
+        SETUP
+        + f"""
+paths = {paths!r}
+report(lambda: {{k: [w.tolist() for w in Track.load(p).walls] for k, p in paths.items()}})
+"""
+    )
+    assert out["type"] is None, out
+    assert out["value"]["block"] == out["value"]["flat"] == out["value"]["flow"]
+    swapped = _map_files(tmp_path / "flat", "m.pgm", flat.replace("0.196", "0.9"))
+    expect_error(f"Track.load({swapped!r})", "ValueError", "free_thresh", "below")
+
+
+def test_small_api_surprises_are_gone():
+    """Item 9, each in its class: a closed env refuses, the single env needs a reset first,
+    flags must be bools, poses real numbers, NaN is not clamped, arc lengths are bounded, and
+    the messages name the argument."""
+    closed = "env = {}\nenv.reset(seed=0)\nenv.close()\n"
+    expect_errors(
+        {
+            "closed_step": (
+                closed.format("RaceVectorEnv(1)") + "env.step(np.array([[0.5, 0.0]], np.float32))",
+                "ClosedEnvironmentError",
+                ["closed"],
+            ),
+            "closed_reset": (closed.format("RaceVectorEnv(1)") + "env.reset()", "Exception", []),
+            "closed_render": (
+                closed.format("RaceVectorEnv(1)") + "env.render_env(0)",
+                "Exception",
+                [],
+            ),
+            "closed_single": (
+                closed.format("RaceEnv()") + "env.step(np.array([0.5, 0.0], np.float32))",
+                "ClosedEnvironmentError",
+                ["closed"],
+            ),
+            "step_before_reset": (
+                "env = RaceEnv()\nenv.step(np.array([0.5, 0.0], np.float32))",
+                "ResetNeeded",
+                ["reset"],
+            ),
+            "normalized_no": (
+                "RaceVectorEnv(1, normalized_actions='no')",
+                "TypeError",
+                ["normalized_actions", "'no'"],
+            ),
+            "copy_no": ("RaceVectorEnv(1, copy='no')", "TypeError", ["copy", "True or False"]),
+            "complex_poses": (
+                "env = RaceVectorEnv(1)\nx, y, yaw = env.track.pose_at(1.0)\n"
+                "env.reset(options={'poses': np.array([[[x + 1j, y, yaw]]])})",
+                "TypeError",
+                ["poses", "complex"],
+            ),
+            "unit_nan": ("racesim.unit_to_box([[np.nan, 0.0]])", "ValueError", ["finite"]),
+            "pose_at_1e300": ("Track.load('training').pose_at(1e300)", "ValueError", ["1e300"]),
+            "sensors_5": ("RaceVectorEnv(1, sensors=5)", "TypeError", ["sensors", "lidar"]),
+            "num_envs_2_64": ("RaceVectorEnv(2**64)", "ValueError", ["num_envs", "range"]),
+        }
+    )
+    training = Path(__file__).resolve().parents[1] / "tracks" / "training.toml"
+    out = run_python(
+        SETUP
+        + f"""
+import pathlib, gymnasium
+env = RaceVectorEnv(1, scenario="head_to_head", opponents="waypoint-follower")
+path_env = RaceVectorEnv(1, track=pathlib.Path({str(training)!r}))
+limited = gymnasium.make("racesim/Race-v0", max_episode_steps=5)
+limited.reset(seed=0)
+steps = 0
+while True:
+    *_, term, trunc, info = limited.step(np.array([0.3, 0.0], np.float32))
+    steps += 1
+    if term or trunc:
+        break
+report(lambda: [env.options["opponents"], path_env.track.name, steps])
+"""
+    )
+    assert out["type"] is None, out
+    # A str is one driver; a Path loads; gymnasium.make's limit counts agent steps (5 of
+    # action_repeat 1 here: 0.05 s), the env's own counts physics steps (documented).
+    assert out["value"] == [["waypoint-follower"], "training", 5]

@@ -7,7 +7,8 @@ obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
 
 The environment's contract is defined once, in the Rust crate, and read from here: the allowed
 names (SCENARIOS, SENSORS, DRIVERS and which sensors each needs in DRIVER_SENSORS, STARTS,
-COLLISION_MODES, AUTORESET_MODES, REWARD_TERMS, LIDAR_OPTIONS, COLORS, VEHICLE_MODELS,
+COLLISION_MODES, AUTORESET_MODES, REWARD_TERMS (and each one's allowed values in REWARD_RANGES:
+name -> (low, high, low included)), LIDAR_OPTIONS, COLORS, VEHICLE_MODELS,
 VEHICLE_PARAMS, SIM_TO_REAL_OPTIONS, STATE_FIELDS), the
 defaults (DEFAULTS) and scenario presets (PRESETS), the physics step DT_S, and the action box
 (ACTION_LOW, ACTION_HIGH) with its map onto and from [-1, 1] (unit_to_box, box_to_unit).
@@ -29,6 +30,7 @@ from racesim._racesim import (
     DT_S,
     LIDAR_OPTIONS,
     PRESETS,
+    REWARD_RANGES,
     REWARD_TERMS,
     SCENARIOS,
     SENSORS,
@@ -59,6 +61,7 @@ __all__ = [
     "DT_S",
     "LIDAR_OPTIONS",
     "PRESETS",
+    "REWARD_RANGES",
     "REWARD_TERMS",
     "RaceEnv",
     "RaceVectorEnv",

@@ -15,6 +15,8 @@ STARTS: list[str]
 COLLISION_MODES: list[str]
 AUTORESET_MODES: list[str]
 REWARD_TERMS: list[str]
+REWARD_RANGES: dict[str, tuple[float, float, bool]]
+"""Each reward term's allowed values: (low, high, whether low itself is allowed)."""
 LIDAR_OPTIONS: list[str]
 COLORS: list[str]
 VEHICLE_MODELS: list[str]
@@ -35,14 +37,16 @@ def unit_to_box(
     low: Sequence[float] | None = None,
     high: Sequence[float] | None = None,
 ) -> npt.NDArray[np.float32]:
-    """(..., 2) actions in [-1, 1] (clamped) onto the box [low, high] (default the paper's)."""
+    """(..., 2) actions in [-1, 1] (clamped) onto the box [low, high] (default the paper's);
+    NaN or infinite values are a ValueError."""
 
 def box_to_unit(
     actions: npt.ArrayLike,
     low: Sequence[float] | None = None,
     high: Sequence[float] | None = None,
 ) -> npt.NDArray[np.float32]:
-    """(..., 2) actions in the box [low, high] onto [-1, 1] (clamped): unit_to_box's inverse."""
+    """(..., 2) actions in the box [low, high] onto [-1, 1] (clamped): unit_to_box's inverse
+    (NaN or infinite values are a ValueError)."""
 
 def list_tracks() -> list[str]:
     """Names of the tracks shipped with racesim."""
@@ -73,7 +77,8 @@ class Track:
     def progress(self, x: float, y: float) -> float:
         """Track position of (x, y) as a fraction of a lap, in [0, 1)."""
     def pose_at(self, s_m: float) -> tuple[float, float, float]:
-        """(x, y, yaw) on the centerline at arc length s_m."""
+        """(x, y, yaw) on the centerline at arc length s_m (wrapped into the lap; finite and
+        within +-1e9 m, else a ValueError)."""
 
 class Batch:
     """num_envs environments stepped together in Rust; writes into its own numpy buffers."""

@@ -12,7 +12,14 @@ from racesim.vector import RaceVectorEnv, check_actions
 
 
 class RaceEnv(gym.Env):
-    """One racing environment; takes the same options as `RaceVectorEnv` (without num_envs)."""
+    """One racing environment; takes the same options as `RaceVectorEnv` (without num_envs).
+
+    Time limits: the option `max_episode_steps` counts physics steps (10 ms each; 2000 = 20 s
+    by default) and truncates the episode in the simulator. `gymnasium.make("racesim/Race-v0",
+    max_episode_steps=N)` is gymnasium's own keyword, taken by `make` and never passed here: it
+    adds a TimeLimit wrapper that truncates after N agent steps (calls to `step`, each
+    `action_repeat` physics steps), on top of the simulator's limit.
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
@@ -26,7 +33,7 @@ class RaceEnv(gym.Env):
         self.render_mode = render_mode
         self.observation_space = self._vec.single_observation_space
         self.action_space = self._vec.single_action_space
-        self._done = True
+        self._reset_once = False
         self._with_state = "state" in self.observation_space.spaces
 
     @property
@@ -52,7 +59,7 @@ class RaceEnv(gym.Env):
         if "poses" in options:
             options["poses"] = np.asarray(options["poses"], dtype=np.float64)[None]
         obs, info = self._vec.reset(seed=seed, options=options)
-        self._done = False
+        self._reset_once = True
         return {k: v[0] for k, v in obs.items()}, self._unbatch(info)
 
     @staticmethod
@@ -61,7 +68,12 @@ class RaceEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Steps with `action` (motor, steering), validated as the vector env's are. Stepping
-        again after the episode ended, without a reset, raises gymnasium's ResetNeeded."""
+        before the first reset, or again after the episode ended without a reset, raises
+        gymnasium's ResetNeeded."""
+        if not self._reset_once:
+            raise gym.error.ResetNeeded(
+                "step() before the first reset(): call reset() to start an episode"
+            )
         a = check_actions(action, (2,), "action", "(2,)")
         # One call builds every returned object in Rust (new arrays, Python scalars).
         return self._vec._batch.step_one(a[None], self._with_state)
@@ -71,3 +83,8 @@ class RaceEnv(gym.Env):
             gym.logger.warn("render() called without render_mode='rgb_array'; returning None")
             return None
         return self._vec.render_env(0)
+
+    def close(self) -> None:
+        """Frees the simulator: every later step, reset or render raises gymnasium's
+        ClosedEnvironmentError."""
+        self._vec.close()

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -11,20 +12,54 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from racesim._racesim import DEFAULTS, SENSORS, Batch, Track
+from racesim._racesim import DEFAULTS, DRIVERS, SENSORS, Batch, Track
 
 _SEED_MAX = 2**63
 
 
-def load_track(track: str | Track) -> Track:
-    """A shipped track by name, a track file path, or an already loaded Track."""
+def load_track(track: str | os.PathLike | Track) -> Track:
+    """A shipped track by name, a track file path (str or path-like), or a loaded Track."""
     if isinstance(track, Track):
         return track
+    if isinstance(track, os.PathLike):
+        track = os.fspath(track)
     if not isinstance(track, str):
         raise TypeError(
             f"track must be a shipped name, a path or a racesim.Track, got {type(track)}"
         )
     return Track.load(track)
+
+
+def _names(what: str, value: Any, allowed: Sequence[str]) -> tuple[str, ...]:
+    """`value` as a tuple of names: one name (a str) or a sequence of them; anything else is
+    a TypeError naming `what` and the allowed names."""
+    if isinstance(value, str):
+        return (value,)
+    if isinstance(value, Iterable) and not isinstance(value, bytes | Mapping):
+        names = tuple(value)
+        if all(isinstance(v, str) for v in names):
+            return names
+    raise TypeError(
+        f"{what} must be a name or a sequence of names (of {', '.join(allowed)}), got {value!r}"
+    )
+
+
+def _flag(what: str, value: Any) -> bool:
+    """`value` as a bool: True or False (numpy's too); anything else ("no", 1) is a
+    TypeError, never taken by its truth value."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise TypeError(f"{what} must be True or False, got {value!r}")
+
+
+class _ClosedBatch:
+    """What a closed environment holds instead of its batch: every use raises gymnasium's
+    ClosedEnvironmentError."""
+
+    def __getattr__(self, name: str) -> Any:
+        raise gym.error.ClosedEnvironmentError(
+            f"the environment is closed (close() was called); {name} needs a new one"
+        )
 
 
 def check_actions(actions: Any, shape: tuple[int, ...], what: str, named: str) -> np.ndarray:
@@ -127,7 +162,7 @@ class RaceVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        track: str | Track = "training",
+        track: str | os.PathLike | Track = "training",
         scenario: str | None = None,
         sensors: Sequence[str] | str | None = None,
         action_repeat: int | None = None,
@@ -151,13 +186,16 @@ class RaceVectorEnv(VectorEnv):
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"unknown render_mode {render_mode!r}; allowed: None, 'rgb_array'")
-        if isinstance(sensors, str):
-            sensors = (sensors,)
+        if sensors is not None:
+            sensors = _names("sensors", sensors, SENSORS)
+        if opponents is not None:
+            opponents = _names("opponents", opponents, DRIVERS)
         sensors = tuple(dict.fromkeys(DEFAULTS["sensors"] if sensors is None else sensors))
         mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.render_mode = render_mode
-        self.copy = copy
+        self.copy = _flag("copy", copy)
+        normalized_actions = _flag("normalized_actions", normalized_actions)
         self._seed = 0 if seed is None else self._check_seed(seed)
         self.track = load_track(track)
         self._batch = Batch(
@@ -180,7 +218,7 @@ class RaceVectorEnv(VectorEnv):
             vehicle_model=vehicle_model,
             vehicle_params=None if vehicle_params is None else dict(vehicle_params),
             sim_to_real=None if sim_to_real is None else dict(sim_to_real),
-            normalized_actions=bool(normalized_actions),
+            normalized_actions=normalized_actions,
         )
         # The observation keys in the simulator's order of its sensor names.
         self.sensors = tuple(s for s in SENSORS if s in sensors)
@@ -309,6 +347,12 @@ class RaceVectorEnv(VectorEnv):
                 )
         poses = options.get("poses")
         if poses is not None:
+            kind = np.asarray(poses).dtype.kind
+            if kind not in "fiu":
+                raise TypeError(
+                    "reset poses must be real numbers (int or float) of shape (num_envs, "
+                    f"num_cars, 3), got dtype {np.asarray(poses).dtype}"
+                )
             poses = np.ascontiguousarray(poses, dtype=np.float64)
             if poses.ndim != 3 or poses.shape[0] != self.num_envs or poses.shape[2] != 3:
                 raise ValueError(
@@ -388,4 +432,6 @@ class RaceVectorEnv(VectorEnv):
         return tuple(self.render_env(i) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Nothing to release: the Rust batch is freed with this object."""
+        """Frees the Rust batch: every later step, reset or render raises gymnasium's
+        ClosedEnvironmentError."""
+        self._batch = _ClosedBatch()

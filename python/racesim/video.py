@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from racesim._extras import require
+from racesim._files import write_output
 from racesim.vector import RaceVectorEnv
 
 
@@ -53,7 +54,9 @@ class VideoRecorder:
 def write_frames(path: str | os.PathLike, frames: list[np.ndarray], fps: int = 25) -> Path:
     """Writes RGB frames (H, W, 3) uint8 as an MP4 (H.264) or GIF, chosen by the suffix.
 
-    Atomic: a temporary file beside `path`, then a rename, so a crash never leaves half a video.
+    Written as `racesim._files.write_output` writes (atomically through a temp file beside
+    `path` that no exit leaves behind; a device or FIFO in place; a directory refused), so a
+    crash never leaves half a video.
     """
     imageio = require("imageio.v2", "video", "racesim.video")
     path = Path(path)
@@ -61,14 +64,18 @@ def write_frames(path: str | os.PathLike, frames: list[np.ndarray], fps: int = 2
         raise ValueError(f"video path must end in .mp4 or .gif, got {path.name!r}")
     if not frames:
         raise ValueError("no frames to write")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".partial" + path.suffix)
     if path.suffix.lower() == ".gif":
-        imageio.mimsave(tmp, frames, duration=1000.0 / fps, loop=0)  # ms per frame
+
+        def write(target: Path) -> None:
+            # format: the extension, so a device written in place gets the same writer
+            imageio.mimsave(target, frames, format=".gif", duration=1000.0 / fps, loop=0)
+
     else:
         require("imageio_ffmpeg", "video", "racesim.video (MP4)")
         # Even frame sizes for H.264.
-        frames = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames]
-        imageio.mimsave(tmp, frames, fps=fps, macro_block_size=1)
-    os.replace(tmp, path)
-    return path
+        even = [f[: f.shape[0] // 2 * 2, : f.shape[1] // 2 * 2] for f in frames]
+
+        def write(target: Path) -> None:
+            imageio.mimsave(target, even, format=".mp4", fps=fps, macro_block_size=1)
+
+    return write_output(path, write, "video")
