@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -16,6 +17,7 @@ from torch import Tensor, nn
 import racesim
 from dreamer.behavior import Behavior
 from dreamer.config import DECODED_TARGETS, ENCODED_SENSORS, POE_AGENTS, Config
+from dreamer.fileio import atomic_write, regular_file
 from dreamer.fusion import product_of_experts
 from dreamer.networks import (
     CameraEncoder,
@@ -446,7 +448,9 @@ def from_env_action(action: np.ndarray, low: np.ndarray, high: np.ndarray) -> np
 
 
 def save_checkpoint(path: str | Path, agent: Agent, extra: dict[str, Any]) -> None:
-    """Atomically write parameters, optimizer states and `extra` (temp file + os.replace)."""
+    """Atomically write parameters, optimizer states and `extra` (dreamer.fileio.atomic_write:
+    serialized in memory first, so a full disk is one OutputError naming the file, not torch's
+    stream error, and no temp file is left)."""
     path = Path(path)
     state = {
         "agent": agent.state_dict(),
@@ -457,14 +461,17 @@ def save_checkpoint(path: str | Path, agent: Agent, extra: dict[str, Any]) -> No
         "torch_rng": torch.get_rng_state(),
         **extra,
     }
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    data = buffer.getbuffer()
+    atomic_write(path, lambda tmp: tmp.write_bytes(data), "checkpoint")
 
 
 def load_checkpoint(path: str | Path, agent: Agent) -> dict[str, Any]:
     """Load a checkpoint with torch.load(weights_only=True); returns the remaining entries."""
-    state = torch.load(path, map_location=agent.device, weights_only=True)
+    state = torch.load(
+        regular_file(path, "checkpoint"), map_location=agent.device, weights_only=True
+    )
     agent.load_state_dict(state.pop("agent"))
     agent.model_opt.load_state_dict(state.pop("model_opt"))
     agent.actor_opt.load_state_dict(state.pop("actor_opt"))

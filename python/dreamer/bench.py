@@ -22,6 +22,7 @@ import sys
 import time
 
 from dreamer.config import AGENTS, PRESETS, Config
+from dreamer.fileio import atomic_write_text, check_output
 
 GOAL_UPDATES = 200_000
 """The paper's 2M-step run at 100 updates per 1000 physics steps."""
@@ -347,6 +348,11 @@ def main(argv: list[str] | None = None) -> None:
             )
         print(json.dumps(row))
         return
+    if args.json:
+        try:
+            check_output(args.json, "benchmark JSON")
+        except OSError as err:
+            parser.error(f"--json: {err}")
     if args.device == "cuda":
         import torch
 
@@ -369,8 +375,7 @@ def main(argv: list[str] | None = None) -> None:
                     flush=True,
                 )
         if args.json:
-            with open(args.json, "w") as f:
-                json.dump(rows, f, indent=2)
+            atomic_write_text(args.json, json.dumps(rows, indent=2), "benchmark JSON")
         return
     header = (
         f"{'agent':15} {'preset':6} {'prec':5} {'threading':18} {'params':>9} {'batch':>6} "
@@ -408,8 +413,7 @@ def main(argv: list[str] | None = None) -> None:
                     flush=True,
                 )
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=2)
+        atomic_write_text(args.json, json.dumps(rows, indent=2), "benchmark JSON")
 
 
 if __name__ == "__main__":

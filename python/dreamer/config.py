@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from racesim import REWARD_RANGES
+
 AGENTS = ("lidar", "camera", "multi-rssm", "multimodal", "multimodal-map", "lidar-map")
 """The agent variants selectable with `--agent`."""
 
@@ -76,6 +78,13 @@ def _f(
     if isinstance(default, list | dict):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)
+
+
+def _reward_range(term: str) -> dict[str, float]:
+    """The allowed values of the simulator's reward term `term` as `_f` bounds: the one rule,
+    defined in racesim (RewardConfig::RANGES), read here."""
+    low, high, low_inclusive = REWARD_RANGES[term]
+    return {"ge" if low_inclusive else "gt": low, "le": high}
 
 
 @dataclass
@@ -137,19 +146,23 @@ class Config:
     eval_max_episode_steps: int = _f(
         4000, "physics steps per evaluation and selection episode (40 s)", ge=1
     )
+    # the reward terms' ranges are the simulator's (racesim.REWARD_RANGES)
     progress_scale: float | None = _f(
         None,
         "reward per lap of progress (None: the scenario's own, set in racesim)",
-        gt=0.0,
+        **_reward_range("progress_scale"),
         kind=float,
     )
     collision_penalty: float | None = _f(
-        None, "reward added on a collision, <= 0 (None: the scenario's own)", le=0.0, kind=float
+        None,
+        "reward added on a collision, <= 0 (None: the scenario's own)",
+        **_reward_range("collision_penalty"),
+        kind=float,
     )
     steer_penalty: float | None = _f(
         None,
         "weight of the reward term -|steer_t - steer_(t-1)| (None: the scenario's own)",
-        ge=0.0,
+        **_reward_range("steer_change_penalty"),
         kind=float,
     )
     # world model
@@ -595,11 +608,12 @@ def load_config(path: str | Path) -> Config:
     takes the value that run used: LEGACY_FIELDS, else its preset's value, else the default.
     Errors name the file.
     """
-    from dreamer.fileio import UnreadableFileError, reading  # noqa: PLC0415
+    from dreamer.fileio import UnreadableFileError, read_capped, reading  # noqa: PLC0415
 
     path = Path(path)
+    data = read_capped(path, "run config")
     with reading(path, "run config"):
-        values = json.loads(path.read_text())
+        values = json.loads(data)
     if not isinstance(values, dict):
         raise UnreadableFileError(
             f"run config {path} holds a JSON {type(values).__name__}, not an object"

@@ -29,7 +29,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dreamer.fileio import atomic_write_text
+from dreamer.errors import user_error
+from dreamer.fileio import atomic_write_text, check_output
 
 CHECKPOINTS = ("best", "last")
 """Which model of a run `--checkpoint` picks: best.pt or checkpoint.pt."""
@@ -162,9 +163,18 @@ ARG_BOUNDS = {
 }
 """The smallest value each numeric option allows (None, where an option has it, means unset)."""
 
+ARG_MAX = {"plan_samples": 4096}
+"""The largest value of the options that size an allocation: the planner imagines every
+sample of every environment in one batch, so its memory grows with the samples; 4,096 is four
+times PlaNet's 1,000 candidates (a hundred million was a raw allocator error)."""
+
+OUTPUTS = {"out": "results JSON", "markdown": "results Markdown", "video": "video"}
+"""The output options and what each writes (checked before any episode is played)."""
+
 
 def check_args(args: argparse.Namespace) -> str | None:
-    """The first numeric option outside its allowed range, as a message naming it (or None)."""
+    """The first numeric option outside its allowed range, or the first output path that
+    cannot be written, as a message naming it (or None)."""
     for name, lowest in ARG_BOUNDS.items():
         value = getattr(args, name)
         if value is None:
@@ -174,6 +184,15 @@ def check_args(args: argparse.Namespace) -> str | None:
             return f"{flag} must be finite, got {value}"
         if value < lowest:
             return f"{flag} must be >= {lowest}, got {value}"
+        if name in ARG_MAX and value > ARG_MAX[name]:
+            return f"{flag} must be <= {ARG_MAX[name]}, got {value}"
+    for name, what in OUTPUTS.items():
+        path = getattr(args, name)
+        if path is not None:
+            try:
+                check_output(path, what)
+            except OSError as err:
+                return f"--{name}: {err}"
     return None
 
 
@@ -307,11 +326,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Command-line entry point; returns the results."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
+        parser.error(f"--video must end in .mp4 or .gif, got {args.video.name!r}")
     problem = check_args(args)
     if problem:
         parser.error(problem)
-    if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
-        parser.error(f"--video must end in .mp4 or .gif, got {args.video.name!r}")
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
     import torch
 
@@ -355,14 +374,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 raise ValueError(f"--video-agent {who!r} is not one of {sorted(by_name)}")
             n = record_video(by_name[who], spec, args.video)
             results["video"] = {"path": str(args.video), "agent": who, "frames": n}
-    except (ValueError, OSError) as err:
-        parser.error(str(err))
-    text = markdown(results)
-    print(text)
-    if args.out is not None:
-        atomic_write_text(args.out, json.dumps(results, indent=2) + "\n")
-    if args.markdown is not None:
-        atomic_write_text(args.markdown, text)
+        text = markdown(results)
+        print(text)
+        if args.out is not None:
+            atomic_write_text(args.out, json.dumps(results, indent=2) + "\n", "results JSON")
+        if args.markdown is not None:
+            atomic_write_text(args.markdown, text, "results Markdown")
+    except Exception as err:
+        if (message := user_error(err)) is None:
+            raise
+        parser.error(message)
     return results
 
 

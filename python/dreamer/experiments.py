@@ -49,9 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from dreamer.config import AGENTS
+from dreamer.config import AGENTS, SEED_MAX
 from dreamer.evaluate import CHECKPOINTS
-from dreamer.fileio import atomic_write_text, reading
+from dreamer.fileio import atomic_write_text, check_folder, check_output, reading, regular_file
 
 
 @dataclass(frozen=True)
@@ -102,9 +102,19 @@ class Trial:
         return f"{self.agent}_s{self.seed}"
 
 
+MAX_TRIALS = 1000
+"""Most trials one study runs: each is a training run of hours (the paper's studies are 30 and
+20); a longer seed list is a typo, refused before it is built."""
+
+TRAINER_OWNED = ("agent", "seed", "logdir", "steps", "track", "scenario", "preset")
+"""dreamer.train options the study sets for each trial (its grid, folder and budget):
+`--train-args` may not give them (one folder per trial, one seed per folder)."""
+
+
 def parse_seeds(text: str) -> list[int]:
-    """`0-4` -> [0, 1, 2, 3, 4]; `0,3,7` -> [0, 3, 7]; mixed forms allowed (`0-2,9`)."""
-    seeds: list[int] = []
+    """`0-4` -> [0, 1, 2, 3, 4]; `0,3,7` -> [0, 3, 7]; mixed forms allowed (`0-2,9`). Every seed
+    in dreamer.train's range, at most MAX_TRIALS of them (checked before the list is built)."""
+    ranges: list[tuple[int, int]] = []
     for part in text.split(","):
         part = part.strip()
         try:
@@ -112,16 +122,51 @@ def parse_seeds(text: str) -> list[int]:
                 lo, hi = (int(x) for x in part.split("-", 1))
                 if hi < lo:
                     raise ValueError
-                seeds += range(lo, hi + 1)
+                ranges.append((lo, hi))
             else:
-                seeds.append(int(part))
+                ranges.append((int(part), int(part)))
         except ValueError:
             raise ValueError(
                 f"seeds {text!r}: {part!r} is not an integer or a range like 0-4"
             ) from None
-    if not seeds or min(seeds) < 0:
-        raise ValueError(f"seeds {text!r} must name at least one seed, all >= 0")
+    if not ranges or min(lo for lo, _ in ranges) < 0 or max(hi for _, hi in ranges) > SEED_MAX:
+        raise ValueError(f"seeds {text!r} must name at least one seed, all in [0, {SEED_MAX}]")
+    count = sum(hi - lo + 1 for lo, hi in ranges)
+    if count > MAX_TRIALS:
+        raise ValueError(
+            f"seeds {text!r} name {count:,} seeds; a study runs at most {MAX_TRIALS} trials"
+        )
+    seeds = [s for lo, hi in ranges for s in range(lo, hi + 1)]
     return list(dict.fromkeys(seeds))
+
+
+def check_train_args(extra: list[str], study: Study, agents: tuple[str, ...], preset: str) -> None:
+    """Refuse `--train-args` that would give trials the study's own options (TRAINER_OWNED:
+    two trials could share a folder, or every trial one seed), then check the rest with
+    dreamer.train's own parser and validation for every agent, so a bad value fails now with
+    the trainer's message instead of in every trial. Raises ValueError."""
+    from dreamer.config import build_parser, flag_of, parse_config
+
+    parser = build_parser()
+
+    def refuse(message: str) -> None:
+        raise ValueError(f"--train-args: {message}")
+
+    parser.error = refuse  # type: ignore[method-assign]  # argparse would exit
+    given = vars(parser.parse_args(extra))
+    owned = [flag_of(name) for name in TRAINER_OWNED if given.get(name) is not None]
+    if owned:
+        refuse(
+            f"{', '.join(owned)} {'is' if len(owned) == 1 else 'are'} set by the study for each "
+            "trial (--agents, --seeds, --root, --steps, --preset; its track and scenario), not "
+            "by --train-args"
+        )
+    base = ["--preset", preset, "--track", study.train_track, "--scenario", study.train_scenario]
+    for agent in agents:
+        try:
+            parse_config([*base, "--agent", agent, *extra])
+        except ValueError as err:
+            refuse(f"{err} (for the {agent} trials)")
 
 
 def parse_agents(text: str | None, study: Study) -> tuple[str, ...]:
@@ -132,7 +177,7 @@ def parse_agents(text: str | None, study: Study) -> tuple[str, ...]:
     bad = [a for a in agents if a not in AGENTS]
     if bad or not agents:
         raise ValueError(f"agents {bad or text!r} not among {', '.join(AGENTS)}")
-    return agents
+    return tuple(dict.fromkeys(agents))  # one trial (and one folder) per variant and seed
 
 
 def trial_steps(logdir: Path) -> int:
@@ -146,7 +191,36 @@ def trial_steps(logdir: Path) -> int:
     import torch
 
     with reading(ckpt, "checkpoint"):
-        return int(torch.load(ckpt, map_location="cpu", weights_only=True)["step"])
+        state = torch.load(regular_file(ckpt, "checkpoint"), map_location="cpu", weights_only=True)
+        return int(state["step"])
+
+
+OUTPUTS = {
+    "evaluation.json": "evaluation JSON",
+    "results.md": "results Markdown",
+    "curves.png": "learning curves",
+    "curves_select.png": "selection curves",
+}
+"""The study's own files in ROOT, by name, and what each holds."""
+
+
+def check_outputs(
+    root: Path, agents: tuple[str, ...], seeds: list[int], jobs: int, train_only: bool
+) -> None:
+    """Check, before any trial starts, that ROOT can hold the study: a folder (or a path one
+    can be made at), each trial's folder and log a folder and a file if they exist, the study's
+    own files writable. Raises OSError naming the path."""
+    check_folder(root, "study folder")
+    for agent in agents:
+        for seed in seeds:
+            logdir = root / f"{agent}_s{seed}"
+            if logdir.exists() and not logdir.is_dir():
+                raise NotADirectoryError(f"trial folder {logdir} is a file, not a directory")
+            if jobs > 1:
+                check_output(root / f"{agent}_s{seed}.log", "trial log")
+    if not train_only:
+        for name, what in OUTPUTS.items():
+            check_output(root / name, what)
 
 
 def train_command(study: Study, trial: Trial, steps: int, preset: str, extra: list[str]) -> list:
@@ -388,7 +462,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="train (or resume) the trials and stop: no evaluation, curves or tables",
     )
     p.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
-    p.add_argument("--train-args", default="", help='more dreamer.train flags, e.g. "--num-envs 8"')
+    p.add_argument(
+        "--train-args",
+        default="",
+        help='more dreamer.train flags, e.g. "--num-envs 8"; checked by dreamer.train\'s own '
+        "parser before any trial starts; the study's own options (--agent, --seed, --logdir, "
+        "--steps, --track, --scenario, --preset) are refused",
+    )
     return p
 
 
@@ -397,8 +477,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
     parser = build_parser()
     args = parser.parse_args(argv)
     study = STUDIES[args.study]
-    extra = shlex.split(args.train_args)
     try:
+        try:
+            extra = shlex.split(args.train_args)
+        except ValueError as err:
+            raise ValueError(f"--train-args {args.train_args!r}: {err}") from None
         agents = parse_agents(args.agents, study)
         seeds = parse_seeds(args.seeds)
         for flag, value in (
@@ -415,7 +498,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
             raise ValueError(f"--eval-seed must be >= 0, got {args.eval_seed}")
         if args.train_only and args.skip_train:
             raise ValueError("--train-only and --skip-train exclude each other")
-    except ValueError as err:
+        if not args.skip_train:
+            check_train_args(extra, study, agents, args.preset)
+        root = args.root or Path("runs") / args.study
+        check_outputs(root, agents, seeds, args.jobs, args.train_only)
+    except (ValueError, OSError) as err:
         parser.error(str(err))
     if args.keep_every:
         extra += ["--keep-every", str(args.keep_every)]
@@ -423,7 +510,6 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         # Processes already fill the cores: a second thread per run only contends (two runs at
         # once collect 0.84-0.94x with it; dreamer/README.md, "Performance").
         extra.append("--no-overlap")
-    root = args.root or Path("runs") / args.study
     trials = [Trial(a, s, root / f"{a}_s{s}") for a in agents for s in seeds]
     if not args.skip_train:
         todo = []
@@ -460,7 +546,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
     summary = aggregate(results, trials)
     text = results_markdown(results, summary, study.eval_scenario == "head_to_head")
     text += "\n### Where the collisions happen\n\n" + collision_sites(results)
-    atomic_write_text(root / "results.md", text)
+    atomic_write_text(root / "results.md", text, OUTPUTS["results.md"])
     print(text)
     return summary
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import os
 import re
 import warnings
 import zipfile
@@ -11,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dreamer.fileio import UnreadableFileError, reading
+from dreamer.fileio import UnreadableFileError, atomic_write, reading, regular_file
 
 _NAME = re.compile(r"\d{7,}-\d+\.npz")
 """Stored episode files: `{index:07d}-{length}.npz`."""
@@ -51,7 +50,7 @@ class Replay:
         return self._steps
 
     def add(self, episode: Episode) -> None:
-        """Store a finished episode (written atomically: temp file + os.replace)."""
+        """Store a finished episode (written atomically: dreamer.fileio.atomic_write)."""
         length = len(episode["reward"])
         if length == 0:
             raise ValueError("episode has no steps")
@@ -62,9 +61,8 @@ class Replay:
         if self.directory is not None:
             buffer = io.BytesIO()
             np.savez_compressed(buffer, **episode)
-            tmp = self.directory / (name + ".tmp")
-            tmp.write_bytes(buffer.getvalue())
-            os.replace(tmp, self.directory / name)
+            data = buffer.getbuffer()
+            atomic_write(self.directory / name, lambda tmp: tmp.write_bytes(data), "replay episode")
             self.stored += 1
         self.next_index += 1
         self.episodes.append(episode)
@@ -100,6 +98,7 @@ class Replay:
             full = loaded and self.capacity is not None and steps >= self.capacity
             try:
                 if full:
+                    regular_file(path, "replay episode")
                     with reading(path, "replay episode"), zipfile.ZipFile(path) as archive:
                         archive.namelist()
                 else:
@@ -159,6 +158,7 @@ def _read_episode(path: Path, keys: tuple[str, ...] | None) -> Episode:
 
     Raises UnreadableFileError naming the file and the problem.
     """
+    regular_file(path, "replay episode")
     with reading(path, "replay episode"), path.open("rb") as file, np.load(file) as data:
         episode = {k: data[k] for k in data.files}  # (np.load(path) leaks a bad file's handle)
     missing = [k for k in (*(keys or ()), "reward") if k not in episode]

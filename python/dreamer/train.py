@@ -32,8 +32,20 @@ from dreamer.config import (
     resume_conflicts,
     run_files,
 )
-from dreamer.fileio import atomic_write, atomic_write_text, check_archive, read_jsonl, reading
+from dreamer.errors import user_error
+from dreamer.fileio import (
+    OutputError,
+    atomic_write,
+    atomic_write_text,
+    check_archive,
+    check_folder,
+    read_capped,
+    read_jsonl,
+    reading,
+    regular_file,
+)
 from dreamer.prefetch import keep_freed_memory, prefetched
+from dreamer.runlock import RunLock
 
 SELECT_SEED_OFFSET = 20_000
 """The selection env's seed is the run's plus this (the side evaluation's is plus 10,000)."""
@@ -248,7 +260,7 @@ def keep_models(logdir: Path, budget: int, missing_only: bool = False) -> None:
         if not source.exists() or (missing_only and dest.exists()):
             continue
         dest.parent.mkdir(exist_ok=True)
-        atomic_write(dest, lambda tmp, source=source: shutil.copyfile(source, tmp))
+        atomic_write(dest, lambda tmp, source=source: shutil.copyfile(source, tmp), "kept model")
 
 
 REWOUND_FILE = "metrics.rewound.jsonl"
@@ -270,10 +282,11 @@ def rewind_metrics(logdir: Path, step: int) -> int:
     keep = [r for r in rows if r.get("step", 0) <= step]
     moved = [{**r, "rewound_at": step} for r in rows if r.get("step", 0) > step]
     if moved:
-        old = (logdir / REWOUND_FILE).read_text() if (logdir / REWOUND_FILE).exists() else ""
+        rewound = logdir / REWOUND_FILE
+        old = read_capped(rewound, "JSON-lines file").decode() if rewound.exists() else ""
         text = "".join(json.dumps(r) + "\n" for r in moved)
-        atomic_write_text(logdir / REWOUND_FILE, old + text)
-    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in keep))
+        atomic_write_text(logdir / REWOUND_FILE, old + text, "rewound metrics")
+    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in keep), "metrics")
     return len(moved)
 
 
@@ -299,6 +312,16 @@ class Run:
     """The side evaluation's env on eval_track (None with eval_every 0)."""
     select_env: Any = None
     """The best-model selection's env: select_episodes envs on the training track."""
+    lock: Any = None
+    """The run folder's RunLock, held while the run is open."""
+
+    def close(self) -> None:
+        """Close the envs and release the run folder's lock (run_loop does it when it ends)."""
+        for env in (self.env, self.eval_env, self.select_env):
+            if env is not None:
+                env.close()
+        if self.lock is not None:
+            self.lock.release()
 
 
 def _checked_resume(cfg: Config, logdir: Path) -> bool:
@@ -328,12 +351,43 @@ def _checked_resume(cfg: Config, logdir: Path) -> bool:
     return bool(saved)
 
 
-def open_run(cfg: Config) -> Run:
-    """Check the configuration and the run directory, build the env and agent, load a resumed
-    run (checkpoint, replay, best-model record), and only then write: config.json, the rewound
-    metrics, a best.pt left behind by a kill. Raises ValueError (UnreadableFileError for a
-    damaged file, naming it) with nothing written when a check fails."""
+def check_run(cfg: Config) -> None:
+    """The checks of a run that need nothing loaded (`open_run` runs them first; the command
+    line before torch is imported, so they fail in a second): the options' ranges, a budget
+    that would train nothing, and a logdir that cannot be a folder. Raises ValueError or
+    OSError naming the option."""
     cfg.validate()
+    if cfg.train_steps > 0 and cfg.prefill >= cfg.steps:
+        raise ValueError(
+            f"prefill (--prefill) {cfg.prefill} covers every one of the run's {cfg.steps} steps "
+            "(--steps): it would end before its first update; lower --prefill below --steps "
+            "(or pass --train-steps 0 to only collect)"
+        )
+    check_folder(cfg.logdir, "logdir")
+
+
+def open_run(cfg: Config, lock: RunLock | None = None) -> Run:
+    """Take the run directory's lock (dreamer.runlock: one process per run folder), check the
+    configuration and the directory, build the env and agent, load a resumed run (checkpoint,
+    replay, best-model record), and only then write: config.json, the rewound metrics, a best.pt
+    left behind by a kill. Raises ValueError (UnreadableFileError for a damaged file, naming it)
+    or OSError (RunLockedError while another process holds the folder) with nothing written
+    when a check fails. The returned run holds the lock until `run_loop` ends (or `run.close()`);
+    `lock`: the logdir's lock, already taken (the command line takes it before torch loads).
+    """
+    check_run(cfg)
+    lock = lock or RunLock.acquire(cfg.logdir)
+    try:
+        run = _open_locked(cfg)
+    except BaseException:
+        lock.abandon()
+        raise
+    run.lock = lock
+    return run
+
+
+def _open_locked(cfg: Config) -> Run:
+    """`open_run`'s work once the lock is held."""
     logdir = Path(cfg.logdir)
     resuming = _checked_resume(cfg, logdir)
     ckpt_path, best_path = logdir / "checkpoint.pt", logdir / "best.pt"
@@ -358,7 +412,15 @@ def open_run(cfg: Config) -> Run:
     if resuming and ckpt_path.exists():
         with reading(ckpt_path, "checkpoint"):
             extra = load_checkpoint(ckpt_path, agent)
-            run.step, run.last_train = int(extra["step"]), int(extra["last_train"])
+            run.step = int(extra["step"])
+        if cfg.steps < run.step:
+            raise ValueError(
+                f"--resume: the run in {logdir} is at step {run.step:,}, past --steps "
+                f"{cfg.steps:,}: nothing would be trained; pass --steps above {run.step} to "
+                "train on"
+            )
+        with reading(ckpt_path, "checkpoint"):
+            run.last_train = int(extra["last_train"])
             rng.bit_generator.state = json.loads(extra["np_rng"])
         run.best_select = float(extra.get("best_select", float("-inf")))
         run.best_select_step = int(extra.get("best_select_step", -1))
@@ -414,14 +476,14 @@ def open_run(cfg: Config) -> Run:
                 built.close()
         raise
     # The checks passed: from here on the run directory is written.
-    logdir.mkdir(parents=True, exist_ok=True)
     if replay is None:
         replay = Replay(replay_dir, capacity=cfg.replay_capacity or None)
     run.replay = replay
-    atomic_write_text(logdir / "config.json", cfg.to_json())
+    atomic_write_text(logdir / "config.json", cfg.to_json(), "run config")
     # What the simulator was actually configured with (its scenario preset, the reward terms
     # in effect), next to the options that chose it.
-    atomic_write_text(logdir / "env.json", json.dumps(run.env.options, indent=2, sort_keys=True))
+    options = json.dumps(run.env.options, indent=2, sort_keys=True)
+    atomic_write_text(logdir / "env.json", options, "env options")
     if resuming:
         best_repaired = _repair_best(run, ckpt_path, best_path)
         run.resumed = {
@@ -448,14 +510,16 @@ def _repair_best(run: Run, ckpt_path: Path, best_path: Path) -> bool:
         return False
     try:
         with reading(best_path, "best model"):
-            best = torch.load(best_path, map_location="cpu", weights_only=True)
+            best = torch.load(
+                regular_file(best_path, "best model"), map_location="cpu", weights_only=True
+            )
             problem = f"it is the model of step {int(best['step'])}"
             if int(best["step"]) == run.best_select_step:
                 return False
     except (OSError, ValueError) as err:
         problem = str(err)
     if run.best_select_step == run.step:  # the checkpoint is the best model itself
-        atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp))
+        atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp), "best model")
         return True
     warnings.warn(
         f"{best_path} is not the best model the checkpoint records (step "
@@ -503,8 +567,13 @@ def run_loop(run: Run) -> dict[str, Any]:
             "time_s": round(time.time() - start_time, 3),
             **scalars,
         }
-        metrics_file.write(json.dumps(row) + "\n")
-        metrics_file.flush()
+        try:
+            metrics_file.write(json.dumps(row) + "\n")
+            metrics_file.flush()
+        except OSError as err:
+            raise OutputError(
+                err.errno, f"cannot write metrics {metrics_file.name}: {err.strerror or err}"
+            ) from err
 
     def checkpoint() -> None:
         save_checkpoint(
@@ -534,7 +603,7 @@ def run_loop(run: Run) -> dict[str, Any]:
         # best.pt as its copy (open_run repairs a kill in between).
         checkpoint()
         if improved:
-            atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp))
+            atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp), "best model")
 
     def sample_batch() -> dict:
         """One replay sample as host tensors (prefetched: drawn during the previous update)."""
@@ -670,14 +739,13 @@ def run_loop(run: Run) -> dict[str, Any]:
     finally:
         if previous_handler is not None:
             signal.signal(signal.SIGTERM, previous_handler)
-        checkpoint()
-        bar.close()
-        writer.close()
-        metrics_file.close()
-        env.close()
-        for extra_env in (eval_env, select_env):
-            if extra_env is not None:
-                extra_env.close()
+        try:
+            checkpoint()
+        finally:
+            bar.close()
+            writer.close()
+            metrics_file.close()
+            run.close()
     if step < cfg.steps:
         print(
             f"stopped at step {step:,} of {cfg.steps:,}; continue with: python -m dreamer.train "
@@ -696,13 +764,15 @@ def run_loop(run: Run) -> dict[str, Any]:
 
 
 def write_video(path: Path, frames: list[np.ndarray], fps: int = 25) -> None:
-    """Write frames as an animated GIF (atomic: temp file + os.replace)."""
+    """Write frames as an animated GIF (dreamer.fileio.atomic_write: no temp file survives)."""
     import imageio.v3 as iio
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.gif")
-    iio.imwrite(tmp, np.stack(frames).astype(np.uint8), duration=1000 / fps, loop=0)
-    os.replace(tmp, path)
+    video = np.stack(frames).astype(np.uint8)
+    atomic_write(
+        path,
+        lambda tmp: iio.imwrite(tmp, video, extension=".gif", duration=1000 / fps, loop=0),
+        "evaluation video",
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -710,18 +780,48 @@ def main(argv: list[str] | None = None) -> None:
     ends with `error: ...` naming it (exit status 2) before anything is written."""
     try:
         cfg = parse_config(argv)
-        configure_threads(cfg)
-        run = open_run(cfg)
-    except (ValueError, OSError) as err:
-        print(f"python -m dreamer.train: error: {err}", file=sys.stderr)
+        check_run(cfg)  # in a second, before torch
+        lock = RunLock.acquire(cfg.logdir)  # a second trainer on the folder stops here
+        try:
+            configure_threads(cfg)
+            run = open_run(cfg, lock)
+        except BaseException:
+            lock.abandon()  # nothing written: leave no trace (a no-op if open_run did)
+            raise
+    except Exception as err:
+        if (message := user_error(err)) is None:
+            raise
+        print(f"python -m dreamer.train: error: {message}", file=sys.stderr)
         raise SystemExit(2) from None
     from dreamer.plan import measure
 
     obs_space = run.env.single_observation_space
     repeat = cfg.resolved_action_repeat()
     print(measure(cfg, run.device, obs_space, run.step, repeat).describe(), flush=True)
-    summary = run_loop(run)
-    print(json.dumps({k: v for k, v in summary.items() if k != "recent"}))
+    try:
+        summary = run_loop(run)
+    except Exception as err:  # a full disk, a vanished folder, no memory left: one line
+        if (message := user_error(err)) is None or isinstance(err, ValueError):
+            raise
+        print(f"python -m dreamer.train: error: {message}", file=sys.stderr)
+        raise SystemExit(1) from None
+    print(json_line({k: v for k, v in summary.items() if k != "recent"}))
+
+
+def json_line(values: dict[str, Any]) -> str:
+    """`values` as one line of strict JSON: a non-finite number (no episode or selection yet:
+    -inf) is null."""
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not np.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        return v
+
+    return json.dumps(clean(values), allow_nan=False)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,8 @@ from dreamer.analyze.latent_map import latent_map
 from dreamer.analyze.points import parse_points
 from dreamer.analyze.recon_grid import recon_grid
 from dreamer.analyze.reconstruction import reconstruction, reconstruction_markdown
-from dreamer.fileio import atomic_write_text
+from dreamer.errors import user_error
+from dreamer.fileio import atomic_write_text, check_output
 from dreamer.rollout import DRIVERS
 
 
@@ -106,7 +107,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Run one subcommand; user errors exit with status 2 and the message."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    curves, agents, track = None, [], None
     try:
+        for flag, what in (("out", "output"), ("markdown", "Markdown table"), ("json", "curves")):
+            if getattr(args, flag, None) is not None:
+                try:
+                    check_output(getattr(args, flag), what)
+                except OSError as err:
+                    raise AnalyzeError(f"--{flag}: {err}") from None
         if getattr(args, "max_steps", 1) < 1:
             raise AnalyzeError(f"--max-steps must be >= 1, got {args.max_steps}")
         if args.command == "curves":
@@ -127,13 +135,26 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     except AnalyzeError as err:
         parser.error(str(err))
 
+    try:
+        return _run(args, curves, agents, track)
+    except Exception as err:
+        if (message := user_error(err)) is None:
+            raise
+        parser.error(message)
+
+
+def _run(
+    args: argparse.Namespace, curves: dict[str, Any] | None, agents: list, track: Any
+) -> dict[str, Any]:
+    """The subcommand's work on its checked inputs (the binned curves, or the agents and the
+    track)."""
     import torch
 
     torch.set_num_threads(1)
     if args.command == "curves":
         plot_curves(curves, args.out)
         if args.json:
-            atomic_write_text(args.json, json.dumps(curves, indent=2) + "\n")
+            atomic_write_text(args.json, json.dumps(curves, indent=2) + "\n", "curves")
         for label, v in curves["variants"].items():
             last = next((m for m in reversed(v["mean"]) if m is not None), None)
             print(f"{label}: {len(v['runs'])} run(s), last binned mean {args.metric} {last}")
@@ -146,9 +167,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         table = reconstruction_markdown(result)
         print(table, end="")
         if args.out:
-            atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")
+            atomic_write_text(args.out, json.dumps(result, indent=2) + "\n", "output")
         if args.markdown:
-            atomic_write_text(args.markdown, table)
+            atomic_write_text(args.markdown, table, "Markdown table")
         return result
     name, run = agents[0]
     if args.command == "latent-map":

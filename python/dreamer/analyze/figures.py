@@ -12,4 +12,4 @@ FIG_DPI = 100
 
 def save_figure(fig, path: Path) -> None:
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=FIG_DPI))
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=FIG_DPI), "figure")

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from dreamer.experiments import aggregate, results_markdown
-from dreamer.fileio import atomic_write_text
+from dreamer.fileio import atomic_write_text, regular_file
 from dreamer.sweep.grid import Sweep, SweepTrial
 from dreamer.sweep.store import read_json
 
@@ -35,8 +35,10 @@ def merge_evaluations(sweep_dir: Path, trials: list[SweepTrial]) -> dict[str, An
 
 
 def _has_episodes(run: Path) -> bool:
-    with contextlib.suppress(OSError), (run / "metrics.jsonl").open() as f:
-        return any('"kind": "episode"' in line for line in f)
+    with contextlib.suppress(OSError, ValueError):
+        path = regular_file(run / "metrics.jsonl", "JSON-lines file")
+        with path.open() as f:
+            return any('"kind": "episode"' in line for line in f)
     return False
 
 

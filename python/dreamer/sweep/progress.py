@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+from dreamer.fileio import regular_file
 from dreamer.sweep.grid import Sweep, SweepTrial
 from dreamer.sweep.store import read_json
 from dreamer.sweep.tasks import STATUS_FILE, pid_runs
@@ -30,8 +31,8 @@ class MetricsTail:
     def update(self) -> None:
         """Read the new rows (a truncated last line waits for its end)."""
         try:
-            size = self.path.stat().st_size
-        except OSError:
+            size = regular_file(self.path, "JSON-lines file").stat().st_size
+        except (OSError, ValueError):  # missing, or not a regular file: nothing to read
             return
         if size < self.offset:  # rewritten: start over
             self.__init__(self.path)

@@ -10,13 +10,15 @@ from pathlib import Path
 from typing import Any
 
 from dreamer.experiments import trial_steps
-from dreamer.fileio import atomic_write_text
+from dreamer.fileio import atomic_write_text, read_capped
 from dreamer.sweep.grid import Sweep, SweepError, SweepTrial
 
 
 def read_json(path: Path) -> dict[str, Any] | None:
+    """The JSON document at `path` (a regular file, dreamer.fileio.read_capped), None when it
+    is missing or unreadable."""
     try:
-        return json.loads(path.read_text())
+        return json.loads(read_capped(path, "JSON document"))
     except (OSError, ValueError):
         return None
 
