@@ -670,8 +670,12 @@ def test_a_full_disk_is_one_line_naming_the_file_and_leaves_no_temp_file(tmp_pat
             ["dreamer.evaluate", "--policy", "waypoint-follower", "--plan-samples", "100000000"],
             ["--plan-samples must be <= 4096"],
         ),
+        (
+            ["dreamer.train", "--num-envs", "100000", "--steps", "200"],
+            ["one collection step of 100000 envs", "400,000 physics steps"],
+        ),
     ],
-    ids=["logdir_file", "prefill", "plan_samples"],
+    ids=["logdir_file", "prefill", "plan_samples", "one_step"],
 )
 def test_commands_that_cannot_work_fail_at_once_without_a_traceback(tmp_path, args, words):
     """Item 8: refused in seconds, before set-up, with one line naming the option."""
@@ -713,3 +717,23 @@ def test_a_resume_below_the_runs_step_is_refused_and_the_summary_is_json(saved_r
         """
     )
     assert out["value"] == {"best_progress": None, "step": 3}
+
+
+def test_more_envs_than_the_memory_holds_is_one_line_and_writes_nothing(tmp_path):
+    """Item 8: `--num-envs 100000` under a 6 GB address-space limit (numpy's raw MemoryError
+    traceback) is one error line, exit 2, and the refused run leaves no folder."""
+    import resource
+    import subprocess
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (6_000_000_000, 6_000_000_000))
+
+    logdir = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "dreamer.train", "--preset", "tiny", "--agent", "lidar",
+         "--num-envs", "100000", "--logdir", str(logdir)],
+        capture_output=True, text=True, timeout=TIMEOUT_S, preexec_fn=limit,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "error: out of memory: Unable to allocate" in proc.stderr, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and not logdir.exists()

@@ -72,3 +72,17 @@ def test_minutes_budget_checkpoints_a_resumable_run(tmp_path, capsys):
     main(["--logdir", logdir, "--resume", "--steps", str(target)])
     resumed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert resumed["step"] >= target and math.isfinite(resumed["step"])
+
+
+def test_the_plan_measures_more_envs_than_the_batch_has_sequences():
+    """The policy is timed on num_envs observations even when the batch has fewer sequences
+    (tiny: 2): the plan of `--num-envs 5` crashed on mismatched sizes before any step."""
+    import gymnasium as gym
+    import numpy as np
+
+    from dreamer.plan import measure
+
+    cfg = parse_config(["--preset", "tiny", "--agent", "lidar", "--num-envs", "5"])
+    space = gym.spaces.Dict({"lidar": gym.spaces.Box(0.0, 15.0, (1080,), np.float32)})
+    plan = measure(cfg, "cpu", space, 0, 8, budget_s=0.1)
+    assert plan.physics_steps_per_policy_call == 40 and plan.policy_s > 0

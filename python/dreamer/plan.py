@@ -122,7 +122,8 @@ def measure(
             agent.train_step(batch)
             updates += 1
         update_s = (time.perf_counter() - t0) / updates
-        obs = {k: batch[k][: cfg.num_envs, 0] for k in keys}  # (N, ...)
+        # (N, ...): the batch's first steps, repeated when there are more envs than sequences
+        obs = {k: np.resize(batch[k][:, 0], (cfg.num_envs, *batch[k].shape[2:])) for k in keys}
         first = np.ones(cfg.num_envs, bool)
         state = None
         t0 = time.perf_counter()

@@ -354,14 +354,22 @@ def _checked_resume(cfg: Config, logdir: Path) -> bool:
 def check_run(cfg: Config) -> None:
     """The checks of a run that need nothing loaded (`open_run` runs them first; the command
     line before torch is imported, so they fail in a second): the options' ranges, a budget
-    that would train nothing, and a logdir that cannot be a folder. Raises ValueError or
-    OSError naming the option."""
+    that would train nothing (a prefill or a single collection step covering it), and a logdir
+    that cannot be a folder. Raises ValueError or OSError naming the option."""
     cfg.validate()
     if cfg.train_steps > 0 and cfg.prefill >= cfg.steps:
         raise ValueError(
             f"prefill (--prefill) {cfg.prefill} covers every one of the run's {cfg.steps} steps "
             "(--steps): it would end before its first update; lower --prefill below --steps "
             "(or pass --train-steps 0 to only collect)"
+        )
+    stride = cfg.num_envs * cfg.resolved_action_repeat()
+    if stride >= cfg.steps:
+        raise ValueError(
+            f"one collection step of {cfg.num_envs} envs (--num-envs) x action repeat "
+            f"{cfg.resolved_action_repeat()} is {stride:,} physics steps, not below the run's "
+            f"{cfg.steps:,} (--steps): it would end after one step, before any update; use "
+            "fewer envs or more steps"
         )
     check_folder(cfg.logdir, "logdir")
 
