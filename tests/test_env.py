@@ -402,7 +402,7 @@ def test_registered_ids_make_and_make_vec():
         (
             dict(reward={"progress_scale": float("nan")}),
             ValueError,
-            r"reward progress_scale must be finite, got NaN",
+            r"reward progress_scale must be in \[0, 1000000\], got NaN",
         ),
         (
             dict(reward={"collision_penalty": "high"}),
