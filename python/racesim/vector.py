@@ -53,10 +53,18 @@ def _flag(what: str, value: Any) -> bool:
 
 
 class _ClosedBatch:
-    """What a closed environment holds instead of its batch: every use raises gymnasium's
-    ClosedEnvironmentError."""
+    """What a closed environment holds instead of its batch: what it was configured with
+    (`CONFIGURATION`) still reads back; every other use (step, reset, render, the cars' states)
+    raises gymnasium's ClosedEnvironmentError."""
+
+    CONFIGURATION = ("options", "reward_terms", "lidar_angles", "lidar_offset", "num_cars")
+
+    def __init__(self, batch: Batch) -> None:
+        self._configuration = {k: getattr(batch, k) for k in self.CONFIGURATION}
 
     def __getattr__(self, name: str) -> Any:
+        if name in _ClosedBatch.CONFIGURATION:
+            return self.__dict__["_configuration"][name]
         raise gym.error.ClosedEnvironmentError(
             f"the environment is closed (close() was called); {name} needs a new one"
         )
@@ -433,5 +441,6 @@ class RaceVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         """Frees the Rust batch: every later step, reset or render raises gymnasium's
-        ClosedEnvironmentError."""
-        self._batch = _ClosedBatch()
+        ClosedEnvironmentError (the options and reward terms still read back)."""
+        if not isinstance(self._batch, _ClosedBatch):
+            self._batch = _ClosedBatch(self._batch)
