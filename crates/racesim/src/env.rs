@@ -220,9 +220,10 @@ pub struct World {
     pub camera: Option<Camera>,
     /// Occupancy grid (built when observed).
     pub occupancy: Option<OccupancyMap>,
-    /// The bounds (low, high) of every value of the `state` observation
-    /// ([`crate::spec::state_bounds`]): every car's state is kept inside them, a physics step
-    /// that leaves them is refused ([`SimError::NonFinite`]).
+    /// The limits (low, high) every car's state is kept in, in the order of [`STATE_FIELDS`]:
+    /// the `state` observation's bounds ([`crate::spec::state_bounds`]) widened by a rounding's
+    /// slack ([`STATE_SLACK`]); a physics step that leaves them is refused
+    /// ([`SimError::NonFinite`]).
     pub state_bounds: [(f64, f64); STATE_DIM],
 }
 
@@ -249,7 +250,7 @@ impl World {
             None
         };
         Ok(World {
-            state_bounds: crate::spec::state_bounds(&cfg, &track),
+            state_bounds: state_limits(&cfg, &track),
             track,
             cfg,
             lidar,
@@ -289,6 +290,18 @@ impl World {
             0
         }
     }
+}
+
+/// Relative slack of the state limits ([`World::state_bounds`]): rounding at a bound (a speed
+/// of -1e-17 m/s) is not a state leaving it.
+pub const STATE_SLACK: f64 = 1e-6;
+
+/// The limits every car's state is kept in on `track` ([`World::state_bounds`]).
+pub fn state_limits(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
+    crate::spec::state_bounds(cfg, track).map(|(lo, hi)| {
+        let slack = STATE_SLACK * (1.0 + (hi - lo).abs());
+        (lo - slack, hi + slack)
+    })
 }
 
 /// Outcome of a head-to-head race so far.

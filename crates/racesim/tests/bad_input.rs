@@ -458,7 +458,7 @@ fn the_kinematic_car_may_not_outrun_the_collision_test() {
 fn unchecked_world(cfg: EnvConfig) -> World {
     let track = Arc::new(Track::load("training").unwrap());
     World {
-        state_bounds: racesim::spec::state_bounds(&cfg, &track),
+        state_bounds: racesim::env::state_limits(&cfg, &track),
         track,
         cfg,
         lidar: None,
@@ -572,8 +572,7 @@ proptest! {
                             let v = [c.x, c.y, c.yaw, c.speed, c.steer, c.yaw_rate, c.slip];
                             for (k, x) in v.into_iter().enumerate() {
                                 let (lo, hi) = w.state_bounds[k];
-                                let slack = 1e-6 * (1.0 + hi - lo);
-                                prop_assert!(x >= lo - slack && x <= hi + slack, "{k}: {c:?}");
+                                prop_assert!(x >= lo && x <= hi, "{k}: {c:?}");
                             }
                         }
                         // A car the model lets spin out (a linear tire on ice): refused, named.

@@ -9,10 +9,6 @@ use crate::contact::tolerant_footprint;
 use crate::error::SimError;
 use crate::geometry::Obb;
 use crate::reward::step_reward;
-
-/// Relative slack of the state check ([`Env::check_states`]): rounding at a bound (a speed
-/// of -1e-17 m/s) is not a state leaving it.
-const STATE_SLACK: f64 = 1e-6;
 use crate::vehicle::{CarState, Control};
 
 impl Env {
@@ -63,18 +59,17 @@ impl Env {
     /// The state check after the cars moved: every car's state (x, y, yaw, speed, steer, yaw
     /// rate, slip) must be finite and inside the bounds of the `state` observation
     /// ([`World::state_bounds`], a rounding's slack allowed), whatever the vehicle model; else
-    /// the error names the car, the value and its bounds, and the whole state.
+    /// the error names the car, the value and its bounds, and the whole state. Two comparisons
+    /// per value (a NaN fails both).
     pub(super) fn check_states(&self, world: &World) -> Result<(), SimError> {
+        let bounds = &world.state_bounds;
         for (i, c) in self.cars.iter().enumerate() {
             let values = [c.x, c.y, c.yaw, c.speed, c.steer, c.yaw_rate, c.slip];
-            let bounds = &world.state_bounds;
-            let Some(k) = (0..values.len()).find(|&k| {
-                let (lo, hi) = bounds[k];
-                let slack = STATE_SLACK * (1.0 + (hi - lo).abs());
-                !(values[k] >= lo - slack && values[k] <= hi + slack)
-            }) else {
+            let inside = |k: usize| values[k] >= bounds[k].0 && values[k] <= bounds[k].1;
+            if (0..values.len()).all(inside) {
                 continue;
-            };
+            }
+            let k = (0..values.len()).find(|&k| !inside(k)).unwrap_or(0);
             let who = if i == 0 {
                 "the ego".to_string()
             } else {
