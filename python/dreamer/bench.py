@@ -28,6 +28,7 @@ import sys
 import time
 
 from dreamer.config import AGENTS, PRESETS, Config
+from dreamer.fileio import atomic_write_text, check_output
 from racesim.cpu import HOW_TO_READ, machine_json, machine_lines
 
 GOAL_UPDATES = 200_000
@@ -362,6 +363,11 @@ def main(argv: list[str] | None = None) -> None:
             )
         print(json.dumps(row))
         return
+    if args.json:
+        try:
+            check_output(args.json, "benchmark JSON")
+        except OSError as err:
+            parser.error(f"--json: {err}")
     if args.device == "cuda":
         import torch
 
@@ -384,8 +390,7 @@ def main(argv: list[str] | None = None) -> None:
                     flush=True,
                 )
         if args.json:
-            with open(args.json, "w") as f:
-                json.dump(rows, f, indent=2)
+            atomic_write_text(args.json, json.dumps(rows, indent=2), "benchmark JSON")
         return
     if args.rounds < 1:
         parser.error(f"--rounds must be >= 1, got {args.rounds}")
@@ -446,8 +451,11 @@ def main(argv: list[str] | None = None) -> None:
             flush=True,
         )
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"rounds": args.rounds, **machine_json(), "rows": rows}, f, indent=2)
+        atomic_write_text(
+            args.json,
+            json.dumps({"rounds": args.rounds, **machine_json(), "rows": rows}, indent=2),
+            "benchmark JSON",
+        )
 
 
 MEDIANS = (

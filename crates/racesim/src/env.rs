@@ -179,20 +179,23 @@ impl EnvConfig {
                 v.min_motor
             )));
         }
-        self.vehicle_model.validate()?;
-        self.sim_to_real.validate()?;
-        let r = &self.reward;
-        for (name, x) in [
-            ("progress_scale", r.progress_scale),
-            ("collision_penalty", r.collision_penalty),
-            ("steer_change_penalty", r.steer_change_penalty),
-        ] {
-            if !x.is_finite() {
-                return Err(SimError::Config(format!(
-                    "reward {name} must be finite, got {x}"
-                )));
-            }
+        // The collision test looks at each physics step's end pose: a car that moved more
+        // than its own length in one step could pass through a wall (a zero-thick segment).
+        if v.max_speed_mps as f64 * DT_S > v.length_m as f64 {
+            return Err(SimError::Config(format!(
+                "vehicle max_speed_mps {} moves a car farther than its length_m {} in one \
+                 {DT_S} s physics step, so it could pass through walls: it must be at most {:.2}",
+                v.max_speed_mps,
+                v.length_m,
+                v.length_m as f64 / DT_S
+            )));
         }
+        self.vehicle_model.validate()?;
+        self.vehicle_model.check_step(&self.vehicle, DT_S)?;
+        self.sim_to_real.validate()?;
+        self.lidar.validate()?; // also when only the drivers or nobody scans
+        self.reward.validate()?;
+        self.scenario.validate()?;
         let sc = &self.scenario;
         if let Some(speed) = sc.opponent_speed_mps {
             if speed > v.max_speed_mps {
@@ -211,7 +214,25 @@ impl EnvConfig {
                 self.driver_period_steps, sc.draws.decision_phase_steps
             )));
         }
-        sc.validate()
+        let cars = self.scenario.num_cars();
+        if cars > 1 && self.scenario.opponent_gap_m < v.length_m {
+            return Err(SimError::Config(format!(
+                "opponent_gap_m {} is shorter than a car (length_m {}): the cars would start \
+                 on top of each other; it must be at least {}",
+                self.scenario.opponent_gap_m, v.length_m, v.length_m
+            )));
+        }
+        let closest = self.scenario.opponent_gap_m - self.scenario.draws.gap_jitter_m;
+        if cars > 1 && self.scenario.start == StartMode::Drawn && closest < v.length_m {
+            return Err(SimError::Config(format!(
+                "draws gap_jitter_m {} lets a drawn gap reach {closest} m, shorter than a car \
+                 (length_m {}): it must be at most opponent_gap_m - length_m = {}",
+                self.scenario.draws.gap_jitter_m,
+                v.length_m,
+                self.scenario.opponent_gap_m - v.length_m
+            )));
+        }
+        Ok(())
     }
 }
 
@@ -227,12 +248,18 @@ pub struct World {
     pub camera: Option<Camera>,
     /// Occupancy grid (built when observed).
     pub occupancy: Option<OccupancyMap>,
+    /// The limits (low, high) every car's state is kept in, in the order of [`STATE_FIELDS`]:
+    /// the `state` observation's bounds ([`crate::spec::state_bounds`]) widened by a rounding's
+    /// slack ([`STATE_SLACK`]); a physics step that leaves them is refused
+    /// ([`SimError::NonFinite`]).
+    pub state_bounds: [(f64, f64); STATE_DIM],
 }
 
 impl World {
     /// Validates `cfg` and builds the sensors it needs.
     pub fn new(track: Arc<Track>, cfg: EnvConfig) -> Result<World, SimError> {
         cfg.validate()?;
+        cfg.scenario.check_fits(&track, &cfg.vehicle)?;
         let needs_lidar =
             cfg.sensors.lidar || cfg.scenario.opponents.iter().any(|d| d.needs_scan());
         let lidar = if needs_lidar {
@@ -251,6 +278,7 @@ impl World {
             None
         };
         Ok(World {
+            state_bounds: state_limits(&cfg, &track),
             track,
             cfg,
             lidar,
@@ -290,6 +318,18 @@ impl World {
             0
         }
     }
+}
+
+/// Relative slack of the state limits ([`World::state_bounds`]): rounding at a bound (a speed
+/// of -1e-17 m/s) is not a state leaving it.
+pub const STATE_SLACK: f64 = 1e-6;
+
+/// The limits every car's state is kept in on `track` ([`World::state_bounds`]).
+pub fn state_limits(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
+    crate::spec::state_bounds(cfg, track).map(|(lo, hi)| {
+        let slack = STATE_SLACK * (1.0 + (hi - lo).abs());
+        (lo - slack, hi + slack)
+    })
 }
 
 /// Outcome of a head-to-head race so far.
@@ -601,7 +641,12 @@ impl Env {
     /// One agent step with the ego's `action` (clipped into the action box): `action_repeat`
     /// physics steps, each through the phases in order (see `env/step.rs`), then the
     /// agent step's reward.
-    pub fn step(&mut self, world: &World, action: Control) -> StepOutcome {
+    ///
+    /// A physics step that leaves any car's state non-finite or outside the bounds of the
+    /// `state` observation ([`World::state_bounds`]) is refused: [`SimError::NonFinite`] names
+    /// the car and its state, and the episode is over (reset the environment before stepping
+    /// it again).
+    pub fn step(&mut self, world: &World, action: Control) -> Result<StepOutcome, SimError> {
         let ego = action.clipped(&world.cfg.vehicle);
         let progress_before = self.progress[0].progress_laps(&world.track);
         let mut out = StepOutcome::default();
@@ -609,7 +654,10 @@ impl Env {
         for _ in 0..world.cfg.action_repeat {
             let controls = self.drive(world, ego);
             let before = self.integrate(world, &controls);
-            self.collide(world, &before);
+            self.check_states(world)?;
+            if self.collide(world, &before) {
+                self.check_states(world)?; // contact mode moved cars
+            }
             self.advance_progress(world);
             (out.terminated, out.truncated) = self.episode_end(world);
             if out.terminated || out.truncated {
@@ -617,7 +665,7 @@ impl Env {
             }
         }
         out.reward = self.reward(world, ego, progress_before);
-        out
+        Ok(out)
     }
 
     /// The command `driver` gives car `i` now (computing that car's LiDAR scan if it needs one);
