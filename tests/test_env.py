@@ -377,7 +377,7 @@ def test_registered_ids_make_and_make_vec():
             ValueError,
             r"unknown scenario \"drag_race\"; allowed: single, obstacles, head_to_head",
         ),
-        (dict(start="pole"), ValueError, r"unknown start \"pole\"; allowed: grid, random"),
+        (dict(start="pole"), ValueError, r"unknown start \"pole\"; allowed: grid, random, drawn"),
         (
             dict(collision="bounce"),
             ValueError,
@@ -402,7 +402,7 @@ def test_registered_ids_make_and_make_vec():
         (
             dict(reward={"progress_scale": float("nan")}),
             ValueError,
-            r"reward progress_scale must be finite, got NaN",
+            r"reward progress_scale must be in \[0, 1000000\], got NaN",
         ),
         (
             dict(reward={"collision_penalty": "high"}),
@@ -471,14 +471,57 @@ def test_track_api():
 
 def test_bench_smoke_prints_json(capsys):
     from racesim import bench
+    from racesim.cpu import HOW_TO_READ, cpu_info
 
     args = ["--configs", "lidar", "--num-envs", "1,2", "--seconds", "0.05", "--json"]
-    assert bench.main([*args, "--single-env"]) == 0
+    assert bench.main([*args, "--single-env", "--rounds", "3"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert [r["num_envs"] for r in out["results"]] == [1, 2, 1]
     assert [r.get("single_env", False) for r in out["results"]] == [False, False, True]
     assert all(r["config"] == "lidar" and r["env_steps_per_s"] > 0 for r in out["results"])
     assert all(r["rust_batch_env_steps_per_s"] > 0 and r["ratio"] > 0 for r in out["results"])
+    # Each number is the median over the rounds, beside their min and max.
+    for r in out["results"]:
+        for key in ("env_steps_per_s", "rust_batch_env_steps_per_s", "ratio"):
+            rounds = r[f"{key}_rounds"]
+            assert len(rounds) == 3 and r[key] == sorted(rounds)[1]
+            assert (r[f"{key}_min"], r[f"{key}_max"]) == (min(rounds), max(rounds))
+    assert out["rounds"] == 3 and out["how_to_read"] == HOW_TO_READ
+    assert out["cpu"] == cpu_info().as_dict() and set(out["cpu"]["flags"]) <= {
+        "avx2", "avx512f", "avx512_bf16", "amx"
+    }  # fmt: skip
+
+
+def test_bench_rates_count_env_steps_of_every_environment(monkeypatch):
+    """On a clock that advances 1 ms per vector-env step and 0.25 ms per bare batch step, 4
+    envs make 4,000 and 16,000 env-steps/s, a ratio of 1/4 (independent of the machine)."""
+    from racesim import bench
+
+    clock = [0.0]
+
+    def advance(seconds):
+        def step():
+            clock[0] += seconds
+
+        return step
+
+    monkeypatch.setattr(bench.time, "perf_counter", lambda: clock[0])
+    cell = bench.Cell("lidar", 4, False, {"env": advance(1e-3), "batch": advance(2.5e-4)}, None)
+    bench.measure_round(cell, seconds=0.2, pairs=4)
+    assert cell.env == [pytest.approx(4000)] and cell.batch == [pytest.approx(16_000)]
+    assert cell.ratio == [pytest.approx(0.25)]
+
+
+def test_bench_table_names_the_cpu_and_how_to_read_it(capsys):
+    from racesim import bench
+    from racesim.cpu import HOW_TO_READ, cpu_info
+
+    args = ["--configs", "lidar", "--num-envs", "2", "--seconds", "0.02", "--rounds", "2"]
+    assert bench.main(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert f"cpu: {cpu_info().describe()}" in lines and HOW_TO_READ in lines
+    row = lines[-1].split()
+    assert row[:2] == ["lidar", "2"] and len(row) == 8  # median and min-max of each column
 
 
 @pytest.mark.parametrize("driver", ["waypoint-follower", "pure-pursuit"])
@@ -651,7 +694,12 @@ def test_the_contract_names_are_exported():
         "pure-pursuit": [],
         "follow-the-gap": ["lidar"],
     }
-    assert racesim.STARTS == ["grid", "random"]
+    assert racesim.STARTS == ["grid", "random", "drawn"]
+    assert racesim.DRAW_OPTIONS == [
+        "gap_jitter_m", "lateral_jitter_m", "yaw_jitter_deg", "pace_jitter", "decision_phase_steps",
+    ]  # fmt: skip
+    assert racesim.EVALUATION_STARTS == {"single": "grid", "obstacles": "grid",
+                                         "head_to_head": "drawn"}  # fmt: skip
     assert racesim.COLLISION_MODES == ["terminate", "contact"]
     assert racesim.AUTORESET_MODES == ["disabled", "next_step", "same_step"]
     assert racesim.REWARD_TERMS == ["progress_scale", "collision_penalty", "steer_change_penalty"]
@@ -660,6 +708,7 @@ def test_the_contract_names_are_exported():
     assert racesim.DT_S == 0.01
     assert racesim.ACTION_LOW == [pytest.approx(0.005), -1.0] and racesim.ACTION_HIGH == [1, 1]
     assert racesim.PRESETS["head_to_head"]["opponents"] == ["waypoint-follower"]
+    assert racesim.PRESETS["head_to_head"]["start"] == "drawn"
     assert racesim.PRESETS["obstacles"]["num_obstacles"] == 5
 
 

@@ -20,6 +20,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import racesim
+from racesim import REWARD_RANGES
+from racesim._cli import prog
+
+ENV_DEFAULTS: dict[str, Any] = racesim.DEFAULTS
+"""The simulator's defaults (scenario, max_episode_steps, vehicle_model, ...), defined in Rust."""
+PAPER_TRAIN_STEPS = 2_000_000
+"""The seed paper's training budget per run, physics steps (racing_dreamer's 2M)."""
+EVAL_EPISODE_STEPS = 4000
+"""Physics steps of an evaluation or selection episode: the paper's 40 s (racing_dreamer's
+4,000-step evaluation limit)."""
+EVAL_TRACKS = {"head_to_head": "head_to_head"}
+"""The track a scenario is evaluated on when none is named (the paper races on its head-to-head
+track); every other scenario: the training track."""
+
 AGENTS = ("lidar", "camera", "multi-rssm", "multimodal", "multimodal-map", "lidar-map")
 """The agent variants selectable with `--agent`."""
 
@@ -78,6 +93,13 @@ def _f(
     return field(default=default, metadata=meta)
 
 
+def _reward_range(term: str) -> dict[str, float]:
+    """The allowed values of the simulator's reward term `term` as `_f` bounds: the one rule,
+    defined in racesim (RewardConfig::RANGES), read here."""
+    low, high, low_inclusive = REWARD_RANGES[term]
+    return {"ge" if low_inclusive else "gt": low, "le": high}
+
+
 @dataclass
 class Config:
     """Every option of `python -m dreamer.train`; defaults are racing_dreamer's (paper preset).
@@ -93,13 +115,17 @@ class Config:
     preset: str = _f("auto", "paper | cpu | tiny | auto (paper with a GPU, cpu without)")
     track: str = _f("training", "training track (shipped name or track file)")
     eval_track: str = _f("", "evaluation track (empty: the training track)")
-    scenario: str = _f("single", "single | obstacles | head_to_head")
-    vehicle_model: str = _f(
-        "kinematic",
-        "vehicle model (racesim.VEHICLE_MODELS): kinematic (no tires) | single_track (linear "
-        "tires, load transfer) | single_track_drift (Pacejka tires: friction-limited, slides)",
+    scenario: str = _f(
+        ENV_DEFAULTS["scenario"], " | ".join(racesim.SCENARIOS), choices=tuple(racesim.SCENARIOS)
     )
-    steps: int = _f(2_000_000, "total physics steps to collect (action repeat counted)", ge=1)
+    vehicle_model: str = _f(
+        ENV_DEFAULTS["vehicle_model"],
+        "vehicle model (racesim.VEHICLE_MODELS): " + " | ".join(racesim.VEHICLE_MODELS),
+        choices=tuple(racesim.VEHICLE_MODELS),
+    )
+    steps: int = _f(
+        PAPER_TRAIN_STEPS, "total physics steps to collect (action repeat counted)", ge=1
+    )
     minutes: float = _f(
         0.0,
         "wall-clock budget of this invocation, minutes (0: none): when it is spent the run "
@@ -135,23 +161,29 @@ class Config:
     action_repeat: int = _f(
         0, "physics steps per action (0: 8 for lidar agents, 4 otherwise)", ge=0
     )
-    max_episode_steps: int = _f(2000, "physics steps per training episode (20 s)", ge=1)
-    eval_max_episode_steps: int = _f(
-        4000, "physics steps per evaluation and selection episode (40 s)", ge=1
+    max_episode_steps: int = _f(
+        ENV_DEFAULTS["max_episode_steps"], "physics steps per training episode (20 s)", ge=1
     )
+    eval_max_episode_steps: int = _f(
+        EVAL_EPISODE_STEPS, "physics steps per evaluation and selection episode (40 s)", ge=1
+    )
+    # the reward terms' ranges are the simulator's (racesim.REWARD_RANGES)
     progress_scale: float | None = _f(
         None,
         "reward per lap of progress (None: the scenario's own, set in racesim)",
-        gt=0.0,
+        **_reward_range("progress_scale"),
         kind=float,
     )
     collision_penalty: float | None = _f(
-        None, "reward added on a collision, <= 0 (None: the scenario's own)", le=0.0, kind=float
+        None,
+        "reward added on a collision, <= 0 (None: the scenario's own)",
+        **_reward_range("collision_penalty"),
+        kind=float,
     )
     steer_penalty: float | None = _f(
         None,
         "weight of the reward term -|steer_t - steer_(t-1)| (None: the scenario's own)",
-        ge=0.0,
+        **_reward_range("steer_change_penalty"),
         kind=float,
     )
     # world model
@@ -275,16 +307,6 @@ class Config:
             _check_field(f, getattr(self, f.name))
         if self.preset not in (*PRESETS, "auto"):
             raise ValueError(f"preset {self.preset!r} is not one of {(*PRESETS, 'auto')}")
-        from racesim import SCENARIOS  # noqa: PLC0415 (the simulator's one definition)
-
-        if self.scenario not in SCENARIOS:
-            raise ValueError(f"scenario {self.scenario!r} is not one of {SCENARIOS}")
-        from racesim import VEHICLE_MODELS  # noqa: PLC0415
-
-        if self.vehicle_model not in VEHICLE_MODELS:
-            raise ValueError(
-                f"vehicle_model {self.vehicle_model!r} is not one of {tuple(VEHICLE_MODELS)}"
-            )
         if not self.track:
             raise ValueError("track must name a shipped track or a track file, got ''")
         if not self.logdir:
@@ -473,7 +495,7 @@ def _cuda_available_without_torch() -> bool:
 def build_parser() -> argparse.ArgumentParser:
     """An argparse parser with one flag per Config field, each showing its default."""
     parser = argparse.ArgumentParser(
-        prog="python -m dreamer.train",
+        prog=prog("dreamer.train", "dreamer-train"),
         description="Train a Dreamer agent on racesim. Defaults below are the paper preset; "
         "--preset overrides them (see dreamer/config.py PRESETS) and explicit flags override "
         "the preset. --resume continues the run in --logdir with its stored options.",
@@ -597,11 +619,12 @@ def load_config(path: str | Path) -> Config:
     takes the value that run used: LEGACY_FIELDS, else its preset's value, else the default.
     Errors name the file.
     """
-    from dreamer.fileio import UnreadableFileError, reading  # noqa: PLC0415
+    from dreamer.fileio import UnreadableFileError, read_capped, reading  # noqa: PLC0415
 
     path = Path(path)
+    data = read_capped(path, "run config")
     with reading(path, "run config"):
-        values = json.loads(path.read_text())
+        values = json.loads(data)
     if not isinstance(values, dict):
         raise UnreadableFileError(
             f"run config {path} holds a JSON {type(values).__name__}, not an object"

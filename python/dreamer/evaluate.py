@@ -29,7 +29,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dreamer.fileio import atomic_write_text
+from dreamer.errors import user_error
+from dreamer.fileio import atomic_write_text, check_output
+from racesim._cli import prog
 
 CHECKPOINTS = ("best", "last")
 """Which model of a run `--checkpoint` picks: best.pt or checkpoint.pt."""
@@ -37,11 +39,12 @@ CHECKPOINTS = ("best", "last")
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.evaluate`."""
+    from dreamer.config import ENV_DEFAULTS, EVAL_EPISODE_STEPS
     from dreamer.rollout import DRIVERS
-    from racesim import PRESETS, SCENARIOS
+    from racesim import EVALUATION_STARTS, PRESETS, SCENARIOS, STARTS, VEHICLE_MODELS
 
     p = argparse.ArgumentParser(
-        prog="python -m dreamer.evaluate",
+        prog=prog("dreamer.evaluate", "dreamer-evaluate"),
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -75,10 +78,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="shipped track name or track file (.toml, F1TENTH centerline .csv, map .yaml); "
         "repeat for several (default: training, or head_to_head in that scenario)",
     )
-    p.add_argument("--scenario", default="single", choices=SCENARIOS)
+    p.add_argument("--scenario", default=ENV_DEFAULTS["scenario"], choices=SCENARIOS)
     p.add_argument("--episodes", type=int, default=30)
-    p.add_argument("--max-episode-steps", type=int, default=4000, help="physics steps (40 s)")
-    p.add_argument("--start", default="grid", choices=("grid", "random"))
+    p.add_argument(
+        "--max-episode-steps", type=int, default=EVAL_EPISODE_STEPS, help="physics steps (40 s)"
+    )
+    p.add_argument(
+        "--start",
+        default=None,
+        choices=STARTS,
+        help="where episodes start (default: the scenario's evaluation start, "
+        f"{', '.join(f'{k}: {v}' for k, v in EVALUATION_STARTS.items())}); drawn: each race "
+        "its own start, gap, offsets, opponent pace and decision phase, the same for every "
+        "agent with the same --seed",
+    )
     p.add_argument(
         "--race-laps",
         type=int,
@@ -99,14 +112,22 @@ def build_parser() -> argparse.ArgumentParser:
         default=race["opponent_gap_m"],
         help="opponent's start ahead of the ego, m",
     )
+    p.add_argument(
+        "--opponent-speed",
+        type=float,
+        default=None,
+        help="the opponent's cruise speed in head_to_head, m/s (default: its driver's; the "
+        "waypoint follower's 3.4 m/s laps head_to_head in the paper's 22.5 s)",
+    )
+    p.add_argument(
+        "--solo-laps",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="in head_to_head, also drive each race's start alone (the ego's solo lap time)",
+    )
     p.add_argument("--num-obstacles", type=int, default=None, help="obstacles scenario")
     p.add_argument("--lidar-noise", type=float, default=0.0, help="LiDAR range noise std, m")
-    p.add_argument(
-        "--vehicle-model",
-        default="kinematic",
-        help="kinematic | single_track | single_track_drift (racesim.VEHICLE_MODELS; checked "
-        "by the simulator)",
-    )
+    p.add_argument("--vehicle-model", default=ENV_DEFAULTS["vehicle_model"], choices=VEHICLE_MODELS)
     p.add_argument(
         "--sensor-dropout",
         default=None,
@@ -154,6 +175,7 @@ ARG_BOUNDS = {
     "race_laps": 0,
     "num_obstacles": 0,
     "opponent_gap": 0.0,
+    "opponent_speed": 0.0,
     "lidar_noise": 0.0,
     "horizon": 1,
     "plan_samples": 0,
@@ -163,9 +185,18 @@ ARG_BOUNDS = {
 }
 """The smallest value each numeric option allows (None, where an option has it, means unset)."""
 
+ARG_MAX = {"plan_samples": 4096}
+"""The largest value of the options that size an allocation: the planner imagines every
+sample of every environment in one batch, so its memory grows with the samples; 4,096 is four
+times PlaNet's 1,000 candidates (a hundred million was a raw allocator error)."""
+
+OUTPUTS = {"out": "results JSON", "markdown": "results Markdown", "video": "video"}
+"""The output options and what each writes (checked before any episode is played)."""
+
 
 def check_args(args: argparse.Namespace) -> str | None:
-    """The first numeric option outside its allowed range, as a message naming it (or None)."""
+    """The first numeric option outside its allowed range, or the first output path that
+    cannot be written, as a message naming it (or None)."""
     for name, lowest in ARG_BOUNDS.items():
         value = getattr(args, name)
         if value is None:
@@ -175,6 +206,15 @@ def check_args(args: argparse.Namespace) -> str | None:
             return f"{flag} must be finite, got {value}"
         if value < lowest:
             return f"{flag} must be >= {lowest}, got {value}"
+        if name in ARG_MAX and value > ARG_MAX[name]:
+            return f"{flag} must be <= {ARG_MAX[name]}, got {value}"
+    for name, what in OUTPUTS.items():
+        path = getattr(args, name)
+        if path is not None:
+            try:
+                check_output(path, what)
+            except OSError as err:
+                return f"--{name}: {err}"
     return None
 
 
@@ -237,8 +277,37 @@ def make_controllers(args: argparse.Namespace) -> tuple[list, dict[str, str]]:
     return controllers, files
 
 
-def evaluate(controllers: list, tracks: list[str], spec) -> dict[str, Any]:
-    """Play every controller on every track; the results in the `--out` JSON layout."""
+def solo_laps(controller, spec, episodes: list) -> list:
+    """The episodes with each race's solo lap: the ego alone (the `single` scenario) from the
+    race's own start pose, one lap, the same seed."""
+    import dataclasses
+
+    import numpy as np
+
+    import racesim
+    from dreamer.rollout import play
+
+    track = racesim.vector.load_track(spec.track)
+    length = track.length_m
+    poses = []
+    for e in episodes:
+        st = e.start
+        x, y, heading = track.pose_at(st["ego_lap_fraction"] * length)
+        lat, yaw = st["lateral_m"][0], np.radians(st["yaw_deg"][0])
+        poses.append([[x - lat * np.sin(heading), y + lat * np.cos(heading), heading + yaw]])
+    alone = dataclasses.replace(
+        spec, scenario="single", start="grid", race_laps=1, poses=np.array(poses)
+    )
+    solo, _ = play(controller, alone)
+    return [
+        dataclasses.replace(e, solo_lap_time_s=s.lap_times_s[0] if s.lap_times_s else None)
+        for e, s in zip(episodes, solo, strict=True)
+    ]
+
+
+def evaluate(controllers: list, tracks: list[str], spec, solo: bool = False) -> dict[str, Any]:
+    """Play every controller on every track; the results in the `--out` JSON layout. With
+    `solo` (head-to-head), every race's start is also driven alone (`solo_laps`)."""
     import dataclasses
 
     from dreamer.metrics import summarize
@@ -248,20 +317,27 @@ def evaluate(controllers: list, tracks: list[str], spec) -> dict[str, Any]:
     for c in controllers:
         pooled, per_track = [], {}
         for track in tracks:
-            episodes, _ = play(c, dataclasses.replace(spec, track=track))
+            here = dataclasses.replace(spec, track=track)
+            episodes, _ = play(c, here)
+            if solo and spec.scenario == "head_to_head":
+                episodes = solo_laps(c, here, episodes)
             pooled += episodes
             per_track[track] = {
                 **summarize(episodes, spec.race_laps),
                 "runs": [dataclasses.asdict(e) for e in episodes],
             }
         agents[c.name] = {**summarize(pooled, spec.race_laps), "tracks": per_track}
-    settings = {k: v for k, v in dataclasses.asdict(spec).items() if k != "track" and v is not None}
+    settings = {
+        k: v
+        for k, v in dataclasses.asdict(spec).items()
+        if k not in ("track", "poses") and v is not None
+    }
     return {"settings": {**settings, "tracks": tracks}, "agents": agents}
 
 
 def markdown(results: dict[str, Any]) -> str:
     """Markdown tables: the head-to-head table in a race, else one zero-shot table per track."""
-    from dreamer.metrics import HEAD_TO_HEAD_COLUMNS, SINGLE_COLUMNS, markdown_table
+    from dreamer.metrics import HEAD_TO_HEAD_COLUMNS, RACE_COLUMNS, SINGLE_COLUMNS, markdown_table
 
     settings = results["settings"]
     race = settings["scenario"] == "head_to_head"
@@ -270,11 +346,17 @@ def markdown(results: dict[str, Any]) -> str:
     for track in settings["tracks"]:
         rows = {name: a["tracks"][track] for name, a in results["agents"].items()}
         title = "Head-to-head" if race else "Single agent"
+        speed = settings.get("opponent_speed_mps")
+        against = f", opponent at {speed:g} m/s" if race and speed else ""
         out.append(
             f"### {title}: {track} ({settings['scenario']}, {settings['episodes']} episodes "
-            f"of {settings['max_episode_steps'] / 100:.0f} s, {settings['start']} start)\n"
+            f"of {settings['max_episode_steps'] / 100:.0f} s, {settings['start']} start"
+            f"{against})\n"
         )
         out.append(markdown_table(rows, columns))
+        if race:
+            out.append(f"What the races did: {track}\n")
+            out.append(markdown_table(rows, RACE_COLUMNS))
     return "\n".join(out)
 
 
@@ -308,20 +390,21 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Command-line entry point; returns the results."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
+        parser.error(f"--video must end in .mp4 or .gif, got {args.video.name!r}")
     problem = check_args(args)
     if problem:
         parser.error(problem)
-    if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
-        parser.error(f"--video must end in .mp4 or .gif, got {args.video.name!r}")
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
     import torch
 
+    from dreamer.config import EVAL_TRACKS, Config
     from dreamer.rollout import EvalSpec
+    from racesim import EVALUATION_STARTS
 
     torch.set_num_threads(max(1, args.threads))
     torch.manual_seed(args.seed)
-    default_track = "head_to_head" if args.scenario == "head_to_head" else "training"
-    tracks = args.track or [default_track]
+    tracks = args.track or [EVAL_TRACKS.get(args.scenario, Config().track)]
     race_laps = args.race_laps
     if race_laps is None:
         race_laps = 1 if args.scenario == "head_to_head" else 0
@@ -332,16 +415,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             scenario=args.scenario,
             episodes=args.episodes,
             max_episode_steps=args.max_episode_steps,
-            start=args.start,
+            start=args.start or EVALUATION_STARTS[args.scenario],
             race_laps=race_laps,
             opponent=args.opponent,
             opponent_gap_m=args.opponent_gap,
+            opponent_speed_mps=args.opponent_speed,
             num_obstacles=args.num_obstacles,
             lidar_noise_std_m=args.lidar_noise,
             vehicle_model=args.vehicle_model,
             seed=args.seed,
         )
-        results = evaluate(controllers, tracks, spec)
+        results = evaluate(controllers, tracks, spec, solo=args.solo_laps)
         results["settings"].update(
             sensor_dropout=args.sensor_dropout,
             plan_samples=args.plan_samples,
@@ -356,15 +440,22 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 raise ValueError(f"--video-agent {who!r} is not one of {sorted(by_name)}")
             n = record_video(by_name[who], spec, args.video)
             results["video"] = {"path": str(args.video), "agent": who, "frames": n}
-    except (ValueError, OSError) as err:
-        parser.error(str(err))
-    text = markdown(results)
-    print(text)
-    if args.out is not None:
-        atomic_write_text(args.out, json.dumps(results, indent=2) + "\n")
-    if args.markdown is not None:
-        atomic_write_text(args.markdown, text)
+        text = markdown(results)
+        print(text)
+        if args.out is not None:
+            atomic_write_text(args.out, json.dumps(results, indent=2) + "\n", "results JSON")
+        if args.markdown is not None:
+            atomic_write_text(args.markdown, text, "results Markdown")
+    except Exception as err:
+        if (message := user_error(err)) is None:
+            raise
+        parser.error(message)
     return results
+
+
+def cli() -> None:
+    """The `dreamer-evaluate` script (pyproject.toml): main without its return value."""
+    main(sys.argv[1:])
 
 
 if __name__ == "__main__":

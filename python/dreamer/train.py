@@ -32,11 +32,85 @@ from dreamer.config import (
     resume_conflicts,
     run_files,
 )
-from dreamer.fileio import atomic_write, atomic_write_text, check_archive, read_jsonl, reading
+from dreamer.errors import user_error
+from dreamer.fileio import (
+    OutputError,
+    atomic_write,
+    atomic_write_text,
+    check_archive,
+    check_folder,
+    read_capped,
+    read_jsonl,
+    reading,
+    regular_file,
+)
 from dreamer.prefetch import keep_freed_memory, prefetched
+from dreamer.runlock import RunLock
+from racesim._cli import prog
 
 SELECT_SEED_OFFSET = 20_000
 """The selection env's seed is the run's plus this (the side evaluation's is plus 10,000)."""
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+"""Signals that stop training cleanly: Ctrl-C, and SIGTERM (timeouts, schedulers, sweeps)."""
+
+
+class Stopped(KeyboardInterrupt):
+    """Training stopped by a signal (`signum`: SIGINT for Ctrl-C, SIGTERM) or an interrupt.
+
+    Raised out of `run_loop` after the final checkpoint, with `step`, `updates` and
+    `checkpoint` (its path) set; `main` turns it into one line and exit status 128 + signum
+    (130 for SIGINT, 143 for SIGTERM). A KeyboardInterrupt, so code that catches Ctrl-C
+    catches it too.
+    """
+
+    def __init__(self, signum: int = signal.SIGINT) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+        self.step: int | None = None
+        self.updates: int | None = None
+        self.checkpoint: Path | None = None
+
+    @property
+    def exit_status(self) -> int:
+        """The shell's convention for a process ended by the signal: 128 + its number."""
+        return 128 + self.signum
+
+    def what(self) -> str:
+        """`Ctrl-C (SIGINT)` or `SIGTERM`."""
+        name = signal.Signals(self.signum).name
+        return "Ctrl-C (SIGINT)" if self.signum == signal.SIGINT else name
+
+
+class StopSignals:
+    """While installed, SIGINT and SIGTERM raise Stopped in the main thread, once; after
+    `hold()` (the final checkpoint is being written, which a signal must not cut short) they
+    are only recorded in `received`. `restore()` puts the previous handlers back. Outside the
+    main thread, which alone can take signals, it changes nothing."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self.holding = False
+        self.previous: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            self.previous = {sig: signal.signal(sig, self._stop) for sig in STOP_SIGNALS}
+
+    def _stop(self, signum: int, _frame: Any) -> None:
+        first = self.received is None
+        if first:
+            self.received = signum
+        if first and not self.holding:
+            raise Stopped(signum)
+
+    def hold(self) -> None:
+        """From now on a signal is recorded, not raised."""
+        self.holding = True
+
+    def restore(self) -> None:
+        """Put the handlers found at installation back."""
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        self.previous = {}
 
 
 def configure_threads(cfg: Config) -> None:
@@ -248,7 +322,7 @@ def keep_models(logdir: Path, budget: int, missing_only: bool = False) -> None:
         if not source.exists() or (missing_only and dest.exists()):
             continue
         dest.parent.mkdir(exist_ok=True)
-        atomic_write(dest, lambda tmp, source=source: shutil.copyfile(source, tmp))
+        atomic_write(dest, lambda tmp, source=source: shutil.copyfile(source, tmp), "kept model")
 
 
 REWOUND_FILE = "metrics.rewound.jsonl"
@@ -270,10 +344,11 @@ def rewind_metrics(logdir: Path, step: int) -> int:
     keep = [r for r in rows if r.get("step", 0) <= step]
     moved = [{**r, "rewound_at": step} for r in rows if r.get("step", 0) > step]
     if moved:
-        old = (logdir / REWOUND_FILE).read_text() if (logdir / REWOUND_FILE).exists() else ""
+        rewound = logdir / REWOUND_FILE
+        old = read_capped(rewound, "JSON-lines file").decode() if rewound.exists() else ""
         text = "".join(json.dumps(r) + "\n" for r in moved)
-        atomic_write_text(logdir / REWOUND_FILE, old + text)
-    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in keep))
+        atomic_write_text(logdir / REWOUND_FILE, old + text, "rewound metrics")
+    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in keep), "metrics")
     return len(moved)
 
 
@@ -299,6 +374,16 @@ class Run:
     """The side evaluation's env on eval_track (None with eval_every 0)."""
     select_env: Any = None
     """The best-model selection's env: select_episodes envs on the training track."""
+    lock: Any = None
+    """The run folder's RunLock, held while the run is open."""
+
+    def close(self) -> None:
+        """Close the envs and release the run folder's lock (run_loop does it when it ends)."""
+        for env in (self.env, self.eval_env, self.select_env):
+            if env is not None:
+                env.close()
+        if self.lock is not None:
+            self.lock.release()
 
 
 def _checked_resume(cfg: Config, logdir: Path) -> bool:
@@ -328,12 +413,51 @@ def _checked_resume(cfg: Config, logdir: Path) -> bool:
     return bool(saved)
 
 
-def open_run(cfg: Config) -> Run:
-    """Check the configuration and the run directory, build the env and agent, load a resumed
-    run (checkpoint, replay, best-model record), and only then write: config.json, the rewound
-    metrics, a best.pt left behind by a kill. Raises ValueError (UnreadableFileError for a
-    damaged file, naming it) with nothing written when a check fails."""
+def check_run(cfg: Config) -> None:
+    """The checks of a run that need nothing loaded (`open_run` runs them first; the command
+    line before torch is imported, so they fail in a second): the options' ranges, a budget
+    that would train nothing (a prefill or a single collection step covering it), and a logdir
+    that cannot be a folder. Raises ValueError or OSError naming the option."""
     cfg.validate()
+    if cfg.train_steps > 0 and cfg.prefill >= cfg.steps:
+        raise ValueError(
+            f"prefill (--prefill) {cfg.prefill} covers every one of the run's {cfg.steps} steps "
+            "(--steps): it would end before its first update; lower --prefill below --steps "
+            "(or pass --train-steps 0 to only collect)"
+        )
+    stride = cfg.num_envs * cfg.resolved_action_repeat()
+    if stride >= cfg.steps:
+        raise ValueError(
+            f"one collection step of {cfg.num_envs} envs (--num-envs) x action repeat "
+            f"{cfg.resolved_action_repeat()} is {stride:,} physics steps, not below the run's "
+            f"{cfg.steps:,} (--steps): it would end after one step, before any update; use "
+            "fewer envs or more steps"
+        )
+    check_folder(cfg.logdir, "logdir")
+
+
+def open_run(cfg: Config, lock: RunLock | None = None) -> Run:
+    """Take the run directory's lock (dreamer.runlock: one process per run folder), check the
+    configuration and the directory, build the env and agent, load a resumed run (checkpoint,
+    replay, best-model record), and only then write: config.json, the rewound metrics, a best.pt
+    left behind by a kill. Raises ValueError (UnreadableFileError for a damaged file, naming it)
+    or OSError (RunLockedError while another process holds the folder) with nothing written
+    when a check fails. The returned run holds the lock until `run_loop` ends (or `run.close()`);
+    `lock`: the logdir's lock, already taken (the command line takes it before torch loads).
+    """
+    check_run(cfg)
+    lock = lock or RunLock.acquire(cfg.logdir)
+    try:
+        run = _open_locked(cfg)
+    except BaseException:
+        lock.abandon()
+        raise
+    run.lock = lock
+    return run
+
+
+def _open_locked(cfg: Config) -> Run:
+    """`open_run`'s work once the lock is held."""
     logdir = Path(cfg.logdir)
     resuming = _checked_resume(cfg, logdir)
     ckpt_path, best_path = logdir / "checkpoint.pt", logdir / "best.pt"
@@ -358,7 +482,15 @@ def open_run(cfg: Config) -> Run:
     if resuming and ckpt_path.exists():
         with reading(ckpt_path, "checkpoint"):
             extra = load_checkpoint(ckpt_path, agent)
-            run.step, run.last_train = int(extra["step"]), int(extra["last_train"])
+            run.step = int(extra["step"])
+        if cfg.steps < run.step:
+            raise ValueError(
+                f"--resume: the run in {logdir} is at step {run.step:,}, past --steps "
+                f"{cfg.steps:,}: nothing would be trained; pass --steps above {run.step} to "
+                "train on"
+            )
+        with reading(ckpt_path, "checkpoint"):
+            run.last_train = int(extra["last_train"])
             rng.bit_generator.state = json.loads(extra["np_rng"])
         run.best_select = float(extra.get("best_select", float("-inf")))
         run.best_select_step = int(extra.get("best_select_step", -1))
@@ -414,14 +546,14 @@ def open_run(cfg: Config) -> Run:
                 built.close()
         raise
     # The checks passed: from here on the run directory is written.
-    logdir.mkdir(parents=True, exist_ok=True)
     if replay is None:
         replay = Replay(replay_dir, capacity=cfg.replay_capacity or None)
     run.replay = replay
-    atomic_write_text(logdir / "config.json", cfg.to_json())
+    atomic_write_text(logdir / "config.json", cfg.to_json(), "run config")
     # What the simulator was actually configured with (its scenario preset, the reward terms
     # in effect), next to the options that chose it.
-    atomic_write_text(logdir / "env.json", json.dumps(run.env.options, indent=2, sort_keys=True))
+    options = json.dumps(run.env.options, indent=2, sort_keys=True)
+    atomic_write_text(logdir / "env.json", options, "env options")
     if resuming:
         best_repaired = _repair_best(run, ckpt_path, best_path)
         run.resumed = {
@@ -448,14 +580,16 @@ def _repair_best(run: Run, ckpt_path: Path, best_path: Path) -> bool:
         return False
     try:
         with reading(best_path, "best model"):
-            best = torch.load(best_path, map_location="cpu", weights_only=True)
+            best = torch.load(
+                regular_file(best_path, "best model"), map_location="cpu", weights_only=True
+            )
             problem = f"it is the model of step {int(best['step'])}"
             if int(best["step"]) == run.best_select_step:
                 return False
     except (OSError, ValueError) as err:
         problem = str(err)
     if run.best_select_step == run.step:  # the checkpoint is the best model itself
-        atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp))
+        atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp), "best model")
         return True
     warnings.warn(
         f"{best_path} is not the best model the checkpoint records (step "
@@ -467,16 +601,20 @@ def _repair_best(run: Run, ckpt_path: Path, best_path: Path) -> bool:
 
 
 def train(cfg: Config) -> dict[str, Any]:
-    """Run training as configured; returns a summary (steps, updates, episodes, last metrics)."""
+    """Run training as configured; returns a summary (steps, updates, episodes, last metrics).
+    A stop (Ctrl-C, SIGTERM) raises Stopped after the final checkpoint."""
     return run_loop(open_run(cfg))
 
 
-def run_loop(run: Run) -> dict[str, Any]:
-    """Collect, train, evaluate, select and checkpoint until `cfg.steps`; returns a summary."""
+def run_loop(run: Run, plan: Any = None) -> dict[str, Any]:
+    """Collect, train, evaluate, select and checkpoint until `cfg.steps` or the `cfg.minutes`
+    budget; returns a summary. A stop (SIGINT, SIGTERM, or a KeyboardInterrupt raised inside)
+    writes the final checkpoint and raises Stopped with where it stopped. `plan` (a
+    dreamer.plan.Plan) gives the progress bar its first estimate of where the run stops."""
     from torch.utils.tensorboard import SummaryWriter
-    from tqdm import tqdm
 
     from dreamer.agent import save_checkpoint, to_env_action
+    from dreamer.plan import BudgetBar, Forecast
 
     cfg, logdir, env, agent, replay, rng = (
         run.cfg, run.logdir, run.env, run.agent, run.replay, run.rng
@@ -503,8 +641,13 @@ def run_loop(run: Run) -> dict[str, Any]:
             "time_s": round(time.time() - start_time, 3),
             **scalars,
         }
-        metrics_file.write(json.dumps(row) + "\n")
-        metrics_file.flush()
+        try:
+            metrics_file.write(json.dumps(row) + "\n")
+            metrics_file.flush()
+        except OSError as err:
+            raise OutputError(
+                err.errno, f"cannot write metrics {metrics_file.name}: {err.strerror or err}"
+            ) from err
 
     def checkpoint() -> None:
         save_checkpoint(
@@ -534,7 +677,7 @@ def run_loop(run: Run) -> dict[str, Any]:
         # best.pt as its copy (open_run repairs a kill in between).
         checkpoint()
         if improved:
-            atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp))
+            atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp), "best model")
 
     def sample_batch() -> dict:
         """One replay sample as host tensors (prefetched: drawn during the previous update)."""
@@ -567,7 +710,11 @@ def run_loop(run: Run) -> dict[str, Any]:
         next_multiple(step, cfg.select_every),
     )
     next_keep = next_multiple(step, cfg.keep_every)
-    bar = tqdm(
+    # The bar counts to the step where the run is expected to stop (the step budget or the
+    # minutes budget, whichever comes first) and shows the time left until then.
+    forecast = Forecast(plan, cfg.steps, cfg.minutes, start_time)
+    bar = BudgetBar(
+        forecast,
         total=cfg.steps,
         initial=step,
         unit="step",
@@ -575,11 +722,9 @@ def run_loop(run: Run) -> dict[str, Any]:
         mininterval=1.0,
         desc=f"{cfg.agent}/{cfg.preset}",
     )
-    # SIGTERM (timeouts, schedulers) unwinds like Ctrl-C, so the final checkpoint is written.
-    previous_handler = None
-    if threading.current_thread() is threading.main_thread():
-        previous_handler = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     deadline = start_time + cfg.minutes * 60.0 if cfg.minutes > 0 else float("inf")
+    stopped: Stopped | None = None
+    signals = StopSignals()  # SIGTERM and Ctrl-C unwind to the final checkpoint below
     try:
         while step < cfg.steps and time.time() < deadline:
             if step < cfg.prefill:
@@ -614,6 +759,7 @@ def run_loop(run: Run) -> dict[str, Any]:
                     recent.append(stats)
                     best_progress = max(best_progress, progress)
             pending_reset = term | trunc
+            updates_before = agent.updates
             if step < cfg.prefill or not replay.episodes:
                 last_train = step  # no catch-up for the prefill phase
             elif agent.updates == 0 and cfg.pretrain > 0:  # Dreamer v1: pretrain after prefill
@@ -624,6 +770,8 @@ def run_loop(run: Run) -> dict[str, Any]:
                 for batch in prefetched(sample_batch, cfg.train_steps, cfg.prefetch):
                     train_metrics.append(agent.train_step(batch))
                 last_train += cfg.train_every
+            if agent.updates > updates_before:
+                forecast.trained(step, time.time())
             if step >= next_log:
                 next_log += cfg.log_every
                 if train_metrics:
@@ -667,23 +815,25 @@ def run_loop(run: Run) -> dict[str, Any]:
             if step >= next_ckpt:
                 next_ckpt = next_multiple(step, cfg.checkpoint_every)
                 checkpoint()
+    except KeyboardInterrupt as err:  # a stop: Stopped from the signals, or Ctrl-C elsewhere
+        stopped = err if isinstance(err, Stopped) else Stopped(signal.SIGINT)
     finally:
-        if previous_handler is not None:
-            signal.signal(signal.SIGTERM, previous_handler)
-        checkpoint()
-        bar.close()
-        writer.close()
-        metrics_file.close()
-        env.close()
-        for extra_env in (eval_env, select_env):
-            if extra_env is not None:
-                extra_env.close()
-    if step < cfg.steps:
-        print(
-            f"stopped at step {step:,} of {cfg.steps:,}; continue with: python -m dreamer.train "
-            f"--logdir {logdir} --resume",
-            file=sys.stderr,
-        )
+        signals.hold()  # the final checkpoint is written whatever arrives meanwhile
+        try:
+            try:
+                checkpoint()
+            finally:
+                bar.close()
+                writer.close()
+                metrics_file.close()
+                run.close()  # the envs, then the run folder's lock
+        finally:
+            signals.restore()
+    if stopped is None and signals.received is not None:  # arrived during the last checkpoint
+        stopped = Stopped(signals.received)
+    if stopped is not None:
+        stopped.step, stopped.updates, stopped.checkpoint = step, agent.updates, ckpt_path
+        raise stopped
     return {
         "step": step,
         "updates": agent.updates,
@@ -696,32 +846,134 @@ def run_loop(run: Run) -> dict[str, Any]:
 
 
 def write_video(path: Path, frames: list[np.ndarray], fps: int = 25) -> None:
-    """Write frames as an animated GIF (atomic: temp file + os.replace)."""
+    """Write frames as an animated GIF (dreamer.fileio.atomic_write: no temp file survives)."""
     import imageio.v3 as iio
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.gif")
-    iio.imwrite(tmp, np.stack(frames).astype(np.uint8), duration=1000 / fps, loop=0)
-    os.replace(tmp, path)
+    video = np.stack(frames).astype(np.uint8)
+    atomic_write(
+        path,
+        lambda tmp: iio.imwrite(tmp, video, extension=".gif", duration=1000 / fps, loop=0),
+        "evaluation video",
+    )
+
+
+MAKE_TRAIN_ENV = "RACESIM_MAKE_TRAIN"
+"""Set by the Makefile's `train` target: the resume command is then `make train ARGS=...`."""
+
+
+def resume_command(logdir: str) -> str:
+    """The command that continues the run in `logdir`: its config.json holds every other
+    option (a resume may still change the RESUME_MUTABLE ones, --steps, --minutes, ...).
+    Spelled as the run was started: `make train ARGS="..."`, `dreamer-train` or
+    `python -m dreamer.train`."""
+    import shlex
+
+    args = f"--logdir {shlex.quote(str(logdir))} --resume"
+    if os.environ.get(MAKE_TRAIN_ENV):
+        quoted = f'"{args}"' if not any(c in args for c in '"$`\\') else shlex.quote(args)
+        return f"make train ARGS={quoted}"
+    return f"{prog('dreamer.train', 'dreamer-train')} {args}"
+
+
+def stop_message(
+    why: str,
+    logdir: str,
+    step: int | None = None,
+    steps: int = 0,
+    updates: int = 0,
+    saved: Path | None = None,
+    resuming: bool = False,
+) -> str:
+    """The one line a stopped run ends with: where it stopped, what was saved, how to go on
+    (`step` None: stopped while setting up, before the loop, so nothing was trained)."""
+    if step is None and resuming:
+        return (
+            f"stopped by {why} before training resumed; nothing was trained; resume with: "
+            f"{resume_command(logdir)}"
+        )
+    if step is None:
+        return f"stopped by {why} before training started; nothing was trained; start again"
+    return (
+        f"stopped by {why} at step {step:,} of {steps:,} ({updates:,} updates); saved {saved}; "
+        f"resume with: {resume_command(logdir)}"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point: a bad option, a refused resume, a damaged or missing run file
-    ends with `error: ...` naming it (exit status 2) before anything is written."""
+    ends with `error: ...` naming it (exit status 2) before anything is written. A stop
+    (Ctrl-C, SIGTERM) writes the final checkpoint and ends with one line saying where it
+    stopped, what was saved and the command that resumes; exit status 130 for SIGINT, 143 for
+    SIGTERM (128 + the signal's number). The --minutes budget ends with the same line, status 0.
+    """
+    signals = StopSignals()  # a stop while setting up ends with the line too, not a traceback
+    logdir, resuming = Config.logdir, False
     try:
-        cfg = parse_config(argv)
-        configure_threads(cfg)
-        run = open_run(cfg)
-    except (ValueError, OSError) as err:
-        print(f"python -m dreamer.train: error: {err}", file=sys.stderr)
-        raise SystemExit(2) from None
-    from dreamer.plan import measure
+        try:
+            cfg = parse_config(argv)
+            logdir, resuming = cfg.logdir, cfg.resume
+            check_run(cfg)  # in a second, before torch
+            lock = RunLock.acquire(cfg.logdir)  # a second trainer on the folder stops here
+            try:
+                configure_threads(cfg)
+                run = open_run(cfg, lock)
+            except BaseException:
+                lock.abandon()  # nothing written: leave no trace (a no-op if open_run did)
+                raise
+        except Exception as err:
+            if (message := user_error(err)) is None:
+                raise
+            print(f"python -m dreamer.train: error: {message}", file=sys.stderr)
+            raise SystemExit(2) from None
+        from dreamer.plan import measure
 
-    obs_space = run.env.single_observation_space
-    repeat = cfg.resolved_action_repeat()
-    print(measure(cfg, run.device, obs_space, run.step, repeat).describe(), flush=True)
-    summary = run_loop(run)
-    print(json.dumps({k: v for k, v in summary.items() if k != "recent"}))
+        obs_space = run.env.single_observation_space
+        repeat = cfg.resolved_action_repeat()
+        pretrained = run.agent.updates > 0
+        plan = measure(cfg, run.device, obs_space, run.step, repeat, pretrained=pretrained)
+        print(plan.describe(), flush=True)
+        try:
+            summary = run_loop(run, plan)
+        except Exception as err:  # a full disk, a vanished folder, no memory left: one line
+            if (message := user_error(err)) is None or isinstance(err, ValueError):
+                raise
+            print(f"python -m dreamer.train: error: {message}", file=sys.stderr)
+            raise SystemExit(1) from None
+    except KeyboardInterrupt as err:  # Stopped, or Ctrl-C before the handlers were in place
+        signals.hold()  # a further Ctrl-C must not cut the line short with a traceback
+        stop = err if isinstance(err, Stopped) else Stopped(signal.SIGINT)
+        if stop.step is None:
+            line = stop_message(stop.what(), logdir, resuming=resuming)
+        else:
+            line = stop_message(
+                stop.what(), logdir, stop.step, cfg.steps, stop.updates or 0, stop.checkpoint
+            )
+        print(line, file=sys.stderr, flush=True)
+        raise SystemExit(stop.exit_status) from None
+    finally:
+        signals.restore()
+    if summary["step"] < cfg.steps:  # the --minutes budget ended it
+        why = f"the {cfg.minutes:g} min budget (--minutes)"
+        saved = Path(cfg.logdir) / "checkpoint.pt"
+        line = stop_message(why, logdir, summary["step"], cfg.steps, summary["updates"], saved)
+        print(line, file=sys.stderr, flush=True)
+    print(json_line({k: v for k, v in summary.items() if k != "recent"}))
+
+
+def json_line(values: dict[str, Any]) -> str:
+    """`values` as one line of strict JSON: a non-finite number (no episode or selection yet:
+    -inf) is null."""
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not np.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        return v
+
+    return json.dumps(clean(values), allow_nan=False)
 
 
 if __name__ == "__main__":

@@ -7,10 +7,12 @@ obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
 
 The environment's contract is defined once, in the Rust crate, and read from here: the allowed
 names (SCENARIOS, SENSORS, DRIVERS and which sensors each needs in DRIVER_SENSORS, STARTS,
-COLLISION_MODES, AUTORESET_MODES, REWARD_TERMS, LIDAR_OPTIONS, COLORS, VEHICLE_MODELS,
+COLLISION_MODES, AUTORESET_MODES, REWARD_TERMS (and each one's allowed values in REWARD_RANGES:
+name -> (low, high, low included)), LIDAR_OPTIONS, COLORS, VEHICLE_MODELS,
 VEHICLE_PARAMS, SIM_TO_REAL_OPTIONS, STATE_FIELDS), the
 defaults (DEFAULTS) and scenario presets (PRESETS), the physics step DT_S, and the action box
-(ACTION_LOW, ACTION_HIGH) with its map onto and from [-1, 1] (unit_to_box, box_to_unit).
+(ACTION_LOW, ACTION_HIGH) with its map onto and from [-1, 1] (unit_to_box, box_to_unit), and
+the version (__version__, the Cargo workspace's).
 """
 
 from __future__ import annotations
@@ -24,11 +26,14 @@ from racesim._racesim import (
     COLLISION_MODES,
     COLORS,
     DEFAULTS,
+    DRAW_OPTIONS,
     DRIVER_SENSORS,
     DRIVERS,
     DT_S,
+    EVALUATION_STARTS,
     LIDAR_OPTIONS,
     PRESETS,
+    REWARD_RANGES,
     REWARD_TERMS,
     SCENARIOS,
     SENSORS,
@@ -39,6 +44,7 @@ from racesim._racesim import (
     VEHICLE_PARAMS,
     Batch,
     Track,
+    __version__,
     box_to_unit,
     list_tracks,
     unit_to_box,
@@ -47,6 +53,7 @@ from racesim.env import RaceEnv
 from racesim.vector import RaceVectorEnv
 
 __all__ = [
+    "__version__",
     "ACTION_HIGH",
     "ACTION_LOW",
     "AUTORESET_MODES",
@@ -54,11 +61,14 @@ __all__ = [
     "COLLISION_MODES",
     "COLORS",
     "DEFAULTS",
+    "DRAW_OPTIONS",
     "DRIVERS",
     "DRIVER_SENSORS",
     "DT_S",
+    "EVALUATION_STARTS",
     "LIDAR_OPTIONS",
     "PRESETS",
+    "REWARD_RANGES",
     "REWARD_TERMS",
     "RaceEnv",
     "RaceVectorEnv",
@@ -74,7 +84,6 @@ __all__ = [
     "list_tracks",
     "unit_to_box",
 ]
-__version__ = "0.1.0"
 
 if "racesim/Race-v0" not in gymnasium.registry:
     gymnasium.register(

@@ -6,15 +6,20 @@ from typing import Any, overload
 import numpy as np
 import numpy.typing as npt
 
+__version__: str
+"""The Cargo workspace's version (Cargo.toml), the package's one definition of it."""
 SCENARIOS: list[str]
 SENSORS: list[str]
 DRIVERS: list[str]
 DRIVER_SENSORS: dict[str, list[str]]
 """The sensors each driver needs among the observed ones."""
 STARTS: list[str]
+DRAW_OPTIONS: list[str]
 COLLISION_MODES: list[str]
 AUTORESET_MODES: list[str]
 REWARD_TERMS: list[str]
+REWARD_RANGES: dict[str, tuple[float, float, bool]]
+"""Each reward term's allowed values: (low, high, whether low itself is allowed)."""
 LIDAR_OPTIONS: list[str]
 COLORS: list[str]
 VEHICLE_MODELS: list[str]
@@ -27,6 +32,8 @@ DEFAULTS: dict[str, Any]
 """Batch's defaults, as RaceVectorEnv keyword arguments (None: the scenario's preset)."""
 PRESETS: dict[str, dict[str, Any]]
 """Every scenario's full configuration, as RaceVectorEnv keyword arguments."""
+EVALUATION_STARTS: dict[str, str]
+"""Where an evaluation of each scenario starts its episodes (grid, or drawn head-to-head)."""
 ACTION_LOW: list[float]
 ACTION_HIGH: list[float]
 
@@ -35,14 +42,16 @@ def unit_to_box(
     low: Sequence[float] | None = None,
     high: Sequence[float] | None = None,
 ) -> npt.NDArray[np.float32]:
-    """(..., 2) actions in [-1, 1] (clamped) onto the box [low, high] (default the paper's)."""
+    """(..., 2) actions in [-1, 1] (clamped) onto the box [low, high] (default the paper's);
+    NaN or infinite values are a ValueError."""
 
 def box_to_unit(
     actions: npt.ArrayLike,
     low: Sequence[float] | None = None,
     high: Sequence[float] | None = None,
 ) -> npt.NDArray[np.float32]:
-    """(..., 2) actions in the box [low, high] onto [-1, 1] (clamped): unit_to_box's inverse."""
+    """(..., 2) actions in the box [low, high] onto [-1, 1] (clamped): unit_to_box's inverse
+    (NaN or infinite values are a ValueError)."""
 
 def list_tracks() -> list[str]:
     """Names of the tracks shipped with racesim."""
@@ -73,7 +82,8 @@ class Track:
     def progress(self, x: float, y: float) -> float:
         """Track position of (x, y) as a fraction of a lap, in [0, 1)."""
     def pose_at(self, s_m: float) -> tuple[float, float, float]:
-        """(x, y, yaw) on the centerline at arc length s_m."""
+        """(x, y, yaw) on the centerline at arc length s_m (wrapped into the lap; finite and
+        within +-1e9 m, else a ValueError)."""
 
 class Batch:
     """num_envs environments stepped together in Rust; writes into its own numpy buffers."""
@@ -94,6 +104,8 @@ class Batch:
         num_obstacles: int | None = None,
         opponents: Sequence[str] | None = None,
         opponent_gap_m: float | None = None,
+        opponent_speed_mps: float | None = None,
+        draws: dict[str, float] | None = None,
         reward: dict[str, float] | None = None,
         lidar: dict[str, float] | None = None,
         colors: dict[str, Sequence[int]] | None = None,
@@ -138,6 +150,8 @@ class Batch:
     def action_repeat(self) -> int: ...
     @property
     def track(self) -> Track: ...
+    @property
+    def vehicle(self) -> dict[str, float]: ...
     def obs_arrays(self) -> dict[str, np.ndarray]: ...
     def final_obs_arrays(self) -> dict[str, np.ndarray]: ...
     def info_arrays(self) -> dict[str, np.ndarray]: ...
@@ -166,4 +180,5 @@ class Batch:
     def driver_actions(self, name: str) -> npt.NDArray[np.float32]: ...
     def car_states(self) -> npt.NDArray[np.float64]: ...
     def car_progress(self) -> npt.NDArray[np.float64]: ...
+    def race_draws(self) -> dict[str, npt.NDArray[Any]]: ...
     def obstacles(self, index: int) -> npt.NDArray[np.float64]: ...

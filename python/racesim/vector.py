@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -11,20 +12,62 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from racesim._racesim import DEFAULTS, SENSORS, Batch, Track
+from racesim._racesim import DEFAULTS, DRIVERS, SENSORS, Batch, Track
 
 _SEED_MAX = 2**63
 
 
-def load_track(track: str | Track) -> Track:
-    """A shipped track by name, a track file path, or an already loaded Track."""
+def load_track(track: str | os.PathLike | Track) -> Track:
+    """A shipped track by name, a track file path (str or path-like), or a loaded Track."""
     if isinstance(track, Track):
         return track
+    if isinstance(track, os.PathLike):
+        track = os.fspath(track)
     if not isinstance(track, str):
         raise TypeError(
             f"track must be a shipped name, a path or a racesim.Track, got {type(track)}"
         )
     return Track.load(track)
+
+
+def _names(what: str, value: Any, allowed: Sequence[str]) -> tuple[str, ...]:
+    """`value` as a tuple of names: one name (a str) or a sequence of them; anything else is
+    a TypeError naming `what` and the allowed names."""
+    if isinstance(value, str):
+        return (value,)
+    if isinstance(value, Iterable) and not isinstance(value, bytes | Mapping):
+        names = tuple(value)
+        if all(isinstance(v, str) for v in names):
+            return names
+    raise TypeError(
+        f"{what} must be a name or a sequence of names (of {', '.join(allowed)}), got {value!r}"
+    )
+
+
+def _flag(what: str, value: Any) -> bool:
+    """`value` as a bool: True or False (numpy's too); anything else ("no", 1) is a
+    TypeError, never taken by its truth value."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise TypeError(f"{what} must be True or False, got {value!r}")
+
+
+class _ClosedBatch:
+    """What a closed environment holds instead of its batch: what it was configured with
+    (`CONFIGURATION`) still reads back; every other use (step, reset, render, the cars' states)
+    raises gymnasium's ClosedEnvironmentError."""
+
+    CONFIGURATION = ("options", "reward_terms", "lidar_angles", "lidar_offset", "num_cars")
+
+    def __init__(self, batch: Batch) -> None:
+        self._configuration = {k: getattr(batch, k) for k in self.CONFIGURATION}
+
+    def __getattr__(self, name: str) -> Any:
+        if name in _ClosedBatch.CONFIGURATION:
+            return self.__dict__["_configuration"][name]
+        raise gym.error.ClosedEnvironmentError(
+            f"the environment is closed (close() was called); {name} needs a new one"
+        )
 
 
 def check_actions(actions: Any, shape: tuple[int, ...], what: str, named: str) -> np.ndarray:
@@ -76,7 +119,7 @@ class RaceVectorEnv(VectorEnv):
         track: a shipped track name (see `racesim.list_tracks()`), a track file (.toml, an
             F1TENTH centerline .csv or map .yaml) or a `racesim.Track`.
         scenario: "single" (alone), "obstacles" (5 static car-shaped obstacles) or
-            "head_to_head" (a waypoint-follower opponent 3 m ahead).
+            "head_to_head" (a waypoint-follower opponent about 3 m ahead, each race drawn).
         sensors: observed sensors, any of "lidar", "camera", "occupancy", "state".
         action_repeat: physics steps (10 ms each) per agent step, the action held.
         max_episode_steps: time limit in physics steps (2000 = 20 s); reaching it truncates.
@@ -92,8 +135,21 @@ class RaceVectorEnv(VectorEnv):
             the simulator writes each step straight into fresh arrays, so this costs no copy).
             With `copy=False` the arrays returned are the simulator's own buffers, overwritten
             by the next step (a little faster still: no allocation).
-        num_obstacles, opponents, opponent_gap_m, start ("grid"/"random"), lidar (dict of
-            num_rays, fov_deg, max_range_m, noise_std_m): scenario and sensor options.
+        num_obstacles, opponents, opponent_gap_m, lidar (dict of num_rays, fov_deg,
+            max_range_m, noise_std_m): scenario and sensor options.
+        start: "grid" (the ego on the start line, the others `opponent_gap_m` apart), "random"
+            (the same line at a uniform point of the lap) or "drawn" (the head-to-head
+            default: a random start whose gaps, the cars' lateral and yaw offsets, each
+            opponent's pace and the opponents' decision-clock phase are drawn per episode, from
+            `draws`). Each env draws from its own stream of `seed`, so episode i of two
+            evaluations with the same seed is the same race; `race_draws()` reads the pace and
+            phase back.
+        draws: what a "drawn" start draws, by name (`racesim.DRAW_OPTIONS`): gap_jitter_m
+            (gap in opponent_gap_m +- this, 0.5), lateral_jitter_m (0.2), yaw_jitter_deg (3),
+            pace_jitter (each opponent's cruise speed times 1 +- this, 0.05),
+            decision_phase_steps (phase in 0..=this physics steps, 3).
+        opponent_speed_mps: every opponent's cruise speed, m/s (default: its driver's; the
+            waypoint follower's 3.4 m/s laps head_to_head in the paper's 22.5 s).
         collision: "terminate" (the paper's rule: an ego collision ends the episode) or
             "contact" (rapier2d resolves the contact: cars bump off walls, obstacles and each
             other and lose speed; the collision penalty applies and the episode goes on).
@@ -130,7 +186,7 @@ class RaceVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        track: str | Track = "training",
+        track: str | os.PathLike | Track = "training",
         scenario: str | None = None,
         sensors: Sequence[str] | str | None = None,
         action_repeat: int | None = None,
@@ -143,7 +199,9 @@ class RaceVectorEnv(VectorEnv):
         num_obstacles: int | None = None,
         opponents: Sequence[str] | None = None,
         opponent_gap_m: float | None = None,
+        opponent_speed_mps: float | None = None,
         start: str | None = None,
+        draws: dict[str, float] | None = None,
         collision: str | None = None,
         lidar: dict[str, float] | None = None,
         colors: dict[str, Sequence[int]] | None = None,
@@ -154,13 +212,16 @@ class RaceVectorEnv(VectorEnv):
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"unknown render_mode {render_mode!r}; allowed: None, 'rgb_array'")
-        if isinstance(sensors, str):
-            sensors = (sensors,)
+        if sensors is not None:
+            sensors = _names("sensors", sensors, SENSORS)
+        if opponents is not None:
+            opponents = _names("opponents", opponents, DRIVERS)
         sensors = tuple(dict.fromkeys(DEFAULTS["sensors"] if sensors is None else sensors))
         mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.render_mode = render_mode
-        self.copy = copy
+        self.copy = _flag("copy", copy)
+        normalized_actions = _flag("normalized_actions", normalized_actions)
         self._seed = 0 if seed is None else self._check_seed(seed)
         self.track = load_track(track)
         self._batch = Batch(
@@ -177,13 +238,15 @@ class RaceVectorEnv(VectorEnv):
             num_obstacles=num_obstacles,
             opponents=None if opponents is None else list(opponents),
             opponent_gap_m=opponent_gap_m,
+            opponent_speed_mps=opponent_speed_mps,
+            draws=None if draws is None else dict(draws),
             reward=None if reward is None else dict(reward),
             lidar=None if lidar is None else dict(lidar),
             colors=None if colors is None else dict(colors),
             vehicle_model=vehicle_model,
             vehicle_params=None if vehicle_params is None else dict(vehicle_params),
             sim_to_real=None if sim_to_real is None else dict(sim_to_real),
-            normalized_actions=bool(normalized_actions),
+            normalized_actions=normalized_actions,
         )
         # The observation keys in the simulator's order of its sensor names.
         self.sensors = tuple(s for s in SENSORS if s in sensors)
@@ -312,6 +375,12 @@ class RaceVectorEnv(VectorEnv):
                 )
         poses = options.get("poses")
         if poses is not None:
+            kind = np.asarray(poses).dtype.kind
+            if kind not in "fiu":
+                raise TypeError(
+                    "reset poses must be real numbers (int or float) of shape (num_envs, "
+                    f"num_cars, 3), got dtype {np.asarray(poses).dtype}"
+                )
             poses = np.ascontiguousarray(poses, dtype=np.float64)
             if poses.ndim != 3 or poses.shape[0] != self.num_envs or poses.shape[2] != 3:
                 raise ValueError(
@@ -366,6 +435,18 @@ class RaceVectorEnv(VectorEnv):
         """(num_envs, num_cars, 4) float64: progress (laps), laps, last and best lap time (s)."""
         return self._batch.car_progress()
 
+    @property
+    def vehicle(self) -> dict[str, float]:
+        """The car's geometry and limits, by name (length_m, width_m, wheelbase_m, ...)."""
+        return dict(self._batch.vehicle)
+
+    def race_draws(self) -> dict[str, np.ndarray]:
+        """What each env's episode drew beside the poses (see `start`): opponent_speed_mps
+        (num_envs, num_opponents) float32, each opponent's cruise speed this episode, and
+        decision_phase_steps (num_envs,) int64, the physics step of the opponents' first
+        decision."""
+        return dict(self._batch.race_draws())
+
     def driver_actions(self, driver: str = "waypoint-follower") -> np.ndarray:
         """What a rule-based driver would do with every ego car now: (num_envs, 2) float32.
 
@@ -391,4 +472,7 @@ class RaceVectorEnv(VectorEnv):
         return tuple(self.render_env(i) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Nothing to release: the Rust batch is freed with this object."""
+        """Frees the Rust batch: every later step, reset or render raises gymnasium's
+        ClosedEnvironmentError (the options and reward terms still read back)."""
+        if not isinstance(self._batch, _ClosedBatch):
+            self._batch = _ClosedBatch(self._batch)

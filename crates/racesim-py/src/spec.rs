@@ -14,7 +14,7 @@ use racesim::config::{
 };
 use racesim::drivers::DriverKind;
 use racesim::env::{CollisionMode, EnvConfig, STATE_FIELDS};
-use racesim::scenario::{ScenarioKind, StartMode};
+use racesim::scenario::{ScenarioKind, StartDraws, StartMode};
 use racesim::spec::{EnvOptions, Sensor};
 use racesim::vehicle::VehicleModel;
 use racesim::SimError;
@@ -34,12 +34,16 @@ pub(crate) fn count<T: TryFrom<i64>>(name: &str, v: &Bound<'_, PyAny>) -> PyResu
     if v.is_instance_of::<pyo3::types::PyBool>() {
         return Err(not_int());
     }
-    let n: i64 = v.extract().map_err(|_| not_int())?;
-    T::try_from(n).map_err(|_| {
+    let out_of_range = || {
         PyValueError::new_err(format!(
-            "{name} must be a non-negative integer within range, got {n}"
+            "{name} must be a non-negative integer within range, got {v}"
         ))
-    })
+    };
+    if !v.is_instance_of::<pyo3::types::PyInt>() {
+        return Err(not_int());
+    }
+    let n: i64 = v.extract().map_err(|_| out_of_range())?; // an int beyond 64 bits
+    T::try_from(n).map_err(|_| out_of_range())
 }
 
 /// `(name, number)` pairs of a `{name: number}` dict, in its order; the names in `integers`
@@ -102,6 +106,8 @@ pub(crate) struct PyOptions<'py> {
     pub num_obstacles: Option<Bound<'py, PyAny>>,
     pub opponents: Option<Vec<String>>,
     pub opponent_gap_m: Option<f32>,
+    pub opponent_speed_mps: Option<f32>,
+    pub draws: Option<Bound<'py, PyDict>>,
     pub reward: Option<Bound<'py, PyDict>>,
     pub lidar: Option<Bound<'py, PyDict>>,
     pub colors: Option<Bound<'py, PyDict>>,
@@ -139,6 +145,10 @@ impl PyOptions<'_> {
             o.opponents = Some(names.iter().map(|n| parse(n)).collect::<PyResult<_>>()?);
         }
         o.opponent_gap_m = self.opponent_gap_m;
+        o.opponent_speed_mps = self.opponent_speed_mps;
+        if let Some(d) = &self.draws {
+            o.draws = numbers("draws option", d, StartDraws::INTEGER_OPTIONS)?;
+        }
         if let Some(d) = &self.reward {
             o.reward = numbers("reward term", d, &[])?;
         }
@@ -178,6 +188,7 @@ pub(crate) fn options_dict<'py>(py: Python<'py>, o: &EnvOptions) -> PyResult<Bou
         .map(|v| v.iter().map(|k| k.name()).collect());
     d.set_item("opponents", opponents)?;
     d.set_item("opponent_gap_m", o.opponent_gap_m)?;
+    d.set_item("opponent_speed_mps", o.opponent_speed_mps)?;
     let group = |pairs: Vec<(&str, Bound<'py, PyAny>)>| -> PyResult<Bound<'py, PyDict>> {
         let g = PyDict::new(py);
         for (k, v) in pairs {
@@ -192,6 +203,19 @@ pub(crate) fn options_dict<'py>(py: Python<'py>, o: &EnvOptions) -> PyResult<Bou
         .map(|(k, v)| Ok((k.as_str(), num(*v)?)))
         .collect::<PyResult<_>>()?;
     d.set_item("reward", group(reward)?)?;
+    let draws: Vec<_> = o
+        .draws
+        .iter()
+        .map(|(k, v)| {
+            let v = if StartDraws::INTEGER_OPTIONS.contains(&k.as_str()) {
+                (*v as i64).into_pyobject(py)?.into_any()
+            } else {
+                num(*v)?
+            };
+            Ok((k.as_str(), v))
+        })
+        .collect::<PyResult<_>>()?;
+    d.set_item("draws", group(draws)?)?;
     let lidar: Vec<_> = o
         .lidar
         .iter()
@@ -267,12 +291,21 @@ fn map_rows<'py>(
         )));
     }
     let flat: Vec<f32> = actions.as_array().iter().copied().collect();
+    if let Some(k) = flat.iter().position(|a| !a.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "actions must be finite, got {} at row {} ({}); finite values are clamped",
+            flat[k],
+            k / 2,
+            if k % 2 == 0 { "motor" } else { "steering" }
+        )));
+    }
     let out: Vec<f32> = flat.chunks(2).flat_map(|r| f([r[0], r[1]])).collect();
     PyArray1::from_vec(py, out).reshape(shape)
 }
 
 /// Maps actions from the unit box [-1, 1]^2 onto the action box (`low`, `high`; default the
-/// paper's: motor [0.005, 1], steering [-1, 1]), clamping into [-1, 1] first.
+/// paper's: motor [0.005, 1], steering [-1, 1]), clamping into [-1, 1] first; NaN or infinite
+/// values are a ValueError.
 #[pyfunction]
 #[pyo3(signature = (actions, low = None, high = None))]
 pub(crate) fn unit_to_box<'py>(
@@ -286,7 +319,8 @@ pub(crate) fn unit_to_box<'py>(
 }
 
 /// Maps actions in the action box (`low`, `high`; default the paper's) onto the unit box
-/// [-1, 1]^2, clamping into it: the inverse of `unit_to_box`.
+/// [-1, 1]^2, clamping into it: the inverse of `unit_to_box` (NaN or infinite values are a
+/// ValueError).
 #[pyfunction]
 #[pyo3(signature = (actions, low = None, high = None))]
 pub(crate) fn box_to_unit<'py>(
@@ -306,9 +340,15 @@ pub(crate) fn add(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SENSORS", Sensor::NAMES.to_vec())?;
     m.add("DRIVERS", DriverKind::NAMES.to_vec())?;
     m.add("STARTS", StartMode::NAMES.to_vec())?;
+    m.add("DRAW_OPTIONS", StartDraws::OPTIONS.to_vec())?;
     m.add("COLLISION_MODES", CollisionMode::NAMES.to_vec())?;
     m.add("AUTORESET_MODES", AutoReset::NAMES.to_vec())?;
     m.add("REWARD_TERMS", RewardConfig::TERMS.to_vec())?;
+    let ranges = PyDict::new(py);
+    for (name, r) in RewardConfig::RANGES {
+        ranges.set_item(name, (r.low, r.high, !r.low_open))?;
+    }
+    m.add("REWARD_RANGES", ranges)?;
     m.add("LIDAR_OPTIONS", LidarConfig::OPTIONS.to_vec())?;
     m.add("COLORS", CameraConfig::COLORS.to_vec())?;
     m.add("VEHICLE_MODELS", VehicleModel::NAMES.to_vec())?;
@@ -339,6 +379,12 @@ pub(crate) fn add(m: &Bound<'_, PyModule>) -> PyResult<()> {
         presets.set_item(name, options_dict(py, &EnvConfig::preset(kind).options())?)?;
     }
     m.add("PRESETS", presets)?;
+    let starts = PyDict::new(py);
+    for name in ScenarioKind::NAMES {
+        let kind: ScenarioKind = parse(name)?;
+        starts.set_item(name, kind.evaluation_start().name())?;
+    }
+    m.add("EVALUATION_STARTS", starts)?;
     let b = VehicleParams::default().action_box();
     m.add("ACTION_LOW", b.low.to_vec())?;
     m.add("ACTION_HIGH", b.high.to_vec())?;

@@ -102,7 +102,12 @@ fn main() {
                 vehicle_model: driver_model,
                 dt_s: DT_S as f32,
             });
-            let step = env.step(&world, control);
+            let step = match env.step(&world, control) {
+                Ok(step) => step,
+                Err(err) => {
+                    break format!("{{\"lap_time_s\": null, \"ended\": {:?}}}", err.to_string())
+                }
+            };
             let after = env.cars()[0];
             let ((ax, ay), (bx, by)) = (velocity(&before, model), velocity(&after, model));
             let (gx, gy) = ((bx - ax) / DT_S, (by - ay) / DT_S);

@@ -22,7 +22,7 @@ use crate::occupancy::OccupancyMap;
 use crate::progress::ProgressTracker;
 use crate::render::{render_topdown, CarView, LidarView, Overlay};
 use crate::rng::Rng;
-use crate::scenario::{place, ScenarioConfig, ScenarioKind};
+use crate::scenario::{place, ScenarioConfig, ScenarioKind, StartMode};
 use crate::track::checks::check_point;
 use crate::track::Track;
 use crate::vehicle::delay::ActuatorDelay;
@@ -179,21 +179,60 @@ impl EnvConfig {
                 v.min_motor
             )));
         }
+        // The collision test looks at each physics step's end pose: a car that moved more
+        // than its own length in one step could pass through a wall (a zero-thick segment).
+        if v.max_speed_mps as f64 * DT_S > v.length_m as f64 {
+            return Err(SimError::Config(format!(
+                "vehicle max_speed_mps {} moves a car farther than its length_m {} in one \
+                 {DT_S} s physics step, so it could pass through walls: it must be at most {:.2}",
+                v.max_speed_mps,
+                v.length_m,
+                v.length_m as f64 / DT_S
+            )));
+        }
         self.vehicle_model.validate()?;
+        self.vehicle_model.check_step(&self.vehicle, DT_S)?;
         self.sim_to_real.validate()?;
-        let r = &self.reward;
-        for (name, x) in [
-            ("progress_scale", r.progress_scale),
-            ("collision_penalty", r.collision_penalty),
-            ("steer_change_penalty", r.steer_change_penalty),
-        ] {
-            if !x.is_finite() {
+        self.lidar.validate()?; // also when only the drivers or nobody scans
+        self.reward.validate()?;
+        self.scenario.validate()?;
+        let sc = &self.scenario;
+        if let Some(speed) = sc.opponent_speed_mps {
+            if speed > v.max_speed_mps {
                 return Err(SimError::Config(format!(
-                    "reward {name} must be finite, got {x}"
+                    "opponent_speed_mps must be at most the vehicle's top speed ({} m/s), got \
+                     {speed}",
+                    v.max_speed_mps
                 )));
             }
         }
-        self.scenario.validate()
+        if sc.start == StartMode::Drawn && sc.draws.decision_phase_steps >= self.driver_period_steps
+        {
+            return Err(SimError::Config(format!(
+                "draws decision_phase_steps must be below the opponents' decision period ({} \
+                 physics steps), got {}",
+                self.driver_period_steps, sc.draws.decision_phase_steps
+            )));
+        }
+        let cars = self.scenario.num_cars();
+        if cars > 1 && self.scenario.opponent_gap_m < v.length_m {
+            return Err(SimError::Config(format!(
+                "opponent_gap_m {} is shorter than a car (length_m {}): the cars would start \
+                 on top of each other; it must be at least {}",
+                self.scenario.opponent_gap_m, v.length_m, v.length_m
+            )));
+        }
+        let closest = self.scenario.opponent_gap_m - self.scenario.draws.gap_jitter_m;
+        if cars > 1 && self.scenario.start == StartMode::Drawn && closest < v.length_m {
+            return Err(SimError::Config(format!(
+                "draws gap_jitter_m {} lets a drawn gap reach {closest} m, shorter than a car \
+                 (length_m {}): it must be at most opponent_gap_m - length_m = {}",
+                self.scenario.draws.gap_jitter_m,
+                v.length_m,
+                self.scenario.opponent_gap_m - v.length_m
+            )));
+        }
+        Ok(())
     }
 }
 
@@ -209,12 +248,18 @@ pub struct World {
     pub camera: Option<Camera>,
     /// Occupancy grid (built when observed).
     pub occupancy: Option<OccupancyMap>,
+    /// The limits (low, high) every car's state is kept in, in the order of [`STATE_FIELDS`]:
+    /// the `state` observation's bounds ([`crate::spec::state_bounds`]) widened by a rounding's
+    /// slack ([`STATE_SLACK`]); a physics step that leaves them is refused
+    /// ([`SimError::NonFinite`]).
+    pub state_bounds: [(f64, f64); STATE_DIM],
 }
 
 impl World {
     /// Validates `cfg` and builds the sensors it needs.
     pub fn new(track: Arc<Track>, cfg: EnvConfig) -> Result<World, SimError> {
         cfg.validate()?;
+        cfg.scenario.check_fits(&track, &cfg.vehicle)?;
         let needs_lidar =
             cfg.sensors.lidar || cfg.scenario.opponents.iter().any(|d| d.needs_scan());
         let lidar = if needs_lidar {
@@ -233,6 +278,7 @@ impl World {
             None
         };
         Ok(World {
+            state_bounds: state_limits(&cfg, &track),
             track,
             cfg,
             lidar,
@@ -272,6 +318,18 @@ impl World {
             0
         }
     }
+}
+
+/// Relative slack of the state limits ([`World::state_bounds`]): rounding at a bound (a speed
+/// of -1e-17 m/s) is not a state leaving it.
+pub const STATE_SLACK: f64 = 1e-6;
+
+/// The limits every car's state is kept in on `track` ([`World::state_bounds`]).
+pub fn state_limits(cfg: &EnvConfig, track: &Track) -> [(f64, f64); STATE_DIM] {
+    crate::spec::state_bounds(cfg, track).map(|(lo, hi)| {
+        let slack = STATE_SLACK * (1.0 + (hi - lo).abs());
+        (lo - slack, hi + slack)
+    })
 }
 
 /// Outcome of a head-to-head race so far.
@@ -370,6 +428,8 @@ pub struct Env {
     ego_delay: ActuatorDelay,
     /// This episode's camera brightness gain.
     camera_gain: f32,
+    /// The opponents decide at the physics steps `phase, phase + period, ...` of an episode.
+    decision_phase_steps: u32,
     physics_steps: u32,
     agent_steps: u32,
     prev_steer: f32,
@@ -461,6 +521,7 @@ impl Env {
                 &world.cfg.vehicle,
             ),
             camera_gain: 1.0,
+            decision_phase_steps: 0,
             physics_steps: 0,
             agent_steps: 0,
             prev_steer: 0.0,
@@ -505,6 +566,15 @@ impl Env {
             poses.as_deref(),
             &mut self.rng,
         )?;
+        for (k, d) in self.drivers.iter_mut().enumerate() {
+            let kind = &cfg.scenario.opponents[k];
+            let cruise = cfg
+                .scenario
+                .opponent_speed_mps
+                .unwrap_or(kind.cruise_speed_mps());
+            d.restart(kind.with_cruise_speed(cruise * placement.pace[k]));
+        }
+        self.decision_phase_steps = placement.decision_phase_steps;
         self.cars = placement.cars;
         self.obstacles = placement.obstacles;
         self.contact.reset(&self.obstacles);
@@ -527,9 +597,6 @@ impl Env {
                 len - d
             })
             .collect();
-        for d in &mut self.drivers {
-            d.reset();
-        }
         self.driver_controls = vec![Control::default(); self.drivers.len()];
         self.ego_delay.reset(&cfg.vehicle);
         self.camera_gain = CameraNoise::new(&cfg.sim_to_real).episode_gain(&mut self.noise_rng);
@@ -557,6 +624,20 @@ impl Env {
         &self.obstacles
     }
 
+    /// Each opponent's cruise speed this episode, m/s (its driver's, or the scenario's
+    /// `opponent_speed_mps`, times its drawn pace).
+    pub fn opponent_speeds_mps(&self) -> Vec<f32> {
+        self.drivers
+            .iter()
+            .map(|d| d.kind().cruise_speed_mps())
+            .collect()
+    }
+
+    /// The physics step of the opponents' first decision this episode (their clock's phase).
+    pub fn decision_phase_steps(&self) -> u32 {
+        self.decision_phase_steps
+    }
+
     /// Whether each car has crashed this episode (in terminate mode a crashed opponent stops where it is).
     pub fn crashed(&self) -> &[bool] {
         &self.crashed
@@ -565,7 +646,12 @@ impl Env {
     /// One agent step with the ego's `action` (clipped into the action box): `action_repeat`
     /// physics steps, each through the phases in order (see `env/step.rs`), then the
     /// agent step's reward.
-    pub fn step(&mut self, world: &World, action: Control) -> StepOutcome {
+    ///
+    /// A physics step that leaves any car's state non-finite or outside the bounds of the
+    /// `state` observation ([`World::state_bounds`]) is refused: [`SimError::NonFinite`] names
+    /// the car and its state, and the episode is over (reset the environment before stepping
+    /// it again).
+    pub fn step(&mut self, world: &World, action: Control) -> Result<StepOutcome, SimError> {
         let ego = action.clipped(&world.cfg.vehicle);
         let progress_before = self.progress[0].progress_laps(&world.track);
         let mut out = StepOutcome::default();
@@ -573,7 +659,10 @@ impl Env {
         for _ in 0..world.cfg.action_repeat {
             let controls = self.drive(world, ego);
             let before = self.integrate(world, &controls);
-            self.collide(world, &before);
+            self.check_states(world)?;
+            if self.collide(world, &before) {
+                self.check_states(world)?; // contact mode moved cars
+            }
             self.advance_progress(world);
             (out.terminated, out.truncated) = self.episode_end(world);
             if out.terminated || out.truncated {
@@ -581,7 +670,7 @@ impl Env {
             }
         }
         out.reward = self.reward(world, ego, progress_before);
-        out
+        Ok(out)
     }
 
     /// The command `driver` gives car `i` now (computing that car's LiDAR scan if it needs one);

@@ -145,13 +145,15 @@ fn drive(
         .iter()
         .map(|cmd| {
             let c = f64s(cmd);
-            let out = env.step(
-                world,
-                Control {
-                    motor: c[0] as f32,
-                    steer: c[1] as f32,
-                },
-            );
+            let out = env
+                .step(
+                    world,
+                    Control {
+                        motor: c[0] as f32,
+                        steer: c[1] as f32,
+                    },
+                )
+                .expect("a finite state inside its bounds");
             assert!(
                 !out.terminated && !out.truncated,
                 "the drive stays on the ring"
@@ -516,7 +518,7 @@ fn the_idle_command_creeps_at_the_idle_speed_without_oscillation() {
     };
     let mut speeds = Vec::new();
     for _ in 0..500 {
-        env.step(&world, idle);
+        env.step(&world, idle).unwrap();
         speeds.push(env.cars()[0].speed);
     }
     let idle_speed = 0.005 * 5.0;
@@ -963,7 +965,8 @@ fn a_contact_bump_keeps_the_drift_cars_wheels_rolling_with_it() {
     let world = World::new(Arc::new(common::ring(10.0, 1.5, 720)), cfg).unwrap();
     let mut env = Env::new(&world, 0, 0).unwrap();
     // On the ring's centerline, heading straight out at the wall 1.5 m away.
-    env.reset(&world, Some(&[CarState::at(10.0, 0.0, 0.0)])).unwrap();
+    env.reset(&world, Some(&[CarState::at(10.0, 0.0, 0.0)]))
+        .unwrap();
     let mut bumps = 0;
     for _ in 0..600 {
         env.step(
@@ -972,7 +975,8 @@ fn a_contact_bump_keeps_the_drift_cars_wheels_rolling_with_it() {
                 motor: 0.8,
                 steer: 0.0,
             },
-        );
+        )
+        .unwrap();
         let info = env.info(&world);
         let c = env.cars()[0];
         assert!(

@@ -1,11 +1,12 @@
 //! The phases of one physics step of [`Env::step`], in the order it runs them: drivers,
-//! integration, collisions and contact, progress and race result, the episode's end;
-//! then the agent step's reward.
+//! integration (and the state check), collisions and contact, progress and race result, the
+//! episode's end; then the agent step's reward.
 
-use super::{CollisionMode, Env, RaceResult, World, MAX_CARS};
+use super::{CollisionMode, Env, RaceResult, World, MAX_CARS, STATE_FIELDS};
 use crate::collision::car_contacts;
 use crate::config::DT_S;
 use crate::contact::tolerant_footprint;
+use crate::error::SimError;
 use crate::geometry::Obb;
 use crate::reward::step_reward;
 use crate::vehicle::{CarState, Control};
@@ -13,10 +14,12 @@ use crate::vehicle::{CarState, Control};
 impl Env {
     /// Drivers: the controls of this physics step, the ego's first (its command `ego` given
     /// now, applied after the actuator delay), then the opponents', whose drivers decide at
-    /// their own rate (every `driver_period_steps`).
+    /// their own rate (every `driver_period_steps`, from the episode's decision phase on;
+    /// before their first decision they hold the zero command).
     pub(super) fn drive(&mut self, world: &World, ego: Control) -> [Control; MAX_CARS] {
         let cfg = &world.cfg;
-        if !self.drivers.is_empty() && self.physics_steps % cfg.driver_period_steps == 0 {
+        let period = cfg.driver_period_steps;
+        if !self.drivers.is_empty() && self.physics_steps % period == self.decision_phase_steps {
             let period_s = (DT_S * cfg.driver_period_steps as f64) as f32;
             let mut drivers = std::mem::take(&mut self.drivers);
             for (k, d) in drivers.iter_mut().enumerate() {
@@ -55,10 +58,50 @@ impl Env {
         before
     }
 
+    /// The state check after the cars moved: every car's state (x, y, yaw, speed, steer, yaw
+    /// rate, slip) must be finite and inside the bounds of the `state` observation
+    /// ([`World::state_bounds`], a rounding's slack allowed), whatever the vehicle model; else
+    /// the error names the car, the value and its bounds, and the whole state. Two comparisons
+    /// per value (a NaN fails both).
+    pub(super) fn check_states(&self, world: &World) -> Result<(), SimError> {
+        let bounds = &world.state_bounds;
+        for (i, c) in self.cars.iter().enumerate() {
+            let values = [c.x, c.y, c.yaw, c.speed, c.steer, c.yaw_rate, c.slip];
+            let inside = |k: usize| values[k] >= bounds[k].0 && values[k] <= bounds[k].1;
+            if (0..values.len()).all(inside) {
+                continue;
+            }
+            let k = (0..values.len()).find(|&k| !inside(k)).unwrap_or(0);
+            let who = if i == 0 {
+                "the ego".to_string()
+            } else {
+                format!("opponent {i}")
+            };
+            let state: Vec<String> = STATE_FIELDS
+                .iter()
+                .zip(values)
+                .map(|(name, v)| format!("{name} {v:?}"))
+                .collect();
+            return Err(SimError::NonFinite(format!(
+                "car {i} ({who}, {} model) left the simulated range at physics step {} of its \
+                 episode: {} {:?} is outside [{}, {}] (state: {}); the episode is over: reset it",
+                world.cfg.vehicle_model.name(),
+                self.physics_steps,
+                STATE_FIELDS[k],
+                values[k],
+                bounds[k].0,
+                bounds[k].1,
+                state.join(", ")
+            )));
+        }
+        Ok(())
+    }
+
     /// Collisions and contact: flags every car whose footprint touches a wall, an obstacle
     /// or another car (the ego's touch is this step's collision; in terminate mode the car
-    /// is crashed); in contact mode the touching moves from `before` are resolved.
-    pub(super) fn collide(&mut self, world: &World, before: &[CarState]) {
+    /// is crashed); in contact mode the touching moves from `before` are resolved. Returns
+    /// whether contacts moved cars.
+    pub(super) fn collide(&mut self, world: &World, before: &[CarState]) -> bool {
         let cfg = &world.cfg;
         let n = self.cars.len();
         let mut footprints = [Obb::new(Default::default(), 0.0, 0.0, 0.0); MAX_CARS];
@@ -78,9 +121,11 @@ impl Env {
                 }
             }
         }
-        if cfg.collision == CollisionMode::Contact && touched[..n].contains(&true) {
+        let resolve = cfg.collision == CollisionMode::Contact && touched[..n].contains(&true);
+        if resolve {
             self.resolve_contacts(world, &before[..n], &touched[..n]);
         }
+        resolve
     }
 
     /// Progress and race result: every car's progress tracker sees its new pose, then the
