@@ -133,7 +133,7 @@ def test_tiny_study_end_to_end(tmp_path, capsys):
     assert (tmp_path / "curves.png").stat().st_size > 0
     assert (tmp_path / "curves_select.png").read_bytes()[:4] == b"\x89PNG"
     capsys.readouterr()
-    main(args)  # the finished runs are not trained again
+    main([*args, "--train-only"])  # the finished runs are not trained again
     out = capsys.readouterr().out
     assert out.count("finished") == 2 and "dreamer.train" not in out
 

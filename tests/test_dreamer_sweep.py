@@ -1,5 +1,5 @@
 """dreamer.sweep: grid expansion and naming, sweep files, the live table's metrics reader, and
-end to end on local Ray: a 2 x 2 sweep whose one trial is SIGKILLed mid-run (retried, resumed
+end to end on local Ray: a 1 x 2 sweep whose one trial is SIGKILLed mid-run (retried, resumed
 from its checkpoint), then --resume of the finished sweep (runs nothing)."""
 
 import contextlib
@@ -279,14 +279,15 @@ def _train_pids(logdir: Path) -> list[int]:
 
 @pytest.fixture(scope="module")
 def killed_sweep(ray_local, tmp_path_factory):
-    """A 2 agents x 2 seeds tiny sweep; once lidar_s0's first checkpoint exists its train
+    """A 1 agent x 2 seeds tiny sweep (the aggregate over seeds; several variants' aggregates:
+    the tests above); once lidar_s0's first checkpoint exists its train
     subprocess is SIGKILLed (from outside, as a lost process would be). No driver baseline here
     (one process less on 2 cores): test_finalize_merges_the_drivers covers that part."""
     import torch  # noqa: F401  (imported before the race against the trial, not during it)
 
     root = tmp_path_factory.mktemp("sweep") / "sw"
     argv = [
-        "--agents", "lidar,lidar-map", "--seeds", "0-1", "--steps", str(STEPS),
+        "--agents", "lidar", "--seeds", "0-1", "--steps", str(STEPS),
         "--preset", "tiny", "--train-args", "--checkpoint-every 200", "--episodes", "1",
         "--max-episode-steps", "100", "--drivers", "none", "--dir", str(root),
         "--refresh", "0.5",
@@ -316,7 +317,7 @@ def killed_sweep(ray_local, tmp_path_factory):
 def test_sweep_trains_evaluates_and_aggregates_every_trial(killed_sweep):
     root, out = killed_sweep["root"], killed_sweep["out"]
     assert killed_sweep["rc"] == 0, out
-    names = [f"{a}_s{s}_training_single" for a in ("lidar", "lidar-map") for s in (0, 1)]
+    names = [f"lidar_s{s}_training_single" for s in (0, 1)]
     merged = json.loads((root / "evaluation.json").read_text())
     assert list(merged["agents"]) == names
     for name in names:
@@ -328,8 +329,8 @@ def test_sweep_trains_evaluates_and_aggregates_every_trial(killed_sweep):
         assert "=== attempt 1 of 4" in (run / "train.log").read_text()
     # the aggregate: each variant's mean over its two seeds, computed here from the trials
     summary = json.loads((root / "summary.json").read_text())
-    assert set(summary) == {"lidar_training_single", "lidar-map_training_single"}
-    for agent in ("lidar", "lidar-map"):
+    assert set(summary) == {"lidar_training_single"}
+    for agent in ("lidar",):
         entry = summary[f"{agent}_training_single"]["training"]
         seeds = [merged["agents"][f"{agent}_s{s}_training_single"] for s in (0, 1)]
         want = np.mean([r["tracks"]["training"]["mean_progress_pct"] for r in seeds])
@@ -340,7 +341,7 @@ def test_sweep_trains_evaluates_and_aggregates_every_trial(killed_sweep):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     # the live table showed the trials and their final states
     assert "trial" in out and "steps/s" in out and f"{STEPS}/{STEPS}" in out
-    assert out.count(": done (") == 4
+    assert out.count(": done (") == 2
 
 
 def test_a_killed_trial_is_retried_and_resumes_from_its_checkpoint(killed_sweep):
@@ -380,7 +381,7 @@ def test_resume_of_a_finished_sweep_runs_no_trial(killed_sweep, monkeypatch, cap
     monkeypatch.setattr(cluster, "import_ray", no_ray)
     assert cli.main(["--resume", str(root)]) == 0
     out = capsys.readouterr().out
-    assert "4 trials, 4 finished" in out and "no trial to run" in out
+    assert "2 trials, 2 finished" in out and "no trial to run" in out
     assert {p: p.stat().st_mtime_ns for p in watched} == before
     assert (root / "results.md").stat().st_mtime_ns > results_before  # the aggregate is rebuilt
     assert "lidar_training_single (mean of 2 seeds)" in out

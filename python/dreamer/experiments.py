@@ -391,6 +391,15 @@ def _run(cmd: list, dry_run: bool) -> None:
         subprocess.run([str(c) for c in cmd], check=True)
 
 
+def _analyze(args: list) -> None:
+    """`python -m dreamer.analyze ARGS`, run in this process (one matplotlib import for every
+    figure of the study), printed as `_run` prints its commands."""
+    from dreamer.analyze.cli import main as analyze
+
+    print("$ " + " ".join(str(c) for c in [sys.executable, "-m", "dreamer.analyze", *args]))
+    analyze([str(a) for a in args])
+
+
 def _run_parallel(jobs: list[tuple[list, Path | None]], width: int, dry_run: bool) -> None:
     """Run the commands, at most `width` at a time, each one's output into its log file (None:
     to the terminal).
@@ -628,11 +637,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         ("select", "steps", "curves_select.png"),
         ("select", "minutes", "curves_select_minutes.png"),
     ):
-        curves_cmd = [sys.executable, "-m", "dreamer.analyze", "curves", "--kind", kind]
-        curves_cmd += ["--x", x, "--out", root / png]
+        curves_cmd = ["curves", "--kind", kind, "--x", x, "--out", root / png]
         for a in agents:
             curves_cmd += ["--run", f"{a}={root}/{a}_s*"]
-        _run(curves_cmd, False)
+        _analyze(curves_cmd)
     if study.eval_scenario != "head_to_head":
         out = evaluation_path(root, budgets[-1], None, speeds)
         _run(evaluate_command(study, trials, out, *common, budgets[-1]), False)
