@@ -61,8 +61,7 @@ class RunLock:
             try:
                 fcntl.flock(file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                file.seek(0)
-                holder = file.read().strip() or "a process that has not written its name yet"
+                holder = _holder(file)
                 file.close()
                 raise RunLockedError(
                     f"logdir {logdir} is in use by another run ({holder}); wait for it to end "
@@ -110,9 +109,22 @@ class RunLock:
         self.release()
 
 
+def _holder(file: IO[str]) -> str:
+    """The holder's line in the lock file. It writes the line right after taking the lock, so
+    an empty file (a holder between its lock and its write) is read again for up to a second."""
+    deadline = time.monotonic() + 1.0
+    while True:
+        file.seek(0)
+        text = file.read().strip()
+        if text or time.monotonic() > deadline:
+            return text or "a process that has not written its name yet"
+        time.sleep(0.01)
+
+
 def _make_dirs(logdir: Path) -> list[Path]:
-    """Create `logdir` and its missing parents; returns those created, deepest first. A
-    path component that is a file is a NotADirectoryError naming it."""
+    """Create `logdir` and its missing parents; returns those this call created, deepest first
+    (a folder another process creates at the same instant is left out). A path component that
+    is a file is a NotADirectoryError naming it."""
     missing = []
     p = logdir
     while not p.exists() and p != p.parent:
@@ -124,9 +136,19 @@ def _make_dirs(logdir: Path) -> list[Path]:
                 errno.ENOTDIR,
                 f"logdir {logdir}: {q} is a file, not a directory; pick another --logdir",
             )
+    created = []
     for q in reversed(missing):
-        q.mkdir()
-    return missing
+        try:
+            q.mkdir()
+        except FileExistsError:
+            if not q.is_dir():
+                raise NotADirectoryError(
+                    errno.ENOTDIR,
+                    f"logdir {logdir}: {q} is a file, not a directory; pick another --logdir",
+                ) from None
+            continue  # another process made it at the same instant: its folder, not ours
+        created.append(q)
+    return created[::-1]
 
 
 def _remove_dirs(created: list[Path]) -> None:
