@@ -106,3 +106,25 @@ def test_preset_then_explicit_flags_override_defaults(tmp_path):
 def test_bad_values_raise_errors_naming_them(argv, word):
     with pytest.raises(ValueError, match=word):
         parse_config(["--preset", "tiny", *argv])
+
+
+def test_help_groups_every_flag_in_its_section_and_shows_choices_and_clean_metavars():
+    """`dreamer.train --help`: the sections of HELP_GROUPS in Config's order, each flag in the
+    section of the last group start before its field; choices as the metavar; `--lambda`
+    reads LAMBDA (not the field's LAMBDA_)."""
+    import dataclasses
+
+    from dreamer.config import AGENTS, HELP_GROUPS, flag_of
+
+    parser = build_parser()
+    sections = {g.title: {a.dest for a in g._group_actions} for g in parser._action_groups}
+    names = [f.name for f in dataclasses.fields(Config)]
+    starts = [names.index(n) for n in HELP_GROUPS]
+    assert starts == sorted(starts) and starts[0] == 0  # every field falls in a section
+    for k, (first, title) in enumerate(HELP_GROUPS.items()):
+        end = starts[k + 1] if k + 1 < len(starts) else len(names)
+        assert sections[title] == set(names[names.index(first) : end]), title
+    text = parser.format_help()
+    assert "LAMBDA_" not in text and "--lambda LAMBDA" in text
+    assert "--agent {" + ",".join(AGENTS) + "}" in text
+    assert f"{flag_of('lambda_')} LAMBDA" in text

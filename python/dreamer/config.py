@@ -492,8 +492,24 @@ def _cuda_available_without_torch() -> bool:
     return Path("/dev/nvidia0").exists() or Path("/proc/driver/nvidia/version").exists()
 
 
+HELP_GROUPS = {
+    "agent": "run",
+    "precision": "learner speed (all off is the reference path: dreamer/README.md, Performance)",
+    "action_repeat": "environment",
+    "progress_scale": "reward (each term's range: racesim.REWARD_RANGES)",
+    "deter": "world model",
+    "free_nats": "losses",
+    "batch_size": "training",
+    "horizon": "behavior (imagination)",
+    "log_every": "logging and side evaluation",
+    "select_every": "best-model selection",
+}
+"""The sections of `--help`: the Config field each one starts at (the fields in their order)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """An argparse parser with one flag per Config field, each showing its default."""
+    """An argparse parser with one flag per Config field, each showing its default, in the
+    sections of HELP_GROUPS; a field with choices shows them as its metavar."""
     parser = argparse.ArgumentParser(
         prog=prog("dreamer.train", "dreamer-train"),
         description="Train a Dreamer agent on racesim. Defaults below are the paper preset; "
@@ -501,15 +517,20 @@ def build_parser() -> argparse.ArgumentParser:
         "the preset. --resume continues the run in --logdir with its stored options.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    group: Any = parser
     for f in dataclasses.fields(Config):
+        if f.name in HELP_GROUPS:
+            group = parser.add_argument_group(HELP_GROUPS[f.name])
         flag = flag_of(f.name)
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         helptext = f.metadata["help"]
         presets = [f"{p}: {v[f.name]}" for p, v in PRESETS.items() if f.name in v]
         if presets:
             helptext += " [" + "; ".join(presets) + "]"
+        choices = f.metadata["choices"]
+        metavar = "{" + ",".join(choices) + "}" if choices else f.name.rstrip("_").upper()
         if isinstance(default, bool):
-            parser.add_argument(
+            group.add_argument(
                 flag,
                 dest=f.name,
                 action=argparse.BooleanOptionalAction,
@@ -517,20 +538,22 @@ def build_parser() -> argparse.ArgumentParser:
                 help=helptext + f" (default: {default})",
             )
         elif isinstance(default, list):
-            parser.add_argument(
+            group.add_argument(
                 flag,
                 dest=f.name,
                 type=int,
                 nargs="+",
                 default=None,
+                metavar=f.name.rstrip("_").upper(),
                 help=helptext + f" (default: {default})",
             )
         else:
-            parser.add_argument(
+            group.add_argument(
                 flag,
                 dest=f.name,
                 type=f.metadata["kind"] or type(default),
                 default=None,
+                metavar=metavar,
                 help=helptext + f" (default: {default})",
             )
     return parser

@@ -2,7 +2,7 @@
 
     python -m dreamer.experiments single-agent --seeds 0-4          # train + zero-shot tables
     python -m dreamer.experiments multi-agent --seeds 0-4           # train + head-to-head table
-    python -m dreamer.experiments single-agent --dry-run            # print the plan only
+    python -m dreamer.experiments single-agent --dry-run            # print the commands only
 
 single-agent: every variant trained on the `training` track (no obstacles), evaluated zero-shot
 on the other shipped tracks (and the rule-based drivers as baselines). multi-agent: the
