@@ -204,7 +204,7 @@ def test_resume_skips_and_reports_unreadable_episodes_and_keeps_them(tmp_path):
 
 
 def test_rewind_moves_the_rows_after_the_checkpoint_and_drops_a_torn_line(tmp_path):
-    from dreamer.train import REWOUND_FILE, rewind_metrics
+    from dreamer.runfolder import REWOUND_FILE, rewind_metrics
 
     rows = [{"kind": "perf", "step": s, "updates": s // 10} for s in (8, 16, 24, 32)]
     text = "".join(json.dumps(r) + "\n" for r in rows)

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from dreamer.agent import LIDAR_RAYS, from_env_action, to_env_action
-from dreamer.config import AGENTS, PRESETS, Config
+from dreamer.config import AGENTS, PRESETS, Config, needed_sensors
 from dreamer.envs import make_env
-from dreamer.train import lap_time, needed_sensors
+from dreamer.train import lap_time
 
 racesim = pytest.importorskip("racesim")
 

@@ -364,3 +364,12 @@ def test_an_agents_results_do_not_depend_on_the_agents_evaluated_before_it(tiny_
                   *common])  # fmt: skip
     runs = lambda r: r["agents"]["a"]["tracks"]["training"]["runs"]  # noqa: E731
     assert runs(alone) == runs(after)
+
+
+def test_run_and_agent_are_one_flag_of_trained_runs():
+    """`--run NAME=PATH` names what it takes (a trained run); `--agent` stays the same flag,
+    so both append to one list in the order given."""
+    from dreamer.evaluate import build_parser
+
+    args = build_parser().parse_args(["--run", "a=runs/x", "--agent", "b=runs/y/best.pt"])
+    assert args.agent == ["a=runs/x", "b=runs/y/best.pt"]

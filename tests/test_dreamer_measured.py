@@ -1,5 +1,5 @@
-"""The measured learning curves the plan reads (dreamer/measured.py) are the numbers the README
-publishes, and each run still names a configuration this code can build."""
+"""The measured learning curves the plan reads (dreamer/measured.py) are the numbers
+docs/agents.md publishes, and each run still names a configuration this code can build."""
 
 from __future__ import annotations
 
@@ -11,17 +11,18 @@ import pytest
 from dreamer import config
 from dreamer.measured import RUNS, find, fingerprint
 
-README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+PUBLISHED = (Path(__file__).resolve().parent.parent / "docs" / "agents.md").read_text()
+"""Where the measured runs are published (the README links it)."""
 
 
-def test_the_2026_12_15_multimodal_curve_is_the_readmes_table():
+def test_the_2026_12_15_multimodal_curve_is_the_published_table():
     # | minutes | physics steps | updates | laps per 20 s episode | crashed |
     row = re.compile(
         r"^\| ([\d.]+) \| (\d+)k(?: \([^)]*\))? \| ([\d,]+) \| ([\d.]+) \| ([\d.]+)% \|$", re.M
     )
     table = [
         (float(m[1]), int(m[2]) * 1000, int(m[3].replace(",", "")), float(m[4]), float(m[5]))
-        for m in row.finditer(README)
+        for m in row.finditer(PUBLISHED)
     ]
     run = next(r for r in RUNS if r.agent == "multimodal" and r.date == "2026-12-15")
     curve = [(c.minutes, c.steps, c.updates, c.laps, round(100 * c.crashed, 1))
@@ -29,11 +30,11 @@ def test_the_2026_12_15_multimodal_curve_is_the_readmes_table():
     assert table and curve == table
 
 
-def test_the_first_60_minute_runs_are_the_readmes_rows():
+def test_the_first_60_minute_runs_are_the_published_rows():
     for agent in ("lidar", "multimodal"):
         run = next(r for r in RUNS if r.agent == agent and r.date == "2026-12-13")
         (c,) = run.checkpoints
-        row = re.search(rf"^\| `{agent}`.*$", README, re.M)[0]
+        row = re.search(rf"^\| `{agent}`.*$", PUBLISHED, re.M)[0]
         cells = [x.strip() for x in row.split("|")[1:-1]]
         assert cells[1] == f"{c.updates:,}" and cells[2] == f"{c.steps // 1000}k", cells
         assert cells[4].startswith(f"{c.laps:.2f} laps") and f"{c.crashed:.0%} crashed" in cells[4]

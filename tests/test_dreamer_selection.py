@@ -10,14 +10,16 @@ import numpy as np
 import pytest
 import torch
 
+import dreamer.runfolder as runfolder
 import dreamer.train as train_module
 import racesim
 from dreamer.agent import Agent, load_checkpoint
-from dreamer.config import PRESETS, Config
+from dreamer.config import PRESETS, Config, needed_sensors
 from dreamer.envs import make_env
 from dreamer.evaluate import resolve_checkpoint
 from dreamer.fileio import read_jsonl
-from dreamer.train import SELECT_SEED_OFFSET, needed_sensors, select_evaluate, selection_poses
+from dreamer.runfolder import SELECT_SEED_OFFSET
+from dreamer.train import select_evaluate, selection_poses
 
 torch.set_num_threads(1)
 
@@ -133,8 +135,8 @@ def test_kept_models_are_the_model_and_the_best_so_far_at_each_budget(tmp_path):
     kept = sorted(p.name for p in (logdir / "kept").iterdir())
     assert kept == sorted(f"{w}_{b:09d}.pt" for b in (400, 800) for w in ("best", "checkpoint"))
     for budget in (400, 800):
-        model = torch.load(train_module.kept_path(logdir, "checkpoint", budget), weights_only=True)
-        best = torch.load(train_module.kept_path(logdir, "best", budget), weights_only=True)
+        model = torch.load(runfolder.kept_path(logdir, "checkpoint", budget), weights_only=True)
+        best = torch.load(runfolder.kept_path(logdir, "best", budget), weights_only=True)
         assert model["step"] == budget  # the step of the budget's selection (stride 16)
         # the best by selection among the selections up to this budget, not the run's best
         so_far = [r for r in rows if r["step"] <= budget]
@@ -165,7 +167,7 @@ def test_a_stop_inside_a_budgets_step_is_made_up_on_resume(tmp_path, monkeypatch
     assert torch.load(logdir / "checkpoint.pt", weights_only=True)["step"] == 400
     assert not (logdir / "kept").exists()
     train_module.train(dataclasses.replace(cfg, resume=True))
-    model = torch.load(train_module.kept_path(logdir, "checkpoint", 400), weights_only=True)
+    model = torch.load(runfolder.kept_path(logdir, "checkpoint", 400), weights_only=True)
     assert model["step"] == 400
     selects = [r["step"] for r in read_jsonl(logdir / "metrics.jsonl") if r["kind"] == "select"]
     assert selects == [208, 400, 608, 800, 1008]  # none repeated, none lost

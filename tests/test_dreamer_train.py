@@ -64,7 +64,7 @@ def test_train_every_variant_end_to_end(agent, tmp_path):
 def test_reward_flags_reach_the_simulator_and_are_recorded(tmp_path):
     """--steer-penalty etc. override the scenario's reward in the env the agent trains in; the
     terms in effect (racesim's preset for the rest) are written to env.json."""
-    from dreamer.train import open_run
+    from dreamer.runfolder import open_run
 
     def terms(*flags: str) -> dict:
         logdir = tmp_path / str(len(list(tmp_path.iterdir())))

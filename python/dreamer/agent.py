@@ -276,6 +276,15 @@ def _backward_thread() -> ThreadPoolExecutor:
     return _BACKWARD_THREAD
 
 
+def resolve_device(name: str) -> str:
+    """`auto` -> cuda when available, else cpu."""
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device 'cuda' requested but torch.cuda.is_available() is False")
+    return name
+
+
 def on_backward_thread(fn: Callable[[], Any]) -> Future:
     """Run `fn` on the backward thread with the calling thread's intra-op thread count.
 

@@ -78,8 +78,8 @@ def _synthetic_obs(cfg: Config, n: int, rng) -> dict:
 
 def _synthetic_replay(cfg: Config, rng):
     """A memory-only Replay of random episodes (20 x 250 steps) with the agent's keys."""
+    from dreamer.config import needed_sensors
     from dreamer.replay import Replay
-    from dreamer.train import needed_sensors
 
     keys = (*needed_sensors(cfg), "action", "reward", "is_first", "is_terminal")
     replay = Replay(None)
@@ -103,9 +103,8 @@ def worker(
     import numpy as np
     import torch
 
-    from dreamer.agent import Agent
+    from dreamer.agent import Agent, resolve_device
     from dreamer.prefetch import keep_freed_memory
-    from dreamer.train import resolve_device
 
     keep_freed_memory()
     if threads > 0:
@@ -209,9 +208,8 @@ def timed_run(agent: str, preset: str, updates: int, device: str, threads: int) 
     import numpy as np
     import torch
 
-    from dreamer.agent import Agent
+    from dreamer.agent import Agent, resolve_device
     from dreamer.prefetch import keep_freed_memory, prefetched
-    from dreamer.train import resolve_device
 
     keep_freed_memory()
     if threads > 0:

@@ -666,3 +666,9 @@ def load_config(path: str | Path) -> Config:
     except ValueError as err:
         raise ValueError(f"run config {path}: {err}") from None
     return cfg
+
+
+def needed_sensors(cfg: Config) -> tuple[str, ...]:
+    """Observation keys the agent encodes or decodes."""
+    keys = ENCODED_SENSORS[cfg.agent] + DECODED_TARGETS[cfg.agent]
+    return tuple(dict.fromkeys(keys))

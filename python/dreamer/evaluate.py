@@ -49,12 +49,15 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument(
+        "--run",
         "--agent",
+        dest="agent",
         action="append",
         default=[],
         metavar="NAME=PATH",
-        help="a trained agent: run directory (config.json + best.pt / checkpoint.pt) or a "
-        "checkpoint file",
+        help="a trained agent to evaluate, named NAME in the tables: its run directory "
+        "(config.json + best.pt / checkpoint.pt) or a checkpoint file (--agent is the same "
+        "flag; in dreamer.train --agent names a variant)",
     )
     p.add_argument(
         "--checkpoint",
@@ -242,10 +245,10 @@ def resolve_checkpoint(path: str | Path, which: str = "best") -> Path:
 def make_controllers(args: argparse.Namespace) -> tuple[list, dict[str, str]]:
     """The agents and drivers to evaluate, in command-line order (agents first), and the
     checkpoint file each agent was loaded from."""
+    from dreamer.agent import resolve_device
     from dreamer.config import load_config
     from dreamer.fileio import check_archive, reading
     from dreamer.rollout import AgentController, DriverController, find_checkpoint, load_agent
-    from dreamer.train import resolve_device
 
     controllers, names, files = [], set(), {}
     overrides = {} if args.horizon is None else {"horizon": args.horizon}

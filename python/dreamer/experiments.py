@@ -261,7 +261,7 @@ def trial_model(trial: Trial, checkpoint: str, budget: int | None) -> Path:
     choosing best.pt or checkpoint.pt), or at a `budget` the model it kept there."""
     if budget is None:
         return trial.logdir
-    from dreamer.train import kept_path
+    from dreamer.runfolder import kept_path
 
     return kept_path(trial.logdir, "best" if checkpoint == "best" else "checkpoint", budget)
 

@@ -127,7 +127,7 @@ RUNS: tuple[MeasuredRun, ...] = (
         precision="fp32",
         learner=OLD_LEARNER,
         fingerprint="9d59a9b2d17b",
-        source='README.md, "The agents"',
+        source="docs/agents.md",
         checkpoints=(Checkpoint(164_000, 60.0, 8_025, 0.91, 0.0, "last"),),
     ),
     MeasuredRun(
@@ -141,7 +141,7 @@ RUNS: tuple[MeasuredRun, ...] = (
         precision="fp32",
         learner=OLD_LEARNER,
         fingerprint="2bcbb6823188",
-        source='README.md, "The agents"',
+        source="docs/agents.md",
         checkpoints=(Checkpoint(86_000, 60.0, 4_125, 0.91, 0.0, "last"),),
     ),
     MeasuredRun(
@@ -159,7 +159,7 @@ RUNS: tuple[MeasuredRun, ...] = (
         precision="bf16",
         learner="the 2026-12-15 fast-path (before Dreamer's update order)",
         fingerprint="7bbe0818dbdc",
-        source='README.md, "Vehicle models and sim-to-real options"',
+        source="docs/vehicle_models.md",
         checkpoints=(Checkpoint(164_000, 59.0, 8_025, 0.94, 0.0, "last; best.pt 0.95"),),
         options={"vehicle_model": "single_track"},
     ),
@@ -175,7 +175,7 @@ RUNS: tuple[MeasuredRun, ...] = (
         precision="bf16",
         learner="the 2026-12-15",  # Dreamer's update order, overlapped backward, bf16 autocast
         fingerprint="2bcbb6823188",
-        source='README.md, "The agents"',
+        source="docs/agents.md",
         checkpoints=(
             Checkpoint(20_000, 4.0, 825, 0.39, 0.425),
             Checkpoint(40_000, 8.9, 1_825, 0.78, 0.15),

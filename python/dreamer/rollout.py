@@ -31,7 +31,7 @@ MAX_PARALLEL_ENVS = 32
 def find_checkpoint(path: str | Path) -> tuple[Path, Path]:
     """(checkpoint.pt, config.json) of a run directory, of a checkpoint file beside its config,
     or of a model the run kept in its `kept/` folder."""
-    from dreamer.train import KEPT_DIR
+    from dreamer.runfolder import KEPT_DIR
 
     path = Path(path)
     ckpt = path / "checkpoint.pt" if path.is_dir() else path
