@@ -3,7 +3,9 @@
 use thiserror::Error;
 
 /// A track file or track description that cannot be turned into a valid circuit.
+/// Non-exhaustive: new kinds of failure may be added; match with a wildcard arm.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum TrackError {
     /// The file could not be read.
     #[error("cannot read track file {path}: {source}")]
@@ -50,7 +52,9 @@ pub enum TrackError {
 }
 
 /// An invalid configuration, action or call on the simulator.
+/// Non-exhaustive: new kinds of failure may be added; match with a wildcard arm.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum SimError {
     /// A track error surfaced while building a simulator.
     #[error(transparent)]

@@ -392,7 +392,11 @@ fn single_track(params: &[(&str, f64)]) -> EnvConfig {
 fn weave(t: usize) -> Control {
     Control {
         motor: 1.0,
-        steer: if (t / 20) % 2 == 0 { 1.0 } else { -1.0 },
+        steer: if (t / 20).is_multiple_of(2) {
+            1.0
+        } else {
+            -1.0
+        },
     }
 }
 
@@ -759,16 +763,28 @@ fn manoeuvre(pattern: u64, t: usize, rng: &mut racesim::rng::Rng) -> Control {
     match pattern {
         0 => weave(t),
         1 => Control {
-            motor: if (t / 150) % 2 == 0 { fast } else { slow },
-            steer: if (t / 75) % 2 == 0 { 1.0 } else { -1.0 },
+            motor: if (t / 150).is_multiple_of(2) {
+                fast
+            } else {
+                slow
+            },
+            steer: if (t / 75).is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            },
         },
         2 => Control {
             motor: rng.range(0.0, 1.0) as f32,
             steer: rng.range(-1.0, 1.0) as f32,
         },
         _ => Control {
-            motor: if (t / 100) % 2 == 0 { fast } else { slow },
-            steer: if (t / 7) % 2 == 0 { 1.0 } else { -1.0 },
+            motor: if (t / 100).is_multiple_of(2) {
+                fast
+            } else {
+                slow
+            },
+            steer: if (t / 7).is_multiple_of(2) { 1.0 } else { -1.0 },
         },
     }
 }

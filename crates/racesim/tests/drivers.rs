@@ -7,7 +7,7 @@ use racesim::drivers::{
     pure_pursuit_steer_rad, Driver, DriverInput, DriverKind, FollowTheGapParams, PurePursuitParams,
     WaypointParams,
 };
-use racesim::env::{Env, EnvConfig, ObsSlot, Sensors, World};
+use racesim::env::{Env, EnvConfig, Sensors, World};
 use racesim::scenario::{ScenarioConfig, ScenarioKind, StartMode};
 use racesim::track::{list_shipped, Track, Wall};
 use racesim::vehicle::{CarState, VehicleModel};
@@ -51,29 +51,12 @@ fn world(track: &str, kind: &DriverKind, scenario: ScenarioKind, start: StartMod
 fn drive(world: &World, kind: &DriverKind, seed: u64) -> Run {
     let mut env = Env::new(world, seed, 0).unwrap();
     let mut driver = Driver::new(kind.clone());
-    let mut scan = vec![0.0f32; world.lidar_len()];
     let cfg = &world.cfg;
+    let dt_s = (racesim::config::DT_S * cfg.action_repeat as f64) as f32;
     let mut states = Vec::new();
     loop {
-        env.observe(
-            world,
-            ObsSlot {
-                lidar: &mut scan,
-                camera: &mut [],
-                occupancy: &mut [],
-                state: &mut [],
-            },
-        );
-        let control = driver.act(&DriverInput {
-            track: &world.track,
-            car: &env.cars()[0],
-            s_m: env.progress()[0].s_m(),
-            scan: kind.needs_scan().then_some(&scan[..]),
-            lidar: &cfg.lidar,
-            vehicle: &cfg.vehicle,
-            vehicle_model: &cfg.vehicle_model,
-            dt_s: (racesim::config::DT_S * cfg.action_repeat as f64) as f32,
-        });
+        // as the env drives its opponents: the driver's own scan when it needs one
+        let control = env.decide(world, 0, &mut driver, dt_s);
         let out = env.step(world, control).expect("finite state");
         states.push(env.cars()[0]);
         let info = env.info(world);

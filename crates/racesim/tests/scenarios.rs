@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use racesim::collision::{bodies_overlap, hits_wall, Contact};
 use racesim::config::{VehicleParams, DT_S};
-use racesim::drivers::{Driver, DriverInput, DriverKind, WaypointParams};
+use racesim::drivers::{Driver, DriverKind, WaypointParams};
 use racesim::env::{Env, EnvConfig, ObsSlot, RaceResult, Sensors, World};
 use racesim::geometry::Obb;
 use racesim::rng::Rng;
@@ -434,16 +434,7 @@ fn race(world: &World, ego: WaypointParams, ego_ahead: bool) -> (RaceResult, u32
     let cfg = &world.cfg;
     let mut decided = None;
     for step in 1..=cfg.max_episode_steps {
-        let control = driver.act(&DriverInput {
-            track: &world.track,
-            car: &env.cars()[0],
-            s_m: env.progress()[0].s_m(),
-            scan: None,
-            lidar: &cfg.lidar,
-            vehicle: &cfg.vehicle,
-            vehicle_model: &cfg.vehicle_model,
-            dt_s: DT_S as f32,
-        });
+        let control = env.decide(world, 0, &mut driver, DT_S as f32);
         let out = env.step(world, control).expect("finite state");
         assert!(
             !out.terminated,
@@ -538,16 +529,7 @@ fn without_opponents_the_race_stays_undecided() {
     let mut env = Env::new(&world, 0, 0).unwrap();
     let mut driver = Driver::new(DriverKind::WaypointFollower(Default::default()));
     loop {
-        let control = driver.act(&DriverInput {
-            track: &world.track,
-            car: &env.cars()[0],
-            s_m: env.progress()[0].s_m(),
-            scan: None,
-            lidar: &world.cfg.lidar,
-            vehicle: &world.cfg.vehicle,
-            vehicle_model: &world.cfg.vehicle_model,
-            dt_s: DT_S as f32,
-        });
+        let control = env.decide(&world, 0, &mut driver, DT_S as f32);
         if env.step(&world, control).expect("finite state").truncated {
             break;
         }

@@ -520,7 +520,7 @@ mod tests {
             let a = rng.range(-50.0, 1130.0) as f32;
             ab.push((a, a + rng.range(-2.0, 40.0) as f32));
         }
-        while ab.len() % 8 != 0 {
+        while !ab.len().is_multiple_of(8) {
             ab.push((0.0, 0.0));
         }
         for c in ab.chunks_exact(8) {

@@ -52,7 +52,7 @@ pub fn marching_squares(occupied: &[bool], width: usize, height: usize) -> Vec<V
         let cell = (id / 2) as usize;
         let (x, y) = ((cell % w2) as f64, (cell / w2) as f64);
         // Padded sample (x, y) is at pixel coordinates (x - 1, y - 1).
-        if id % 2 == 0 {
+        if id.is_multiple_of(2) {
             [x - 0.5, y - 1.0]
         } else {
             [x - 1.0, y - 0.5]
