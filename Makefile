@@ -28,8 +28,14 @@ $(shell test -x $(PY) || rm -f $(VENV)/.deps $(VENV)/.ext)
 export UV_PYTHON_DOWNLOADS := never
 # Every extra: the tests exercise all of them (see pyproject.toml for what each one is for).
 EXTRAS := --extra train --extra video --extra sb3 --extra sweep --extra dev
-# Extra arguments for the training job, e.g. make train ARGS="--agent lidar --minutes 30".
+# Extra arguments for the training job, e.g. make train ARGS="--agent multimodal --minutes 120".
 ARGS ?=
+# `make train`'s agent when ARGS names none (a --resume takes the run's own from its config.json):
+# the LiDAR agent, which laps the training track within the cpu preset's 60 minutes also on a
+# 2-core CPU without AMX or AVX512-BF16 (README, "The two commands"); the paper's multimodal
+# agent needs about two hours there (make train ARGS="--agent multimodal --minutes 120").
+TRAIN_AGENT ?= lidar
+TRAIN_DEFAULTS = $(if $(filter --agent% --resume,$(ARGS)),,--agent $(TRAIN_AGENT))
 # The extension is rebuilt when any of these change (and only then).
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml Cargo.lock
 
@@ -64,7 +70,7 @@ setup: $(VENV)/.ext
 
 # RACESIM_MAKE_TRAIN: a stopped run then names `make train ARGS="... --resume"` as its resume command.
 train: setup
-	RACESIM_MAKE_TRAIN=1 $(PY) -m dreamer.train $(ARGS)
+	RACESIM_MAKE_TRAIN=1 $(PY) -m dreamer.train $(TRAIN_DEFAULTS) $(ARGS)
 
 test-rust:
 	cargo test --workspace --quiet

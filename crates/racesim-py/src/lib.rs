@@ -6,6 +6,10 @@
 //! panics as Python exceptions). The Python layer (`python/racesim`) wraps this in
 //! Gymnasium's vector API.
 
+// An extension module, not a library: its modules are private and its docs are its developers'
+// (`cargo doc --document-private-items -p racesim-py`), where these links resolve.
+#![allow(rustdoc::private_intra_doc_links)]
+
 mod batch;
 mod errors;
 mod info;

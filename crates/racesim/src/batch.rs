@@ -175,6 +175,12 @@ fn check_len<T>(name: &str, buf: &Option<&mut [T]>, want: usize) -> Result<(), S
 
 impl Batch {
     /// `num_envs` environments on `track`; environment `i` draws from stream `i` of `seed`.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `num_envs` is 0, when `cfg` is invalid ([`World::new`]), when
+    /// the batch would not fit in memory ([`crate::memory::check_batch`]) or cannot be
+    /// allocated, or when an environment cannot be placed ([`Env::new`]);
+    /// [`SimError::Interrupted`] when an interrupt stops the build.
     pub fn new(
         track: Arc<Track>,
         cfg: EnvConfig,
@@ -232,6 +238,10 @@ impl Batch {
     /// The actions rule-based drivers would take for every ego car now: `drivers[i]` drives
     /// environment `i` (a fresh driver per environment keeps its controller state); writes
     /// `[N * 2]` (motor, steering) in the action box. Follow-the-gap needs a LiDAR in the world.
+    ///
+    /// # Errors
+    /// [`SimError::Buffer`] when `out` does not hold `N * 2` values or `drivers` is not one per
+    /// environment; [`SimError::Config`] when a driver needs a LiDAR the world has not built.
     pub fn driver_actions(
         &mut self,
         drivers: &mut [Driver],
@@ -315,6 +325,10 @@ impl Batch {
     /// environment's stream from `seed` first when given. `poses` (`[N * num_cars]`,
     /// ego first in each environment) places the cars instead of the scenario's start.
     /// Observations and infos are written for every environment.
+    ///
+    /// # Errors
+    /// [`SimError::Buffer`] when `mask`, `poses` or a buffer has the wrong length; the
+    /// placement's errors ([`Env::reset`]).
     pub fn reset(
         &mut self,
         seed: Option<u64>,
@@ -380,6 +394,11 @@ impl Batch {
     /// state; that environment's episode is over (the next step resets it first, returning the
     /// reset observation in [`AutoReset::NextStep`]; with [`AutoReset::Disabled`] the caller
     /// resets it).
+    ///
+    /// # Errors
+    /// [`SimError::Action`] for a non-finite action; [`SimError::Buffer`] for buffers of the
+    /// wrong length; [`SimError::ResetNeeded`] when an environment must be reset first
+    /// ([`AutoReset::Disabled`]); [`SimError::NonFinite`] as above.
     pub fn step(&mut self, actions: &[f32], bufs: StepBuffers) -> Result<(), SimError> {
         let n = self.num_envs();
         if actions.len() != 2 * n {

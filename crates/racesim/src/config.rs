@@ -241,6 +241,9 @@ impl SingleTrackParams {
 
     /// Sets parameter `name` (one of [`SingleTrackParams::OPTIONS`]) to `value` (ranges are
     /// checked by [`SingleTrackParams::validate`]).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not a parameter (the error lists them).
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
         let slot = self
             .slot(name)
@@ -266,6 +269,10 @@ impl SingleTrackParams {
     /// Checks every value: all positive and finite except `cg_height_m` (>= 0), and the
     /// center of gravity low enough that neither axle lifts at `accel_limit_mps2`
     /// (`g * lr > a_max * h` and `g * lf > a_max * h`).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first value out of its range, or the axle that would
+    /// lift.
     pub fn validate(&self) -> Result<(), SimError> {
         for (name, x) in [
             ("friction", self.friction),
@@ -355,6 +362,10 @@ impl SimToRealConfig {
     /// Sets option `name` (one of [`SimToRealConfig::OPTIONS`]) to `value`;
     /// `actuator_delay_steps` must be a whole number (ranges are checked by
     /// [`SimToRealConfig::validate`]).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not an option (the error lists them) or
+    /// `actuator_delay_steps` is not a whole number.
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
         match name {
             "actuator_delay_steps" => {
@@ -386,6 +397,9 @@ impl SimToRealConfig {
     /// Checks every value: delay at most [`Self::MAX_DELAY_STEPS`], the camera's standard
     /// deviation in `[0, MAX_CAMERA_NOISE_STD]`, the dropout probability in `[0, 1]`, the gain
     /// spread in `[0, 1]`.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first value out of its range.
     pub fn validate(&self) -> Result<(), SimError> {
         if self.actuator_delay_steps > Self::MAX_DELAY_STEPS {
             return Err(SimError::Config(format!(
@@ -461,6 +475,10 @@ impl LidarConfig {
     /// Sets option `name` (one of [`LidarConfig::OPTIONS`]; `fov_deg` in degrees) to `value`;
     /// `num_rays` must be a whole number (the ranges of every value are checked when the
     /// environment is built).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not an option (the error lists them) or `num_rays`
+    /// is not a whole number.
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
         match name {
             "num_rays" => {
@@ -497,6 +515,9 @@ impl LidarConfig {
     /// (0, 2 pi], `max_range_m` in (0, [`LidarConfig::MAX_RANGE_M`]], `noise_std_m` in
     /// [0, `max_range_m`] (a wider noise, clipped into [0, max_range_m], only says "0 or the
     /// maximum" at random: no range is left in the scan), a finite mount offset.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first value out of its range.
     pub fn validate(&self) -> Result<(), SimError> {
         if !(1..=Self::MAX_RAYS).contains(&self.num_rays) {
             return Err(SimError::Config(format!(
@@ -640,6 +661,9 @@ impl RewardConfig {
     ];
 
     /// Checks every term lies in its range ([`RewardConfig::RANGES`]).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first term out of its range.
     pub fn validate(&self) -> Result<(), SimError> {
         for ((name, v), (_, range)) in self.terms().into_iter().zip(Self::RANGES) {
             if !range.contains(v as f64) {
@@ -681,6 +705,10 @@ impl RewardConfig {
 
     /// Sets the term `name` (one of [`RewardConfig::TERMS`]) to `value`, which must lie in
     /// the term's range ([`RewardConfig::RANGES`]).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not a term (the error lists them) or `value` is out
+    /// of its range.
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
         let slot = match name {
             "progress_scale" => &mut self.progress_scale,
@@ -783,6 +811,9 @@ impl CameraConfig {
     }
 
     /// Sets color `name` (one of [`CameraConfig::COLORS`]) to `rgb`.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not a color (the error lists them).
     pub fn set_color(&mut self, name: &str, rgb: [u8; 3]) -> Result<(), SimError> {
         match name {
             "obstacle_rgb" => self.obstacle_rgb = rgb,

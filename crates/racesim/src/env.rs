@@ -131,6 +131,10 @@ impl Default for EnvConfig {
 
 impl EnvConfig {
     /// Checks every value is in its allowed range.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first value out of its range (the vehicle, its model,
+    /// the sensors, the reward, the scenario and the drawn starts).
     pub fn validate(&self) -> Result<(), SimError> {
         if self.action_repeat == 0 || self.action_repeat > 1000 {
             return Err(SimError::Config(format!(
@@ -257,6 +261,10 @@ pub struct World {
 
 impl World {
     /// Validates `cfg` and builds the sensors it needs.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] from [`EnvConfig::validate`] or a sensor's build;
+    /// [`SimError::Interrupted`] when an interrupt stops the build.
     pub fn new(track: Arc<Track>, cfg: EnvConfig) -> Result<World, SimError> {
         cfg.validate()?;
         cfg.scenario.check_fits(&track, &cfg.vehicle)?;
@@ -499,6 +507,10 @@ fn checked_poses(
 
 impl Env {
     /// A new environment with its own random stream (`seed`, `index`), placed for its first episode.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when the first episode cannot be placed
+    /// ([`crate::scenario::place`]).
     pub fn new(world: &World, seed: u64, index: u64) -> Result<Env, SimError> {
         let mut env = Env {
             cars: Vec::new(),
@@ -544,6 +556,10 @@ impl Env {
     }
 
     /// Starts a new episode; `poses` places every car (ego first) instead of the scenario's start.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `poses` does not give every car, or the scenario cannot place
+    /// the cars or obstacles.
     pub fn reset(&mut self, world: &World, poses: Option<&[CarState]>) -> Result<(), SimError> {
         let cfg = &world.cfg;
         if let Some(p) = poses {
@@ -651,6 +667,9 @@ impl Env {
     /// `state` observation ([`World::state_bounds`]) is refused: [`SimError::NonFinite`] names
     /// the car and its state, and the episode is over (reset the environment before stepping
     /// it again).
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] as above.
     pub fn step(&mut self, world: &World, action: Control) -> Result<StepOutcome, SimError> {
         let ego = action.clipped(&world.cfg.vehicle);
         let progress_before = self.progress[0].progress_laps(&world.track);

@@ -45,6 +45,9 @@ pub fn with_check<T>(check: impl FnMut() -> bool + 'static, f: impl FnOnce() -> 
 }
 
 /// `Err(SimError::Interrupted)` once this thread's check reports an interrupt, else `Ok`.
+///
+/// # Errors
+/// [`SimError::Interrupted`] once an interrupt was reported.
 pub fn poll() -> Result<(), SimError> {
     // Taken out while the check runs: the check may run code that builds (and polls) again.
     let Some(mut hook) = HOOK.with(|h| h.borrow_mut().take()) else {

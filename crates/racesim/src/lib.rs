@@ -11,6 +11,9 @@
 //! once, in [`spec`] and the config structs it builds ([`config`], [`scenario`]); the Python
 //! bindings only convert arguments and read it back.
 
+// Every public function that returns a Result says when it fails, under `# Errors`.
+#![warn(clippy::missing_errors_doc)]
+
 pub mod batch;
 pub mod camera;
 pub mod collision;

@@ -31,6 +31,10 @@ pub fn available_bytes() -> Option<u64> {
 /// `ulimit -v` is seen too, which the available memory does not show). Builds that allocate
 /// in many pieces (loading a track, decoding a map image) ask this first with their peak, so
 /// they are refused with a message instead of aborting halfway. `Err` says why, in words.
+///
+/// # Errors
+/// A message saying how many bytes are needed and how many are available, or that the
+/// allocation failed.
 pub fn allocatable(bytes: u64) -> Result<(), String> {
     if let Some(a) = available_bytes() {
         if bytes as f64 > a as f64 * MAX_MEMORY_FRACTION {
@@ -86,6 +90,9 @@ pub fn human_bytes(b: u128) -> String {
 
 /// Refuses `num_envs` environments of `world` when they need more than
 /// [`MAX_MEMORY_FRACTION`] of the available memory, saying how much and why.
+///
+/// # Errors
+/// [`SimError::Config`] saying how much memory the batch needs and how much there is.
 pub fn check_batch(world: &World, num_envs: usize) -> Result<(), SimError> {
     let per_env = env_bytes(world) as u128;
     let needed = per_env * num_envs as u128;

@@ -31,6 +31,9 @@ pub struct OccupancyMap {
 
 impl OccupancyMap {
     /// Validates `cfg` and rasterizes the drivable area of `track`.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the value when `cfg` is out of its ranges.
     pub fn new(track: &Track, cfg: OccupancyConfig) -> Result<OccupancyMap, SimError> {
         if cfg.size_cells == 0 || cfg.size_cells > 4096 {
             return Err(SimError::Config(format!(

@@ -363,6 +363,9 @@ fn draw_text(cv: &mut Canvas, x0: usize, y0: usize, text: &str, scale: usize, rg
 }
 
 /// Writes an 8-bit RGB image (`w * h * 3` bytes, row-major, row 0 = top) as a PNG file.
+///
+/// # Errors
+/// An I/O error when `rgb` does not hold `w * h * 3` bytes or the file cannot be written.
 pub fn write_png(path: impl AsRef<Path>, rgb: &[u8], w: usize, h: usize) -> std::io::Result<()> {
     if rgb.len() != w * h * 3 {
         return Err(std::io::Error::new(

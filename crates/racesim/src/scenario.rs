@@ -120,6 +120,10 @@ impl StartDraws {
 
     /// Sets option `name` (one of [`StartDraws::OPTIONS`]); a value out of its range is an
     /// error naming it.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not an option (the error lists them) or `v` is out
+    /// of its range.
     pub fn set(&mut self, name: &str, v: f64) -> Result<(), SimError> {
         let k = Self::OPTIONS
             .iter()
@@ -286,6 +290,9 @@ impl ScenarioConfig {
     }
 
     /// Checks the values are usable.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first value out of its range.
     pub fn validate(&self) -> Result<(), SimError> {
         for (name, v) in [
             ("opponent_gap_m", self.opponent_gap_m),
@@ -326,6 +333,9 @@ impl ScenarioConfig {
     /// Checks the start grid fits on `track`: the cars, `opponent_gap_m` apart along the
     /// centerline, take less than one lap, the last at least a car length behind the ego
     /// around it (else they would wrap onto each other, or anywhere for a huge gap).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] saying how long the grid is against the lap.
     pub fn check_fits(&self, track: &Track, vehicle: &VehicleParams) -> Result<(), SimError> {
         let cars = self.num_cars();
         if cars < 2 {
@@ -448,6 +458,10 @@ fn start_blocked(track: &Track, vehicle: &VehicleParams, cars: &[CarState]) -> O
 }
 
 /// Places the cars (unless `poses` gives them) and the obstacles for a new episode.
+///
+/// # Errors
+/// [`SimError::Config`] when a start is blocked (a grid start, or every random or drawn one
+/// tried) or the obstacles cannot be placed.
 pub fn place(
     track: &Track,
     cfg: &ScenarioConfig,

@@ -194,6 +194,9 @@ impl EnvConfig {
     /// The configuration `options` describe, validated: the scenario's preset with every
     /// given option applied. An unknown option name or a value out of range is an error
     /// naming it.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming an unknown option or scenario, or a value out of its range.
     pub fn from_options(options: &EnvOptions) -> Result<EnvConfig, SimError> {
         let o = options;
         let mut cfg = EnvConfig::preset(o.scenario);

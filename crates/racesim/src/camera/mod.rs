@@ -79,6 +79,10 @@ fn check_positive(name: &str, v: f32) -> Result<(), SimError> {
 
 impl Camera {
     /// Validates `cfg` and precomputes the per-cell visibility lists of `track`.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the value when `cfg` is out of its ranges
+    /// ([`CameraConfig`]).
     pub fn new(track: &Track, cfg: CameraConfig) -> Result<Camera, SimError> {
         if cfg.width_px == 0 || cfg.width_px > MAX_WIDTH_PX {
             return Err(SimError::Config(format!(

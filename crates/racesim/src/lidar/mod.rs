@@ -163,11 +163,18 @@ fn opts_error(opts: &LidarOptions) -> Option<String> {
 
 impl Lidar {
     /// Validates `cfg` ([`LidarConfig::validate`]) and precomputes the track's lists.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] from [`LidarConfig::validate`]; [`SimError::Interrupted`] when an
+    /// interrupt stops the build.
     pub fn new(track: &Track, cfg: LidarConfig) -> Result<Lidar, SimError> {
         Self::with_options(track, cfg, LidarOptions::default())
     }
 
     /// As [`Lidar::new`] with explicit build options (benchmarks compare them).
+    ///
+    /// # Errors
+    /// As [`Lidar::new`].
     pub fn with_options(
         track: &Track,
         cfg: LidarConfig,

@@ -387,7 +387,7 @@ pub(super) fn hit_one(px: f32, py: f32, qx: f32, qy: f32, x: f32, y: f32, cur: f
 }
 
 /// `atan2(y, x)` by an odd minimax polynomial on [0, 1] plus octant folding;
-/// absolute error below [`ATAN_ERR_RAD`] (tested against f64), 0 at the origin.
+/// absolute error below `ATAN_ERR_RAD` (tested against f64), 0 at the origin.
 #[inline(always)]
 pub fn atan2_approx(y: f32, x: f32) -> f32 {
     let ax = x.abs();

@@ -47,6 +47,9 @@ pub const IMAGE_BYTES_PER_PIXEL: u64 = 32;
 
 /// Refuses a build of `bytes` that cannot be allocated now ([`crate::memory::allocatable`]);
 /// `what` says what needs it.
+///
+/// # Errors
+/// [`TrackError::OutOfRange`] saying what needs the memory and why it cannot be had.
 pub fn check_allocatable(bytes: u64, what: &str) -> Result<(), TrackError> {
     crate::memory::allocatable(bytes)
         .map_err(|why| TrackError::OutOfRange(format!("{what} needs {why}")))
@@ -75,6 +78,9 @@ pub fn point_bound_message(what: &str, x: f64, y: f64) -> String {
 
 /// Checks that `(x, y)` is finite and within ±[`MAX_COORDINATE_M`]; `what` names it in the
 /// error (for example "position of car 0").
+///
+/// # Errors
+/// [`TrackError::OutOfRange`] naming the point.
 pub fn check_point(x: f64, y: f64, what: &str) -> Result<(), TrackError> {
     if coordinate_ok(x) && coordinate_ok(y) {
         Ok(())
@@ -132,6 +138,9 @@ pub const MIN_CLEARANCE_WIDTHS: f64 = 0.5;
 /// cross itself, the walls do not cross each other, the centerline crosses neither, and along
 /// each point's normal no wall comes closer than [`MIN_CLEARANCE_WIDTHS`] of the width there
 /// (which two parts of the track closer than their widths fail). Near-linear in the points.
+///
+/// # Errors
+/// [`TrackError::Geometry`] naming the crossing or the point where a wall comes too close.
 pub fn check_offset_circuit(
     centerline: &[P64],
     width_right: &[f64],
@@ -230,6 +239,9 @@ fn wall_within(track: &Track, p: Vector, reach: f32) -> bool {
 
 /// Checks that a wall lies within [`MAX_WALL_DISTANCE_WIDTHS`] track widths of every
 /// centerline point (walls given explicitly, or a map's, can be anywhere).
+///
+/// # Errors
+/// [`TrackError::Geometry`] naming the first centerline point with no wall near it.
 pub fn check_walls_near(track: &Track) -> Result<(), TrackError> {
     for (i, &p) in track.centerline.iter().enumerate() {
         let width = (track.width_right[i] + track.width_left[i]) as f64;

@@ -26,6 +26,10 @@ fn parse_err(what: &str, message: impl Into<String>) -> TrackError {
 
 /// Parses a centerline CSV: `#` comment lines, then rows `x_m, y_m, w_tr_right_m, w_tr_left_m`
 /// (comma or semicolon separated), in driving order, implicitly closed.
+///
+/// # Errors
+/// [`TrackError::Parse`] naming the line; the errors of
+/// [`Centerline::from_rows`](crate::track::offset::Centerline::from_rows).
 pub fn parse_centerline_csv(text: &str, what: &str) -> Result<Centerline, TrackError> {
     let mut rows = Vec::new();
     for (lineno, line) in text.lines().enumerate() {
@@ -54,6 +58,10 @@ pub fn parse_centerline_csv(text: &str, what: &str) -> Result<Centerline, TrackE
 }
 
 /// Loads a centerline CSV as a track with walls offset from the centerline.
+///
+/// # Errors
+/// [`TrackError::Io`] when the file cannot be read; the errors of [`parse_centerline_csv`] and
+/// of building the track.
 pub fn load_centerline_csv(path: &Path) -> Result<Track, TrackError> {
     let what = path.display().to_string();
     let cl = parse_centerline_csv(
@@ -207,9 +215,12 @@ fn map_yaml_pairs(text: &str, what: &str) -> Result<Vec<(String, String)>, Track
     Ok(kv)
 }
 
-/// Parses a ROS map YAML ([`map_yaml_pairs`]: flat `key: value` lines with flow or block
+/// Parses a ROS map YAML (`map_yaml_pairs`: flat `key: value` lines with flow or block
 /// lists, or one flow mapping); keys image, resolution, origin, negate, occupied_thresh,
 /// free_thresh are required, others such as `mode` are ignored.
+///
+/// # Errors
+/// [`TrackError::Parse`] naming a missing key or a value that cannot be read.
 pub fn parse_map_yaml(text: &str, what: &str) -> Result<MapYaml, TrackError> {
     let kv = map_yaml_pairs(text, what)?;
     let get = |key: &str| -> Result<&str, TrackError> {
@@ -358,6 +369,10 @@ pub fn world_to_pixel(p: P64, meta: &MapYaml) -> P64 {
 /// Checks that the map's world extent lies within the coordinate bounds, that it has free
 /// space, and that every centerline point lies inside the image on a pixel that is not
 /// occupied; `what` names the map.
+///
+/// # Errors
+/// [`TrackError::OutOfRange`] for a map outside the coordinate bounds; [`TrackError::Geometry`]
+/// for a map without free space or a centerline point outside it or on an occupied pixel.
 pub fn check_map_circuit(
     img: &GrayImage,
     occupied: &[bool],
@@ -432,6 +447,9 @@ pub fn map_walls(img: &GrayImage, meta: &MapYaml) -> Vec<Wall> {
 /// The centerline CSV for the map `yaml_path`: `<base>_centerline.csv` beside it (where
 /// `<base>` is the YAML stem without a trailing `_map`), else `<stem>_centerline.csv`, else
 /// the first `*_centerline.csv` in the folder.
+///
+/// # Errors
+/// [`TrackError::Geometry`] when no centerline CSV is found beside the map.
 pub fn find_centerline(yaml_path: &Path) -> Result<PathBuf, TrackError> {
     let dir = yaml_path.parent().unwrap_or(Path::new("."));
     let stem = stem(yaml_path);
@@ -465,6 +483,10 @@ pub fn find_centerline(yaml_path: &Path) -> Result<PathBuf, TrackError> {
 
 /// Loads a ROS map (YAML + image) with its centerline CSV: walls from the map's contours,
 /// centerline and widths from the CSV.
+///
+/// # Errors
+/// [`TrackError::Io`] when a file cannot be read; the errors of parsing the YAML, decoding the
+/// image, finding and parsing the centerline and checking the circuit.
 pub fn load_map(yaml_path: &Path) -> Result<Track, TrackError> {
     let what = yaml_path.display().to_string();
     let meta = parse_map_yaml(

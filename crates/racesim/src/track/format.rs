@@ -53,6 +53,9 @@ struct WallTable {
 
 /// Parses a TOML track; `name_hint` names it when the file has no `name` key and is used in
 /// error messages.
+///
+/// # Errors
+/// [`TrackError::Parse`] for TOML that is not a track file; the errors of building the track.
 pub fn parse_toml(text: &str, name_hint: &str) -> Result<Track, TrackError> {
     let what = format!("track TOML {name_hint:?}");
     check_allocatable(

@@ -47,6 +47,9 @@ fn check_size(what: &str, width: usize, height: usize) -> Result<(), TrackError>
 }
 
 /// Decodes PNG or PGM bytes (chosen by their magic number); `what` names the file in errors.
+///
+/// # Errors
+/// [`TrackError::Parse`] when the bytes are neither PNG nor PGM, or cannot be decoded.
 pub fn decode(bytes: &[u8], what: &str) -> Result<GrayImage, TrackError> {
     if bytes.starts_with(b"\x89PNG") {
         decode_png(bytes, what)
@@ -62,6 +65,9 @@ pub fn decode(bytes: &[u8], what: &str) -> Result<GrayImage, TrackError> {
 
 /// Decodes a PNG, converting color to gray by the mean of R, G, B (as ROS map_server does);
 /// alpha is ignored.
+///
+/// # Errors
+/// [`TrackError::Parse`] when the PNG cannot be decoded.
 pub fn decode_png(bytes: &[u8], what: &str) -> Result<GrayImage, TrackError> {
     let mut decoder = png::Decoder::new(Cursor::new(bytes));
     decoder.set_transformations(png::Transformations::EXPAND);
@@ -164,6 +170,9 @@ fn pgm_number(
 }
 
 /// Decodes a PGM (P5 binary or P2 ASCII; maxval up to 65535, 16-bit samples big-endian).
+///
+/// # Errors
+/// [`TrackError::Parse`] naming what in the PGM cannot be read.
 pub fn decode_pgm(bytes: &[u8], what: &str) -> Result<GrayImage, TrackError> {
     let binary = match bytes.get(..2) {
         Some(b"P5") => true,

@@ -48,6 +48,10 @@ fn grid_cell_m(segments: &[Segment]) -> f32 {
 /// /dev/zero, a socket or a directory is refused before it is opened, so nothing blocks or
 /// reads forever) of at most `max_bytes` (checked before reading and again while reading,
 /// for a file that grows).
+///
+/// # Errors
+/// [`TrackError::Io`] when the file is missing, unreadable or not a regular file;
+/// [`TrackError::OutOfRange`] when it is larger than `max_bytes`.
 pub fn read_capped(path: &Path, max_bytes: u64, what: &str) -> Result<Vec<u8>, TrackError> {
     use std::io::Read;
     let io = |source: std::io::Error| TrackError::Io {
@@ -109,6 +113,9 @@ fn file_kind(kind: &std::fs::FileType) -> &'static str {
 
 /// Reads a text file (at most `max_bytes`, see [`read_capped`]), telling a missing or
 /// unreadable file (I/O) from one that is not UTF-8.
+///
+/// # Errors
+/// The errors of [`read_capped`]; [`TrackError::Encoding`] when the file is not UTF-8.
 pub fn read_text(path: &Path, max_bytes: u64, what: &str) -> Result<String, TrackError> {
     let bytes = read_capped(path, max_bytes, what)?;
     String::from_utf8(bytes).map_err(|e| {
@@ -178,6 +185,9 @@ impl Track {
     /// a total of at least [`checks::MIN_TRACK_WIDTH_M`], a length of at least
     /// [`checks::MIN_LENGTH_M`], and walls present, near every centerline point
     /// ([`checks::check_walls_near`]).
+    ///
+    /// # Errors
+    /// [`TrackError::Geometry`] or [`TrackError::OutOfRange`] naming the first part that fails.
     pub fn from_parts(
         name: impl Into<String>,
         description: impl Into<String>,
@@ -442,6 +452,10 @@ pub use shipped::list_shipped;
 impl Track {
     /// Loads a track from a shipped name, a `.toml` track file, a `.csv` centerline
     /// (F1TENTH `x_m, y_m, w_tr_right_m, w_tr_left_m`) or a `.yaml` ROS map.
+    ///
+    /// # Errors
+    /// [`TrackError::UnknownTrack`] for a name that is neither shipped nor a file of these
+    /// kinds (it lists the shipped ones); the errors of reading and parsing the file.
     pub fn load(name_or_path: &str) -> Result<Track, TrackError> {
         if let Some(text) = shipped::shipped_source(name_or_path) {
             return format::parse_toml(text, name_or_path);

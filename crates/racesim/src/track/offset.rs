@@ -38,6 +38,10 @@ impl Centerline {
     /// finite, widths positive, at least 3 distinct points, and closed (a final point that
     /// repeats the first is dropped; a closing gap over [`MAX_CLOSING_GAP_SPACINGS`] median
     /// spacings is an error).
+    ///
+    /// # Errors
+    /// [`TrackError::Parse`] naming the row, or [`TrackError::OutOfRange`] for a coordinate
+    /// outside the bounds.
     pub fn from_rows(rows: &[[f64; 4]], what: &str) -> Result<Centerline, TrackError> {
         let parse = |message: String| TrackError::Parse {
             what: what.to_string(),
@@ -124,6 +128,10 @@ impl Centerline {
     }
 
     /// Builds a [`Track`] with the two offset walls plus `extra_walls`.
+    ///
+    /// # Errors
+    /// [`TrackError::Geometry`] when the walls cross the centerline or each other, or come too
+    /// close to it ([`crate::track::checks::check_offset_circuit`]).
     pub fn into_track(
         self,
         name: impl Into<String>,

@@ -33,6 +33,9 @@ pub fn shipped_source(name: &str) -> Option<&'static str> {
 
 impl Track {
     /// The shipped track `name`; [`TrackError::UnknownTrack`] lists the names that exist.
+    ///
+    /// # Errors
+    /// [`TrackError::UnknownTrack`] for a name that is not shipped.
     pub fn shipped(name: &str) -> Result<Track, TrackError> {
         match shipped_source(name) {
             Some(text) => parse_toml(text, name),

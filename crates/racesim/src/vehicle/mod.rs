@@ -76,6 +76,9 @@ impl VehicleModel {
     pub const NAMES: &'static [&'static str] = &["kinematic", "single_track", "single_track_drift"];
 
     /// Parses a name of [`VehicleModel::NAMES`] (with default parameters; `-` for `_` allowed).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] for a name that is not a model (the error lists them).
     pub fn from_name(name: &str) -> Result<VehicleModel, SimError> {
         name.parse()
     }
@@ -109,6 +112,10 @@ impl VehicleModel {
     }
 
     /// Sets this model's parameter `name` (one of [`VehicleModel::options`]) to `value`.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when the model has no parameter `name` (the kinematic car has
+    /// none).
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
         match self {
             VehicleModel::Kinematic => Err(SimError::Config(format!(
@@ -131,6 +138,9 @@ impl VehicleModel {
     }
 
     /// Checks the model's parameters.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first parameter out of its range.
     pub fn validate(&self) -> Result<(), SimError> {
         match self {
             VehicleModel::Kinematic => Ok(()),
@@ -145,6 +155,9 @@ impl VehicleModel {
     /// any mode of its tire dynamics ([`single_track::check_integrable`]); the drift model's
     /// ROS2 step is L-stable for any stiffness of its modes (and halves itself where the
     /// tires' linearization breaks down), so its parameters need no bound of this kind.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] from [`single_track::check_integrable`].
     pub fn check_step(&self, vehicle: &VehicleParams, dt_s: f64) -> Result<(), SimError> {
         match self {
             VehicleModel::Kinematic | VehicleModel::SingleTrackDrift(_) => Ok(()),

@@ -406,6 +406,10 @@ pub fn worst_mode_gain(
 /// Why it matters: at the F1TENTH parameters RK4 at 0.01 s damps the stiffest mode 0.43x per
 /// step at 0.5 m/s; friction 30 makes it about 30x faster, RK4 then multiplies it by about
 /// 10^6 per step, and the state is infinite within 15 steps and NaN soon after.
+///
+/// # Errors
+/// [`SimError::Config`] naming the speed and acceleration where a mode would grow, and the
+/// smallest `kinematic_below_mps` that would pass, if any.
 pub fn check_integrable(
     p: &SingleTrackParams,
     params: &VehicleParams,

@@ -318,6 +318,9 @@ impl SingleTrackDriftParams {
 
     /// Sets parameter `name` (one of [`SingleTrackDriftParams::OPTIONS`]) to `value` (ranges
     /// are checked by [`SingleTrackDriftParams::validate`]).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not a parameter (the error lists them).
     pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
         let t = &mut self.tire;
         match name {
@@ -368,6 +371,10 @@ impl SingleTrackDriftParams {
     /// range), the tire's shape coefficients (finite; `C` in `(0, 2]`, `E < 1`, positive
     /// slopes), and that neither axle lifts at `accel_limit_mps2`
     /// (`g lr > a_max h` and `g lf > a_max h`).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first value out of its range, or the axle that would
+    /// lift.
     pub fn validate(&self) -> Result<(), SimError> {
         for &(name, lo, hi, why) in Self::BOUNDS {
             let x = self.get(name).expect("every bounded name is an option");
