@@ -11,7 +11,8 @@
 //! its thread count. The configuration is [`LidarConfig::noise_std_m`] and
 //! [`SimToRealConfig`].
 
-use crate::config::{LidarConfig, SimToRealConfig};
+use crate::config::LidarConfig;
+use crate::error::SimError;
 use crate::rng::Rng;
 
 /// Mixed into the master seed for the noise streams (ASCII "noise"), so they differ from the
@@ -139,5 +140,112 @@ impl CameraNoise {
                 *p = (*p as f64 * g + std * z).round().clamp(0.0, 255.0) as u8;
             }
         }
+    }
+}
+
+/// Sim-to-real perturbations of the ego car, all off by default (the LiDAR's range noise is
+/// [`LidarConfig::noise_std_m`], beside these).
+///
+/// Every random draw comes from the environment's own noise stream
+/// ([`crate::noise::noise_rng`]), separate from the scenario's, so turning noise on changes no
+/// start pose and results never depend on the thread count.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct SimToRealConfig {
+    /// The ego's commands take effect this many physics steps after they are given (0 = at
+    /// once); until then the car holds the command given before (at a reset: motor at its
+    /// minimum, steering straight).
+    pub actuator_delay_steps: u32,
+    /// Probability that a LiDAR ray drops out and reports the maximum range, per ray and scan.
+    pub lidar_dropout_prob: f32,
+    /// Standard deviation of additive Gaussian noise per camera pixel and channel, in 0-255
+    /// intensity units (0 = exact).
+    pub camera_noise_std: f32,
+    /// Half-width of the per-episode camera brightness gain: every pixel is multiplied by one
+    /// gain drawn uniformly from `[1 - spread, 1 + spread]` at each reset (0 = gain 1).
+    pub camera_gain_spread: f32,
+}
+
+impl SimToRealConfig {
+    /// Largest actuator delay, physics steps (10 s at 100 Hz).
+    pub const MAX_DELAY_STEPS: u32 = 1000;
+    /// Largest camera noise standard deviation, 0-255 intensity units (the whole range).
+    pub const MAX_CAMERA_NOISE_STD: f32 = 255.0;
+
+    /// The options [`SimToRealConfig::set`] takes (the field names).
+    pub const OPTIONS: &'static [&'static str] = &[
+        "actuator_delay_steps",
+        "lidar_dropout_prob",
+        "camera_noise_std",
+        "camera_gain_spread",
+    ];
+
+    /// Sets option `name` (one of [`SimToRealConfig::OPTIONS`]) to `value`;
+    /// `actuator_delay_steps` must be a whole number (ranges are checked by
+    /// [`SimToRealConfig::validate`]).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not an option (the error lists them) or
+    /// `actuator_delay_steps` is not a whole number.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
+        match name {
+            "actuator_delay_steps" => {
+                if !(value.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&value)) {
+                    return Err(SimError::Config(format!(
+                        "actuator_delay_steps must be a whole number >= 0, got {value}"
+                    )));
+                }
+                self.actuator_delay_steps = value as u32;
+            }
+            "lidar_dropout_prob" => self.lidar_dropout_prob = value as f32,
+            "camera_noise_std" => self.camera_noise_std = value as f32,
+            "camera_gain_spread" => self.camera_gain_spread = value as f32,
+            _ => return Err(SimError::unknown("sim_to_real option", name, Self::OPTIONS)),
+        }
+        Ok(())
+    }
+
+    /// Every option as (name, value), in the order of [`SimToRealConfig::OPTIONS`].
+    pub fn values(&self) -> [(&'static str, f64); 4] {
+        [
+            ("actuator_delay_steps", self.actuator_delay_steps as f64),
+            ("lidar_dropout_prob", self.lidar_dropout_prob as f64),
+            ("camera_noise_std", self.camera_noise_std as f64),
+            ("camera_gain_spread", self.camera_gain_spread as f64),
+        ]
+    }
+
+    /// Checks every value: delay at most [`Self::MAX_DELAY_STEPS`], the camera's standard
+    /// deviation in `[0, MAX_CAMERA_NOISE_STD]`, the dropout probability in `[0, 1]`, the gain
+    /// spread in `[0, 1]`.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first value out of its range.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.actuator_delay_steps > Self::MAX_DELAY_STEPS {
+            return Err(SimError::Config(format!(
+                "actuator_delay_steps must be in 0..={}, got {}",
+                Self::MAX_DELAY_STEPS,
+                self.actuator_delay_steps
+            )));
+        }
+        let x = self.camera_noise_std;
+        if !(0.0..=Self::MAX_CAMERA_NOISE_STD).contains(&x) {
+            return Err(SimError::Config(format!(
+                "camera_noise_std must be in [0, {}] (0-255 intensity units; a wider noise, \
+                 clipped into 0..255, leaves no image), got {x}",
+                Self::MAX_CAMERA_NOISE_STD
+            )));
+        }
+        for (name, x) in [
+            ("lidar_dropout_prob", self.lidar_dropout_prob),
+            ("camera_gain_spread", self.camera_gain_spread),
+        ] {
+            if !(0.0..=1.0).contains(&x) {
+                return Err(SimError::Config(format!(
+                    "{name} must be in [0, 1], got {x}"
+                )));
+            }
+        }
+        Ok(())
     }
 }

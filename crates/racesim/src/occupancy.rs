@@ -6,7 +6,6 @@
 //! Per call: each output cell samples the raster at its center; cells whose
 //! center lies inside another car or obstacle are cleared.
 
-use crate::config::OccupancyConfig;
 use crate::error::SimError;
 use crate::geometry::{flood_fill, Obb};
 use crate::track::Track;
@@ -205,6 +204,30 @@ impl OccupancyMap {
                     }
                 }
             }
+        }
+    }
+}
+
+/// The egocentric bird's-eye occupancy grid of the drivable area.
+///
+/// The grid is rotated with the car's heading, the rear axle at its center,
+/// row 0 = farthest ahead, column 0 = farthest left; 1 = drivable, 0 = not.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OccupancyConfig {
+    /// Cells per side (64).
+    pub size_cells: usize,
+    /// Side of the square covered, meters (10.0, so 0.156 m per cell).
+    pub extent_m: f32,
+    /// Cell edge of the precomputed global raster of the drivable area, meters (0.05).
+    pub raster_m: f32,
+}
+
+impl Default for OccupancyConfig {
+    fn default() -> Self {
+        OccupancyConfig {
+            size_cells: 64,
+            extent_m: 10.0,
+            raster_m: 0.05,
         }
     }
 }

@@ -3,7 +3,6 @@
 //! [`Overlay`] writes an environment's status as those lines).
 //! Also [`write_png`], for saving any RGB image.
 
-use crate::config::RenderConfig;
 use crate::geometry::{flood_fill, Obb};
 use crate::track::Track;
 use parry2d::math::Vector;
@@ -443,5 +442,53 @@ mod tests {
             start.lines(),
             ["oval t 0.00 s lap 0 progress 0.0%", "last - best -"]
         );
+    }
+}
+
+/// The top-down debug rendering of a whole track.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderConfig {
+    /// Pixels along the image's longer side (600).
+    pub long_side_px: usize,
+    /// Empty border around the walls' bounding box, meters (1.0).
+    pub margin_m: f32,
+    /// Background (off-track) color, RGB.
+    pub background_rgb: [u8; 3],
+    /// Drivable floor color, RGB.
+    pub floor_rgb: [u8; 3],
+    /// Wall color, RGB.
+    pub wall_rgb: [u8; 3],
+    /// Wall line thickness, pixels (2).
+    pub wall_px: usize,
+    /// Color of the heading mark drawn on every car, RGB.
+    pub heading_rgb: [u8; 3],
+    /// LiDAR ray color, RGB.
+    pub lidar_rgb: [u8; 3],
+    /// LiDAR hit-point color, RGB.
+    pub lidar_hit_rgb: [u8; 3],
+    /// Text color, RGB.
+    pub text_rgb: [u8; 3],
+    /// Text scale: pixels per font dot (2; the font is 3x5 dots).
+    pub text_scale: usize,
+    /// Fill color of the ego car, RGB.
+    pub ego_rgb: [u8; 3],
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        RenderConfig {
+            long_side_px: 600,
+            margin_m: 1.0,
+            background_rgb: [30, 70, 35],
+            floor_rgb: [110, 110, 115],
+            wall_rgb: [245, 245, 245],
+            wall_px: 2,
+            heading_rgb: [255, 255, 0],
+            lidar_rgb: [255, 170, 60],
+            lidar_hit_rgb: [255, 60, 0],
+            text_rgb: [255, 255, 255],
+            text_scale: 2,
+            ego_rgb: [40, 200, 60],
+        }
     }
 }

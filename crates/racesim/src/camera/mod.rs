@@ -21,7 +21,6 @@
 //! x86-64 CPUs with AVX2 the whole frame is compiled for AVX2 once more: the same IEEE
 //! operations (no fused multiply-add), so the same image (tested).
 
-use crate::config::CameraConfig;
 use crate::error::SimError;
 use crate::geometry::{Obb, Segment, SegmentGrid};
 use crate::track::Track;
@@ -31,10 +30,13 @@ use std::sync::Arc;
 use visibility::{cached_visibility, VisibilityLists};
 
 mod bodies;
+mod config;
 mod fill;
 mod rays;
 mod visibility;
 mod walls;
+
+pub use config::CameraConfig;
 
 /// Widest image [`Camera`] accepts, pixels (per-column scratch lives on the stack).
 pub const MAX_WIDTH_PX: usize = 512;

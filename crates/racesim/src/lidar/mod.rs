@@ -40,7 +40,6 @@
 //! the track) the unculled list is used, and outside the grid every segment
 //! (`culling.rs`).
 
-use crate::config::LidarConfig;
 use crate::error::SimError;
 use crate::geometry::{ray_segment, Obb, Segment};
 use crate::track::Track;
@@ -55,11 +54,13 @@ use sweep::{margin_rays, Frame, VLANES};
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 mod cell_lists;
+mod config;
 mod culling;
 mod grid;
 mod runs;
 mod sweep;
 
+pub use config::LidarConfig;
 pub use culling::FLAG_CELL_M;
 pub use sweep::atan2_approx;
 

@@ -22,10 +22,13 @@ pub mod single_track_drift;
 pub mod speed_profile;
 pub mod tire;
 
-use crate::config::{SingleTrackParams, VehicleParams};
+mod params;
+
 use crate::error::SimError;
 use crate::geometry::Obb;
+pub use params::{ActionBox, VehicleParams};
 use parry2d::math::Vector;
+pub use single_track::SingleTrackParams;
 use single_track_drift::SingleTrackDriftParams;
 
 /// The state of one car.

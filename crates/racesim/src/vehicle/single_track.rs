@@ -35,7 +35,7 @@
 //! car, so footprints, sensors and progress work unchanged); a step converts to the center
 //! of gravity (`lr` ahead along the heading) and back, exactly.
 
-use crate::config::{SingleTrackParams, VehicleParams, GRAVITY_MPS2};
+use crate::config::{VehicleParams, GRAVITY_MPS2};
 use crate::error::SimError;
 use crate::vehicle::{wrap_angle, CarState, Control};
 
@@ -475,5 +475,199 @@ fn describe(p: &SingleTrackParams) -> String {
         "(the defaults)".into()
     } else {
         format!("({})", changed.join(", "))
+    }
+}
+
+/// Parameters of the dynamic single-track model ([`crate::vehicle::single_track`]), the
+/// F1TENTH set that f1tenth_gym uses.
+///
+/// The model is the CommonRoad single-track model (Althoff and Wuersching, "CommonRoad: Vehicle
+/// Models", 2020, section 7): a linear tire per axle whose lateral force is
+/// `mu * C_S * F_z * alpha` (so `C_S` is a cornering stiffness per unit normal load), normal
+/// loads shifted between the axles by the longitudinal acceleration
+/// (`F_zf = m (g lr - a h) / (lf + lr)`, `F_zr = m (g lf + a h) / (lf + lr)`), and the kinematic
+/// model below [`SingleTrackParams::kinematic_below_mps`]. Steering limits and rate, the top
+/// speed and the speed servo that maps the motor command to an acceleration are the
+/// kinematic car's ([`VehicleParams`]), so both models share one action interface. The
+/// reference point of the dynamics is the center of gravity, `lr` ahead of the rear axle; the
+/// model's wheelbase is `lf + lr` (0.3302 m, f1tenth_gym's; the kinematic car's
+/// [`VehicleParams::wheelbase_m`] is 0.33 m).
+///
+/// A linear tire never saturates: `mu` scales the tire forces but does not cap them at
+/// `mu * F_z`, so at large slip angles the model corners harder than `mu * g` (see the README).
+///
+/// Bounds: every value positive and finite (`cg_height_m` >= 0), no axle lifting at
+/// `accel_limit_mps2` ([`SingleTrackParams::validate`]), and, jointly with the car's limits,
+/// integrable at the 0.01 s physics step: RK4 must not amplify any mode of the yaw-rate/slip
+/// dynamics at any speed the tire model runs at
+/// ([`crate::vehicle::single_track::check_integrable`]). Those modes are fastest at the lowest
+/// tire-model speed (`kinematic_below_mps`) and scale with `friction`, the cornering
+/// stiffnesses and `mass_kg / yaw_inertia_kgm2`: friction 30 makes them about 30 times faster
+/// than RK4 at 0.01 s can follow, and the state was infinite after 14 steps and NaN after 59.
+/// With the other values at their defaults, friction up to about 1.15 integrates; a larger
+/// value needs a higher `kinematic_below_mps` (the error says how high).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SingleTrackParams {
+    /// Friction coefficient `mu` (dimensionless).
+    pub friction: f64,
+    /// Front cornering stiffness `C_Sf`, lateral force per unit normal load per radian, 1/rad.
+    pub cornering_stiffness_front_per_rad: f64,
+    /// Rear cornering stiffness `C_Sr`, 1/rad.
+    pub cornering_stiffness_rear_per_rad: f64,
+    /// Center of gravity to the front axle `lf`, meters.
+    pub cg_to_front_m: f64,
+    /// Center of gravity to the rear axle `lr`, meters.
+    pub cg_to_rear_m: f64,
+    /// Height of the center of gravity `h` (load transfer), meters.
+    pub cg_height_m: f64,
+    /// Mass `m`, kilograms.
+    pub mass_kg: f64,
+    /// Moment of inertia about the vertical axis `I_z`, kg m^2.
+    pub yaw_inertia_kgm2: f64,
+    /// Largest longitudinal acceleration the drivetrain and brakes give, `a_max`, m/s^2
+    /// (CommonRoad's acceleration constraint, applied after the speed servo).
+    pub accel_limit_mps2: f64,
+    /// Speed above which the forward acceleration limit falls as `a_max * v_switch / v`
+    /// (CommonRoad's `v_switch`: no more wheel spin), m/s.
+    pub switch_speed_mps: f64,
+    /// Below this speed the kinematic model (center-of-gravity reference) replaces the tire
+    /// model, m/s. CommonRoad uses 0.1; the default is f1tenth_gym's 0.5 because RK4 at
+    /// dt = 0.01 s is unstable on the tire model's yaw-rate/slip modes of this small car below
+    /// about 0.4 m/s (amplification per step 459x at 0.1 m/s, 0.99x at 0.4, 0.43x at 0.5).
+    pub kinematic_below_mps: f64,
+}
+
+impl Default for SingleTrackParams {
+    fn default() -> Self {
+        SingleTrackParams {
+            friction: 1.0489,
+            cornering_stiffness_front_per_rad: 4.718,
+            cornering_stiffness_rear_per_rad: 5.4562,
+            cg_to_front_m: 0.15875,
+            cg_to_rear_m: 0.17145,
+            cg_height_m: 0.074,
+            mass_kg: 3.74,
+            yaw_inertia_kgm2: 0.04712,
+            accel_limit_mps2: 9.51,
+            switch_speed_mps: 7.319,
+            kinematic_below_mps: 0.5,
+        }
+    }
+}
+
+impl SingleTrackParams {
+    /// The parameters [`SingleTrackParams::set`] takes (the field names).
+    pub const OPTIONS: &'static [&'static str] = &[
+        "friction",
+        "cornering_stiffness_front_per_rad",
+        "cornering_stiffness_rear_per_rad",
+        "cg_to_front_m",
+        "cg_to_rear_m",
+        "cg_height_m",
+        "mass_kg",
+        "yaw_inertia_kgm2",
+        "accel_limit_mps2",
+        "switch_speed_mps",
+        "kinematic_below_mps",
+    ];
+
+    fn slot(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "friction" => &mut self.friction,
+            "cornering_stiffness_front_per_rad" => &mut self.cornering_stiffness_front_per_rad,
+            "cornering_stiffness_rear_per_rad" => &mut self.cornering_stiffness_rear_per_rad,
+            "cg_to_front_m" => &mut self.cg_to_front_m,
+            "cg_to_rear_m" => &mut self.cg_to_rear_m,
+            "cg_height_m" => &mut self.cg_height_m,
+            "mass_kg" => &mut self.mass_kg,
+            "yaw_inertia_kgm2" => &mut self.yaw_inertia_kgm2,
+            "accel_limit_mps2" => &mut self.accel_limit_mps2,
+            "switch_speed_mps" => &mut self.switch_speed_mps,
+            "kinematic_below_mps" => &mut self.kinematic_below_mps,
+            _ => return None,
+        })
+    }
+
+    /// Sets parameter `name` (one of [`SingleTrackParams::OPTIONS`]) to `value` (ranges are
+    /// checked by [`SingleTrackParams::validate`]).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] when `name` is not a parameter (the error lists them).
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), SimError> {
+        let slot = self
+            .slot(name)
+            .ok_or_else(|| SimError::unknown("single_track parameter", name, Self::OPTIONS))?;
+        *slot = value;
+        Ok(())
+    }
+
+    /// Every parameter as (name, value), in the order of [`SingleTrackParams::OPTIONS`].
+    pub fn values(&self) -> Vec<(&'static str, f64)> {
+        let mut p = self.clone();
+        Self::OPTIONS
+            .iter()
+            .map(|&n| (n, *p.slot(n).expect("every option has a slot")))
+            .collect()
+    }
+
+    /// The model's wheelbase `lf + lr`, meters.
+    pub fn wheelbase_m(&self) -> f64 {
+        self.cg_to_front_m + self.cg_to_rear_m
+    }
+
+    /// Checks every value: all positive and finite except `cg_height_m` (>= 0), and the
+    /// center of gravity low enough that neither axle lifts at `accel_limit_mps2`
+    /// (`g * lr > a_max * h` and `g * lf > a_max * h`).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the first value out of its range, or the axle that would
+    /// lift.
+    pub fn validate(&self) -> Result<(), SimError> {
+        for (name, x) in [
+            ("friction", self.friction),
+            (
+                "cornering_stiffness_front_per_rad",
+                self.cornering_stiffness_front_per_rad,
+            ),
+            (
+                "cornering_stiffness_rear_per_rad",
+                self.cornering_stiffness_rear_per_rad,
+            ),
+            ("cg_to_front_m", self.cg_to_front_m),
+            ("cg_to_rear_m", self.cg_to_rear_m),
+            ("mass_kg", self.mass_kg),
+            ("yaw_inertia_kgm2", self.yaw_inertia_kgm2),
+            ("accel_limit_mps2", self.accel_limit_mps2),
+            ("switch_speed_mps", self.switch_speed_mps),
+            ("kinematic_below_mps", self.kinematic_below_mps),
+        ] {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(SimError::Config(format!(
+                    "single_track {name} must be positive and finite, got {x}"
+                )));
+            }
+        }
+        let h = self.cg_height_m;
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(SimError::Config(format!(
+                "single_track cg_height_m must be >= 0 and finite, got {h}"
+            )));
+        }
+        let shift = self.accel_limit_mps2 * h;
+        for (axle, arm) in [("front", self.cg_to_rear_m), ("rear", self.cg_to_front_m)] {
+            if GRAVITY_MPS2 * arm <= shift {
+                return Err(SimError::Config(format!(
+                    "single_track cg_height_m {h} lifts the {axle} axle at accel_limit_mps2 {}: \
+                     needs g * {} > accel_limit_mps2 * cg_height_m",
+                    self.accel_limit_mps2,
+                    if axle == "front" {
+                        "cg_to_rear_m"
+                    } else {
+                        "cg_to_front_m"
+                    },
+                )));
+            }
+        }
+        Ok(())
     }
 }
