@@ -1,9 +1,9 @@
 # One-command entry points. Every target sets up what it needs (idempotently) first.
-#   make train   set up, then train the multimodal Dreamer (python -m dreamer.train)
+#   make train   set up, then train a Dreamer agent (python -m dreamer.train; TRAIN_AGENT below)
 #   make test    set up, then run every test (cargo test --workspace + pytest, then the
 #                determinism tests again with the ISA capped: test-portable)
 #   make bench   set up, then run the simulator and agent benchmarks
-#   make lint    cargo fmt --check, cargo clippy -D warnings, ruff
+#   make lint    cargo fmt --check, cargo clippy -D warnings, cargo doc -D warnings, ruff
 #   make wheel   build the abi3 wheel and the sdist into dist/ (maturin)
 #   make wheel-check  install them into fresh venvs as a user would (scripts/wheel_check.sh)
 #   make lock    re-resolve uv.lock to the newest versions pyproject.toml allows
@@ -95,6 +95,7 @@ bench: setup
 lint: $(VENV)/.deps
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
 	$(VENV)/bin/ruff check python tests scripts
 	$(VENV)/bin/ruff format --check python tests scripts
 

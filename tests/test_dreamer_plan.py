@@ -167,13 +167,13 @@ def test_without_a_measured_curve_the_plan_says_so_and_gives_no_number():
 
 
 def test_options_that_do_not_change_learning_keep_the_measured_curve():
-    newest = RUNS[-1]
-    assert newest.agent == "multimodal" and newest.date == "2026-12-15"
+    newest = next(r for r in reversed(RUNS) if r.agent == "multimodal")
+    assert newest.date == "2026-12-15"
     argv = ["--preset", "cpu", "--seed", "3", "--threads", "2", "--precision", "fp32"]
     argv += ["--select-every", "0", "--minutes", "30", "--logdir", "elsewhere"]
     assert find(parse_config(argv)) == (newest, "")  # the newest multimodal/cpu run
     lidar, _ = find(parse_config(["--preset", "cpu", "--agent", "lidar"]))
-    assert lidar is not None and lidar.checkpoints[-1].steps == 164_000
+    assert lidar is not None and lidar.checkpoints[-1].steps == 183_040  # the newest lidar run
     tires, _ = find(
         parse_config(["--preset", "cpu", "--agent", "lidar", "--vehicle-model", "single_track"])
     )

@@ -96,3 +96,33 @@ def test_the_cpu_line_names_the_flags_that_decide_the_learners_path():
     assert epyc.flags == {"avx2": True, "avx512f": False, "avx512_bf16": False, "amx": False}
     assert epyc.describe().endswith("avx2 yes, avx512f no, avx512_bf16 no, amx no")
     assert parse_cpuinfo("", cores=1).describe().endswith("1 cores; flags unknown")
+
+
+@pytest.mark.parametrize(
+    "args, want",
+    [
+        ("", "-m dreamer.train --agent lidar"),
+        ("--seed 3", "-m dreamer.train --agent lidar --seed 3"),
+        ("--agent multimodal", "-m dreamer.train --agent multimodal"),
+        ("--agent=camera --minutes 5", "-m dreamer.train --agent=camera --minutes 5"),
+        ("--logdir runs/x --resume", "-m dreamer.train --logdir runs/x --resume"),
+    ],
+)
+def test_make_train_picks_the_lidar_agent_unless_told_or_resuming(args, want):
+    """`make train`'s command line (make -n: printed, not run): the LiDAR agent when ARGS names
+    no agent; an --agent in ARGS is the only one; a --resume gets none (the run's config.json
+    holds its agent, and a different one would be refused)."""
+    import os
+    import shutil
+    import subprocess
+
+    make = shutil.which("make")
+    if make is None:
+        pytest.skip("make is not installed")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MAKE")}
+    out = subprocess.run(
+        [make, "-n", "-s", "-C", str(ROOT), "train", f"ARGS={args}"],
+        capture_output=True, text=True, env=env, timeout=60, check=True,
+    ).stdout  # fmt: skip
+    line = next(x for x in out.splitlines() if "-m dreamer.train" in x)
+    assert " ".join(line.split()).endswith(want), line

@@ -111,6 +111,8 @@ class MeasuredRun:
 EVALUATE = "python -m dreamer.evaluate --start random --max-episode-steps 2000 --episodes 40"
 AMX_XEON = "Intel Xeon (Sapphire Rapids family, model 167; AVX-512, AVX512-BF16, AMX), 2 cores"
 """The development machine of December 2026 (dreamer/README.md, "Performance")."""
+ZEN3_EPYC = "AMD EPYC (Zen 3, family 25 model 1; AVX2 only: no AVX-512, AVX512-BF16 or AMX), 2 cores"
+"""The development machine of 2026-12-20: a CPU without the learner's bf16 paths."""
 OLD_LEARNER = "the first (before 2026-12-15)"
 """fp32 only; the world model stepped before the actor imagined through it"""
 
@@ -189,6 +191,36 @@ RUNS: tuple[MeasuredRun, ...] = (
             Checkpoint(200_000, 51.3, 9_825, 0.90, 0.20),
             Checkpoint(220_000, 57.1, 10_825, 0.95, 0.025),
             Checkpoint(231_000, 60.0, 11_400, 0.92, 0.20, "last"),
+        ),
+    ),
+    MeasuredRun(
+        name="lidar, 60 min, 2026-12-20, no AMX (make train)",
+        agent="lidar",
+        preset="cpu",
+        command=(
+            "python -m dreamer.train --agent lidar --seed 0 --keep-every 20000 (make train's "
+            "command; --preset auto: cpu, its 60 min)"
+        ),
+        evaluation=EVALUATE,
+        date="2026-12-20",
+        cpu=ZEN3_EPYC,
+        conditions="idle but for light editing and a few short builds at nice 19",
+        precision="fp32",
+        learner="the 2026-12-19",  # the 2026-12-15 learner with issue 28's thread-count fix
+        fingerprint="9d59a9b2d17b",
+        source="docs/agents.md",
+        checkpoints=(
+            Checkpoint(20_000, 4.9, 825, 0.10, 0.95),
+            Checkpoint(40_000, 11.7, 1_825, 0.14, 0.90),
+            Checkpoint(60_000, 18.9, 2_825, 0.27, 0.45),
+            Checkpoint(80_000, 26.9, 3_825, 0.35, 0.55),
+            Checkpoint(100_000, 33.6, 4_825, 0.69, 0.025),
+            Checkpoint(120_000, 40.4, 5_825, 0.83, 0.025),
+            Checkpoint(140_000, 46.8, 6_825, 0.86, 0.0),
+            Checkpoint(160_000, 53.0, 7_825, 0.87, 0.025),
+            Checkpoint(175_008, 57.4, 8_575, 0.92, 0.0, "best.pt, chosen by the selection"),
+            Checkpoint(180_000, 58.9, 8_825, 0.92, 0.0),
+            Checkpoint(183_040, 60.0, 9_000, 0.93, 0.0, "last"),
         ),
     ),
 )

@@ -139,11 +139,19 @@ class Plan:
         if goal is None:
             return f"the measured run never reached {GOOD_LAPS:g} laps"
         later = [c for c in run.checkpoints if c.steps > goal.steps]
+
+        def span(lo: str, hi: str) -> str:  # "0.92-0.93", or one value when both are equal
+            return lo if lo == hi else f"{lo}-{hi}"
+
         spread = (
-            f"; its later checkpoints: {min(c.laps for c in later):.2f}-"
-            f"{max(c.laps for c in later):.2f} laps, "
-            f"{_pct(min(c.crashed for c in later)).rstrip('%')}-"
-            f"{_pct(max(c.crashed for c in later))} crashed"
+            "; its later checkpoints: "
+            + span(f"{min(c.laps for c in later):.2f}", f"{max(c.laps for c in later):.2f}")
+            + " laps, "
+            + span(
+                _pct(min(c.crashed for c in later)).rstrip("%"),
+                _pct(max(c.crashed for c in later)).rstrip("%"),
+            )
+            + "% crashed"
             if later
             else ""
         )
