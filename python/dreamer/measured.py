@@ -111,7 +111,9 @@ class MeasuredRun:
 EVALUATE = "python -m dreamer.evaluate --start random --max-episode-steps 2000 --episodes 40"
 AMX_XEON = "Intel Xeon (Sapphire Rapids family, model 167; AVX-512, AVX512-BF16, AMX), 2 cores"
 """The development machine of December 2026 (dreamer/README.md, "Performance")."""
-ZEN3_EPYC = "AMD EPYC (Zen 3, family 25 model 1; AVX2 only: no AVX-512, AVX512-BF16 or AMX), 2 cores"
+ZEN3_EPYC = (
+    "AMD EPYC (Zen 3, family 25 model 1; AVX2 only: no AVX-512, AVX512-BF16 or AMX), 2 cores"
+)
 """The development machine of 2026-12-20: a CPU without the learner's bf16 paths."""
 OLD_LEARNER = "the first (before 2026-12-15)"
 """fp32 only; the world model stepped before the actor imagined through it"""
