@@ -15,17 +15,33 @@ PUBLISHED = (Path(__file__).resolve().parent.parent / "docs" / "agents.md").read
 """Where the measured runs are published (the README links it)."""
 
 
-def test_the_2026_12_15_multimodal_curve_is_the_published_table():
-    # | minutes | physics steps | updates | laps per 20 s episode | crashed |
-    row = re.compile(
-        r"^\| ([\d.]+) \| (\d+)k(?: \([^)]*\))? \| ([\d,]+) \| ([\d.]+) \| ([\d.]+)% \|$", re.M
-    )
+ROW = re.compile(
+    r"^\| ([\d.]+) \| (\d+)k(?: \([^)]*\))? \| ([\d,]+) \| ([\d.]+) \| ([\d.]+)% \|$", re.M
+)
+"""| minutes | physics steps | updates | laps per 20 s episode | crashed |"""
+
+
+def _section(start: str) -> str:
+    """The published text from `start` to the next table's end (a blank line after rows)."""
+    text = PUBLISHED[PUBLISHED.index(start) :]
+    rows = text[text.index("\n| ") :]
+    return rows[: rows.index("\n\n")]
+
+
+@pytest.mark.parametrize(
+    "agent, date, start",
+    [
+        ("multimodal", "2026-12-15", "The multimodal run again with the learner of 2026-12-15"),
+        ("lidar", "2026-12-20", "## `make train` on a CPU without AMX"),
+    ],
+)
+def test_each_checkpoint_curve_is_its_published_table(agent, date, start):
     table = [
-        (float(m[1]), int(m[2]) * 1000, int(m[3].replace(",", "")), float(m[4]), float(m[5]))
-        for m in row.finditer(PUBLISHED)
+        (float(m[1]), int(m[2]), int(m[3].replace(",", "")), float(m[4]), float(m[5]))
+        for m in ROW.finditer(_section(start))
     ]
-    run = next(r for r in RUNS if r.agent == "multimodal" and r.date == "2026-12-15")
-    curve = [(c.minutes, c.steps, c.updates, c.laps, round(100 * c.crashed, 1))
+    run = next(r for r in RUNS if r.agent == agent and r.date == date)
+    curve = [(c.minutes, c.steps // 1000, c.updates, c.laps, round(100 * c.crashed, 1))
              for c in run.checkpoints]  # fmt: skip
     assert table and curve == table
 
