@@ -127,3 +127,18 @@ def run_python(code: str, timeout: float = TIMEOUT_S) -> dict:
     lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
     assert lines, f"no report:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
     return json.loads(lines[-1][len("RESULT ") :])
+
+
+class Scripted:
+    """A controller holding one action (motor, steering) in the env's box."""
+
+    def __init__(self, motor, steer, action_repeat=4):
+        self.name, self.sensors, self.decoded = "scripted", (), ()
+        self.action = np.array([motor, steer], np.float32)
+        self.action_repeat = action_repeat
+
+    def reset(self, n):
+        pass
+
+    def act(self, env, obs, is_first):
+        return np.tile(self.action, (env.num_envs, 1))

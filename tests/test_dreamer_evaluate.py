@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import Scripted
 
 from dreamer.metrics import cosine_similarity, markdown_table, ssim, summarize
 from dreamer.rollout import DriverController, Episode, EvalSpec, play
@@ -95,19 +96,6 @@ def test_cosine_similarity_hand_computed():
 
 
 # -- the harness on scripted and rule-based drivers ----------------------------------------------
-class Scripted:
-    """A fixed action for every env: (motor, steering) in the env's box."""
-
-    def __init__(self, motor, steer, action_repeat=4):
-        self.name, self.sensors, self.decoded = "scripted", (), ()
-        self.action = np.array([motor, steer], np.float32)
-        self.action_repeat = action_repeat
-
-    def reset(self, n):
-        pass
-
-    def act(self, env, obs, is_first):
-        return np.tile(self.action, (env.num_envs, 1))
 
 
 def _length(track_name):

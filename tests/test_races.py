@@ -7,26 +7,12 @@ import json
 
 import numpy as np
 import pytest
+from conftest import Scripted
 
 import racesim
 from dreamer.rollout import DriverController, EvalSpec, duel_stats, play
 
 RACE = EvalSpec(track="head_to_head", scenario="head_to_head", episodes=30, race_laps=1)
-
-
-class Scripted:
-    """A controller holding one action (motor, steering) in the env's box."""
-
-    def __init__(self, motor, steer, action_repeat=4):
-        self.name, self.sensors, self.decoded = "scripted", (), ()
-        self.action = np.array([motor, steer], np.float32)
-        self.action_repeat = action_repeat
-
-    def reset(self, n):
-        pass
-
-    def act(self, env, obs, is_first):
-        return np.tile(self.action, (env.num_envs, 1))
 
 
 def test_every_controller_races_the_same_30_drawn_races():
