@@ -63,7 +63,8 @@ def make_tiny_run(logdir, agent: str = "multimodal", seed: int = 0, episodes: in
 
     import torch
 
-    from dreamer.agent import Agent, save_checkpoint
+    from dreamer.agent import Agent
+    from dreamer.checkpoint import save_checkpoint
     from dreamer.config import parse_config
 
     logdir = Path(logdir)

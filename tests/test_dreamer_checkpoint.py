@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from dreamer.agent import Agent, load_checkpoint, save_checkpoint
+from dreamer.agent import Agent
+from dreamer.checkpoint import load_checkpoint, save_checkpoint
 from dreamer.config import PRESETS, Config
 from dreamer.fileio import read_jsonl
 from dreamer.replay import Replay

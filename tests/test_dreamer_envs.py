@@ -4,10 +4,11 @@ asks for, the [-1, 1] <-> action-box map read from the env's space, and the lap-
 import numpy as np
 import pytest
 
-from dreamer.agent import LIDAR_RAYS, from_env_action, to_env_action
+from dreamer.agent import from_env_action, to_env_action
 from dreamer.config import AGENTS, PRESETS, Config, needed_sensors
 from dreamer.envs import make_env
 from dreamer.train import lap_time
+from dreamer.world_model import LIDAR_RAYS
 
 racesim = pytest.importorskip("racesim")
 

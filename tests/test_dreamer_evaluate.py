@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from conftest import Scripted
 
+from dreamer.harness import DriverController, Episode, EvalSpec, play
 from dreamer.metrics import cosine_similarity, markdown_table, ssim, summarize
-from dreamer.rollout import DriverController, Episode, EvalSpec, play
 
 racesim = pytest.importorskip("racesim")
 

@@ -6,15 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from dreamer.experiments import (
-    STUDIES,
-    Trial,
-    aggregate,
-    collision_sites,
-    main,
-    parse_agents,
-    parse_seeds,
-)
+from dreamer.experiments import aggregate, collision_sites, main
+from dreamer.study import STUDIES, Trial, parse_agents, parse_seeds
 
 
 def test_parse_seeds_ranges_and_lists():
@@ -153,7 +146,7 @@ def test_jobs_train_trials_at_once_with_the_same_result_as_one_after_another(tmp
     out = capsys.readouterr().out
     for seed in (0, 1):
         log = tmp_path / "par" / f"lidar_s{seed}.log"
-        assert f"> {log}" in out and "plan:" in log.read_text()
+        assert f"> {log}" in out and "estimate:" in log.read_text()
     # the parallel trials run without the backward thread, the sequential one with it: the
     # same weights all the same (the overlap changes no number)
     assert out.count("--no-overlap") == 2

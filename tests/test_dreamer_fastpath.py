@@ -16,9 +16,10 @@ import pytest
 import torch
 from torch import nn
 
-import dreamer.agent as agent_module
-from dreamer.agent import Agent, on_backward_thread, resolve_precision
+import dreamer.compute as compute_module
+from dreamer.agent import Agent
 from dreamer.behavior import Behavior, lambda_returns
+from dreamer.compute import on_backward_thread, resolve_precision
 from dreamer.config import AGENTS, PRESETS, Config
 from dreamer.networks import Actor, ConvDecoder, camera_decoder, half_squared_error
 from dreamer.prefetch import prefetched
@@ -275,10 +276,10 @@ def _updates(agent_name: str, overlap: bool, n: int = 2, **kw):
 @pytest.fixture
 def fresh_backward_thread(monkeypatch):
     """A new backward thread for the test (the failure of issue 28 showed on a fresh one)."""
-    monkeypatch.setattr(agent_module, "_BACKWARD_THREAD", None)
+    monkeypatch.setattr(compute_module, "_BACKWARD_THREAD", None)
     yield
-    if agent_module._BACKWARD_THREAD is not None:
-        agent_module._BACKWARD_THREAD.shutdown()
+    if compute_module._BACKWARD_THREAD is not None:
+        compute_module._BACKWARD_THREAD.shutdown()
 
 
 def _thread_counts() -> tuple[int, int]:

@@ -1,4 +1,4 @@
-"""The measured learning curves the plan reads (dreamer/measured.py) are the numbers
+"""The measured learning curves the training estimate reads (dreamer/measured.py) are the numbers
 docs/agents.md publishes, and each run still names a configuration this code can build."""
 
 from __future__ import annotations

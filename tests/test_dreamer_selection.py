@@ -13,7 +13,8 @@ import torch
 import dreamer.runfolder as runfolder
 import dreamer.train as train_module
 import racesim
-from dreamer.agent import Agent, load_checkpoint
+from dreamer.agent import Agent
+from dreamer.checkpoint import load_checkpoint
 from dreamer.config import PRESETS, Config, needed_sensors
 from dreamer.envs import make_env
 from dreamer.evaluate import resolve_checkpoint

@@ -25,7 +25,7 @@ STOP_LINE = re.compile(
     r"\((?P<updates>[\d,]+) updates\); saved (?P<saved>\S+); resume with: (?P<command>.+)"
 )
 BAR = re.compile(r"lidar/tiny: +\d+%\|")
-"""The start of a progress-bar line (dreamer.plan.BudgetBar)."""
+"""The start of a progress-bar line (dreamer.forecast.BudgetBar)."""
 
 
 def _trained(logdir) -> bool:
@@ -112,12 +112,12 @@ def test_sigterm_stops_with_the_line_exit_143_and_restores_the_handler(
 
 
 def test_a_stop_while_setting_up_says_nothing_was_trained(tmp_path, monkeypatch, capsys):
-    import dreamer.plan
+    import dreamer.forecast
 
     def interrupted(*args, **kw):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(dreamer.plan, "measure", interrupted)
+    monkeypatch.setattr(dreamer.forecast, "measure", interrupted)
     with pytest.raises(SystemExit) as exit_info:
         train_module.main([*FAST, "--logdir", str(tmp_path / "run")])
     assert exit_info.value.code == 130

@@ -10,7 +10,7 @@ import pytest
 from conftest import Scripted
 
 import racesim
-from dreamer.rollout import DriverController, EvalSpec, duel_stats, play
+from dreamer.harness import DriverController, EvalSpec, duel_stats, play
 
 RACE = EvalSpec(track="head_to_head", scenario="head_to_head", episodes=30, race_laps=1)
 

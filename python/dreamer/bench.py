@@ -47,8 +47,8 @@ THREADINGS = {
 def _synthetic_batch(cfg: Config, rng) -> dict:
     import numpy as np
 
-    from dreamer.agent import LIDAR_RAYS as R
     from dreamer.networks import LIDAR_MAX_M
+    from dreamer.world_model import LIDAR_RAYS as R
 
     b, t = cfg.batch_size, cfg.batch_length
     first = np.zeros((b, t), bool)
@@ -67,8 +67,8 @@ def _synthetic_batch(cfg: Config, rng) -> dict:
 def _synthetic_obs(cfg: Config, n: int, rng) -> dict:
     import numpy as np
 
-    from dreamer.agent import LIDAR_RAYS as R
     from dreamer.networks import LIDAR_MAX_M
+    from dreamer.world_model import LIDAR_RAYS as R
 
     return {
         "lidar": rng.uniform(0.0, LIDAR_MAX_M, (n, R)).astype(np.float32),  # (N, R)
@@ -103,7 +103,8 @@ def worker(
     import numpy as np
     import torch
 
-    from dreamer.agent import Agent, resolve_device
+    from dreamer.agent import Agent
+    from dreamer.compute import resolve_device
     from dreamer.prefetch import keep_freed_memory
 
     keep_freed_memory()
@@ -208,7 +209,8 @@ def timed_run(agent: str, preset: str, updates: int, device: str, threads: int) 
     import numpy as np
     import torch
 
-    from dreamer.agent import Agent, resolve_device
+    from dreamer.agent import Agent
+    from dreamer.compute import resolve_device
     from dreamer.prefetch import keep_freed_memory, prefetched
 
     keep_freed_memory()

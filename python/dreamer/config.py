@@ -142,8 +142,8 @@ class Config:
     omp_passive: bool = _f(True, "set OMP_WAIT_POLICY=PASSIVE before torch is imported")
     compile: bool = _f(False, "torch.compile the world model (CUDA only; falls back on error)")
     # learner speed options; all off (--precision fp32 --no-channels-last --no-prefetch
-    # --no-overlap) is the reference path, eager fp32 as written (see dreamer/README.md,
-    # "Performance")
+    # --no-overlap) is the reference path, eager fp32 as written (see
+    # docs/learner_performance.md)
     precision: str = _f(
         "auto",
         "fp32 | bf16 (encoders, decoders and heads in bfloat16 autocast; recurrences, PoE and "
@@ -283,7 +283,7 @@ class Config:
         """Torch threads: the explicit value; else 1 on CPU presets and 0 (torch's default) for
         the paper preset (a GPU). One thread was measured fastest for the fast learner on 2
         shared cores, for the MLP-only and the camera agents alike (2 passive threads 1.3-1.5x
-        and 2 spinning ones 13-18x slower per update; dreamer/README.md, "Performance")."""
+        and 2 spinning ones 13-18x slower per update; docs/learner_performance.md)."""
         if self.threads > 0:
             return self.threads
         return 0 if self.preset == "paper" else 1

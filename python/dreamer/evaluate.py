@@ -40,7 +40,7 @@ CHECKPOINTS = ("best", "last")
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `python -m dreamer.evaluate`."""
     from dreamer.config import ENV_DEFAULTS, EVAL_EPISODE_STEPS
-    from dreamer.rollout import DRIVERS
+    from dreamer.harness import DRIVERS
     from racesim import EVALUATION_STARTS, PRESETS, SCENARIOS, STARTS, VEHICLE_MODELS
 
     p = argparse.ArgumentParser(
@@ -245,10 +245,11 @@ def resolve_checkpoint(path: str | Path, which: str = "best") -> Path:
 def make_controllers(args: argparse.Namespace) -> tuple[list, dict[str, str]]:
     """The agents and drivers to evaluate, in command-line order (agents first), and the
     checkpoint file each agent was loaded from."""
-    from dreamer.agent import resolve_device
+    from dreamer.checkpoint import find_checkpoint, load_agent
+    from dreamer.compute import resolve_device
     from dreamer.config import load_config
     from dreamer.fileio import check_archive, reading
-    from dreamer.rollout import AgentController, DriverController, find_checkpoint, load_agent
+    from dreamer.harness import AgentController, DriverController
 
     controllers, names, files = [], set(), {}
     overrides = {} if args.horizon is None else {"horizon": args.horizon}
@@ -288,7 +289,7 @@ def solo_laps(controller, spec, episodes: list) -> list:
     import numpy as np
 
     import racesim
-    from dreamer.rollout import play
+    from dreamer.harness import play
 
     track = racesim.vector.load_track(spec.track)
     length = track.length_m
@@ -313,8 +314,8 @@ def evaluate(controllers: list, tracks: list[str], spec, solo: bool = False) -> 
     `solo` (head-to-head), every race's start is also driven alone (`solo_laps`)."""
     import dataclasses
 
+    from dreamer.harness import play
     from dreamer.metrics import summarize
-    from dreamer.rollout import play
 
     agents: dict[str, Any] = {}
     for c in controllers:
@@ -367,7 +368,7 @@ def record_video(controller, spec, path: Path) -> int:
     """Play one episode of `controller` on `spec` and write its video; returns the frame count."""
     import dataclasses
 
-    from dreamer.rollout import play
+    from dreamer.harness import play
     from dreamer.video import compose
     from racesim.video import write_frames
 
@@ -402,7 +403,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     import torch
 
     from dreamer.config import EVAL_TRACKS, Config
-    from dreamer.rollout import EvalSpec
+    from dreamer.harness import EvalSpec
     from racesim import EVALUATION_STARTS
 
     torch.set_num_threads(max(1, args.threads))

@@ -3,10 +3,10 @@
 Each `MeasuredRun` is one training run of this project whose checkpoints were evaluated the
 same way: `python -m dreamer.evaluate --start random --max-episode-steps 2000 --episodes 40`
 (the actor's mode, 40 episodes of 20 s from random starts on the training track), giving laps
-per episode and the share of episodes that crashed. The plan printed before training
-(dreamer/plan.py) reads them to say what a run is likely to give at its budget: steps carry
+per episode and the share of episodes that crashed. The estimate printed before training
+(dreamer/forecast.py) reads them to say what a run is likely to give at its budget: steps carry
 over from one CPU to another, minutes do not, so a curve is kept against physics steps and the
-plan converts with the speed it measured here. A configuration no run here matches gets no
+estimate converts with the speed it measured here. A configuration no run here matches gets no
 number.
 
 A run matches a training configuration when its agent, preset, track, scenario and vehicle
@@ -38,7 +38,7 @@ the first 60-minute runs' 0.91, 140% of the pure-pursuit driver's 0.65 there."""
 NOT_LEARNING = frozenset(
     {
         *RESUME_MUTABLE,
-        "seed",  # one seed was measured: the plan says so
+        "seed",  # one seed was measured: the estimate says so
         "select_every",  # the selection plays on its own random streams
         "select_episodes",
         "keep_every",
@@ -82,7 +82,7 @@ class MeasuredRun:
     precision: str
     """the learner's arithmetic there (--precision auto resolves per CPU)"""
     learner: str
-    """which learner ran it, as `<learner> learner` reads (dreamer/README.md, "Performance")"""
+    """which learner ran it, as `<learner> learner` reads (docs/learner_performance.md)"""
     source: str
     """where the numbers are published"""
     checkpoints: tuple[Checkpoint, ...]
@@ -110,7 +110,7 @@ class MeasuredRun:
 
 EVALUATE = "python -m dreamer.evaluate --start random --max-episode-steps 2000 --episodes 40"
 AMX_XEON = "Intel Xeon (Sapphire Rapids family, model 167; AVX-512, AVX512-BF16, AMX), 2 cores"
-"""The development machine of December 2026 (dreamer/README.md, "Performance")."""
+"""The development machine of December 2026 (docs/learner_performance.md)."""
 ZEN3_EPYC = (
     "AMD EPYC (Zen 3, family 25 model 1; AVX2 only: no AVX-512, AVX512-BF16 or AMX), 2 cores"
 )
@@ -270,7 +270,7 @@ def describe(cfg: Config) -> str:
 
 def find(cfg: Config) -> tuple[MeasuredRun | None, str]:
     """The newest run measured with `cfg`'s configuration and "", or None and why none
-    applies (in words, for the plan)."""
+    applies (in words, for the estimate)."""
     fresh = [r for r in RUNS if not r.stale()]
     same = [r for r in fresh if all(getattr(r.config(), k) == getattr(cfg, k) for k in MATCHED)]
     if not same:

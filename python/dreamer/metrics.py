@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from dreamer.rollout import Episode
+from dreamer.harness import Episode
 from dreamer.stats import wilson_interval
 
 SUMMARY_KEYS = (

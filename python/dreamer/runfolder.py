@@ -202,7 +202,9 @@ def _open_locked(cfg: Config) -> Run:
     tracks = {name: racesim.Track.load(name) for name in (cfg.track, cfg.eval_track) if name}
     import torch
 
-    from dreamer.agent import Agent, load_checkpoint, resolve_device
+    from dreamer.agent import Agent
+    from dreamer.checkpoint import load_checkpoint
+    from dreamer.compute import resolve_device
     from dreamer.envs import make_env
     from dreamer.replay import Replay
 

@@ -285,243 +285,303 @@ def train(cfg: Config) -> dict[str, Any]:
     return run_loop(open_run(cfg))
 
 
-def run_loop(run: Run, plan: Any = None) -> dict[str, Any]:
+def run_loop(run: Run, estimate: Any = None) -> dict[str, Any]:
     """Collect, train, evaluate, select and checkpoint until `cfg.steps` or the `cfg.minutes`
     budget; returns a summary. A stop (SIGINT, SIGTERM, or a KeyboardInterrupt raised inside)
-    writes the final checkpoint and raises Stopped with where it stopped. `plan` (a
-    dreamer.plan.Plan) gives the progress bar its first estimate of where the run stops."""
-    from torch.utils.tensorboard import SummaryWriter
+    writes the final checkpoint and raises Stopped with where it stopped. `estimate` (a
+    dreamer.forecast.Estimate) gives the progress bar its first estimate of where the run stops."""
+    return TrainLoop(run, estimate).run()
 
-    from dreamer.agent import save_checkpoint, to_env_action
-    from dreamer.plan import BudgetBar, Forecast
 
-    cfg, logdir, env, agent, replay, rng = (
-        run.cfg, run.logdir, run.env, run.agent, run.replay, run.rng
-    )  # fmt: skip
-    ckpt_path, best_path = logdir / "checkpoint.pt", logdir / "best.pt"
-    step, last_train, sensors = run.step, run.last_train, run.sensors
-    best_select, best_select_step = run.best_select, run.best_select_step
-    last_select = run.last_select_step
-    repeat = cfg.resolved_action_repeat()
-    low, high = env.single_action_space.low, env.single_action_space.high
-    # A resumed run hides the tensorboard events of the rewound steps (purge_step).
-    writer = SummaryWriter(str(logdir / "tb"), purge_step=step + 1 if run.resumed else None)
-    metrics_file = (logdir / "metrics.jsonl").open("a")
-    start_time, start_step, start_updates = time.time(), step, agent.updates
-    eval_env, select_env = run.eval_env, run.select_env
+class TrainLoop:
+    """One run's training loop (`run_loop`): what lives across its iterations, and one method
+    per phase of an iteration, in the order `run` calls them: `collect` (one env step, finished
+    episodes into the replay), `train` (the updates that step made due), `report` (the train and
+    perf rows, the bar), `periodic` (evaluation, selection, kept models, checkpoints)."""
 
-    def log(kind: str, scalars: dict[str, float]) -> None:
+    def __init__(self, run: Run, estimate: Any = None) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        from dreamer.forecast import BudgetBar, Forecast
+
+        self.r, self.cfg, self.agent, self.replay = run, run.cfg, run.agent, run.replay
+        cfg, logdir = run.cfg, run.logdir
+        self.ckpt_path, self.best_path = logdir / "checkpoint.pt", logdir / "best.pt"
+        self.step, self.last_train = run.step, run.last_train
+        self.best_select, self.best_select_step = run.best_select, run.best_select_step
+        self.last_select = run.last_select_step
+        self.repeat = cfg.resolved_action_repeat()
+        self.stride = cfg.num_envs * self.repeat  # physics steps per env step of the batch
+        space = run.env.single_action_space
+        self.low, self.high = space.low, space.high
+        # A resumed run hides the tensorboard events of the rewound steps (purge_step).
+        purge = self.step + 1 if run.resumed else None
+        self.writer = SummaryWriter(str(logdir / "tb"), purge_step=purge)
+        self.metrics_file = (logdir / "metrics.jsonl").open("a")
+        self.start_time, self.start_step = time.time(), self.step
+        self.start_updates = self.agent.updates
+        self.recent: deque = deque(maxlen=20)
+        self.best_progress, self.train_metrics = float("-inf"), []
+        self.next_log, self.next_eval = self.step + cfg.log_every, self.step + cfg.eval_every
+        # Selections, checkpoints and kept models fall on multiples of their period, also
+        # after a resume (a kept model's budget is a selection's step).
+        self.next_ckpt = next_multiple(self.step, cfg.checkpoint_every)
+        self.next_select = next_multiple(self.step, cfg.select_every)
+        self.next_keep = next_multiple(self.step, cfg.keep_every)
+        # The bar counts to the step where the run is expected to stop (the step budget or the
+        # minutes budget, whichever comes first) and shows the time left until then.
+        self.forecast = Forecast(estimate, cfg.steps, cfg.minutes, self.start_time)
+        self.bar = BudgetBar(
+            self.forecast,
+            total=cfg.steps,
+            initial=self.step,
+            unit="step",
+            dynamic_ncols=True,
+            mininterval=1.0,
+            desc=f"{cfg.agent}/{cfg.preset}",
+        )
+
+    def log(self, kind: str, scalars: dict[str, float]) -> None:
+        """One `metrics.jsonl` row (and its TensorBoard scalars) at the current step."""
         for k, v in scalars.items():
-            writer.add_scalar(f"{kind}/{k}", v, step)
+            self.writer.add_scalar(f"{kind}/{k}", v, self.step)
         row = {
             "kind": kind,
-            "step": step,
-            "updates": agent.updates,
-            "time_s": round(time.time() - start_time, 3),
+            "step": self.step,
+            "updates": self.agent.updates,
+            "time_s": round(time.time() - self.start_time, 3),
             **scalars,
         }
         try:
-            metrics_file.write(json.dumps(row) + "\n")
-            metrics_file.flush()
+            self.metrics_file.write(json.dumps(row) + "\n")
+            self.metrics_file.flush()
         except OSError as err:
             raise OutputError(
-                err.errno, f"cannot write metrics {metrics_file.name}: {err.strerror or err}"
+                err.errno, f"cannot write metrics {self.metrics_file.name}: {err.strerror or err}"
             ) from err
 
-    def checkpoint() -> None:
+    def checkpoint(self) -> None:
+        """`checkpoint.pt`: the model, its optimizers and everything a resume continues from."""
+        from dreamer.checkpoint import save_checkpoint
+
         save_checkpoint(
-            ckpt_path,
-            agent,
+            self.ckpt_path,
+            self.agent,
             {
-                "step": step,
-                "last_train": last_train,
-                "episodes": replay.stored,
-                "np_rng": json.dumps(rng.bit_generator.state),
-                "best_select": best_select,
-                "best_select_step": best_select_step,
-                "last_select_step": last_select,
+                "step": self.step,
+                "last_train": self.last_train,
+                "episodes": self.replay.stored,
+                "np_rng": json.dumps(self.r.rng.bit_generator.state),
+                "best_select": self.best_select,
+                "best_select_step": self.best_select_step,
+                "last_select_step": self.last_select,
             },
         )
 
-    def select() -> None:
+    def select(self) -> None:
         """One selection evaluation; best.pt follows its maximum."""
-        nonlocal best_select, best_select_step, last_select
-        scalars = select_evaluate(agent, select_env, cfg.seed + SELECT_SEED_OFFSET)
-        improved = scalars["progress"] > best_select
+        scalars = select_evaluate(self.agent, self.r.select_env, self.cfg.seed + SELECT_SEED_OFFSET)
+        improved = scalars["progress"] > self.best_select
         if improved:
-            best_select, best_select_step = scalars["progress"], step
-        last_select = step
-        log("select", {**scalars, "best_progress": best_select, "best_step": best_select_step})
+            self.best_select, self.best_select_step = scalars["progress"], self.step
+        self.last_select = self.step
+        best = {"best_progress": self.best_select, "best_step": self.best_select_step}
+        self.log("select", {**scalars, **best})
         # The record and the model it names are written together: checkpoint.pt first, then
         # best.pt as its copy (open_run repairs a kill in between).
-        checkpoint()
+        self.checkpoint()
         if improved:
-            atomic_write(best_path, lambda tmp: shutil.copyfile(ckpt_path, tmp), "best model")
+            ckpt = self.ckpt_path
+            atomic_write(self.best_path, lambda tmp: shutil.copyfile(ckpt, tmp), "best model")
 
-    def sample_batch() -> dict:
+    def sample_batch(self) -> dict:
         """One replay sample as host tensors (prefetched: drawn during the previous update)."""
-        return agent.host_tensors(replay.sample(cfg.batch_size, cfg.batch_length, rng))
+        cfg = self.cfg
+        return self.agent.host_tensors(
+            self.replay.sample(cfg.batch_size, cfg.batch_length, self.r.rng)
+        )
 
-    if run.resumed:
-        log("resume", run.resumed)
-        # A stop inside the step that crossed a selection's or a kept model's budget, before
-        # that selection or those copies, is made up now, on the model of that step.
-        stride = cfg.num_envs * repeat
+    def make_up_after_resume(self) -> None:
+        """A stop inside the step that crossed a selection's or a kept model's budget, before
+        that selection or those copies, is made up now, on the model of that step."""
+        cfg, step = self.cfg, self.step
         sel, kept = last_multiple(step, cfg.select_every), last_multiple(step, cfg.keep_every)
-        if cfg.select_every > 0 and step - sel < stride and last_select < sel:
-            select()
-        missing = not kept_path(logdir, "checkpoint", kept).exists()
-        if cfg.keep_every > 0 and 0 < kept and step - kept < stride and missing:
-            keep_models(logdir, kept)
-    keys = sensors
-    obs, _ = env.reset(seed=cfg.seed + step)
-    builders = [EpisodeBuilder({k: obs[k][i] for k in keys}, keys) for i in range(cfg.num_envs)]
-    is_first = np.ones(cfg.num_envs, bool)
-    pending_reset = np.zeros(cfg.num_envs, bool)
-    policy_state = None
-    recent = deque(maxlen=20)
-    best_progress, train_metrics = float("-inf"), []
-    next_log, next_eval = step + cfg.log_every, step + cfg.eval_every
-    # Selections, checkpoints and kept models fall on multiples of their period, also after
-    # a resume (a kept model's budget is a selection's step).
-    next_ckpt, next_select = (
-        next_multiple(step, cfg.checkpoint_every),
-        next_multiple(step, cfg.select_every),
-    )
-    next_keep = next_multiple(step, cfg.keep_every)
-    # The bar counts to the step where the run is expected to stop (the step budget or the
-    # minutes budget, whichever comes first) and shows the time left until then.
-    forecast = Forecast(plan, cfg.steps, cfg.minutes, start_time)
-    bar = BudgetBar(
-        forecast,
-        total=cfg.steps,
-        initial=step,
-        unit="step",
-        dynamic_ncols=True,
-        mininterval=1.0,
-        desc=f"{cfg.agent}/{cfg.preset}",
-    )
-    deadline = start_time + cfg.minutes * 60.0 if cfg.minutes > 0 else float("inf")
-    stopped: Stopped | None = None
-    signals = StopSignals()  # SIGTERM and Ctrl-C unwind to the final checkpoint below
-    try:
-        while step < cfg.steps and time.time() < deadline:
-            if step < cfg.prefill:
-                action = rng.uniform(-1.0, 1.0, (cfg.num_envs, 2)).astype(np.float32)
-            else:
-                action, policy_state = agent.policy(
-                    {k: obs[k] for k in agent.wm.sensors}, policy_state, is_first, explore=True
-                )
-            obs, reward, term, trunc, info = env.step(to_env_action(action, low, high))
-            step += cfg.num_envs * repeat
-            bar.update(cfg.num_envs * repeat)
-            for i in range(cfg.num_envs):
-                o = {k: obs[k][i] for k in keys}
-                if pending_reset[i]:  # NEXT_STEP autoreset: this is the new episode's first obs
-                    builders[i] = EpisodeBuilder(o, keys)
-                    is_first[i] = True
-                    continue
-                is_first[i] = False
-                builders[i].add(o, action[i], float(reward[i]), False, bool(term[i]))
-                if term[i] or trunc[i]:
-                    replay.add(builders[i].finish())
-                    progress = float(info["progress"][i]) if "progress" in info else float("nan")
-                    stats = {
-                        "return": builders[i].ret,
-                        "progress": progress,
-                        "collision": float(term[i]),
-                        "length": float(len(builders[i].data["reward"]) * repeat),
-                    }
-                    if np.isfinite(lap_time(info, i)):
-                        stats["lap_time"] = lap_time(info, i)
-                    log("episode", stats)
-                    recent.append(stats)
-                    best_progress = max(best_progress, progress)
-            pending_reset = term | trunc
-            updates_before = agent.updates
-            if step < cfg.prefill or not replay.episodes:
-                last_train = step  # no catch-up for the prefill phase
-            elif agent.updates == 0 and cfg.pretrain > 0:  # Dreamer v1: pretrain after prefill
-                for batch in prefetched(sample_batch, cfg.pretrain, cfg.prefetch):
-                    train_metrics.append(agent.train_step(batch))
-                last_train = step
-            while step - last_train >= cfg.train_every:
-                for batch in prefetched(sample_batch, cfg.train_steps, cfg.prefetch):
-                    train_metrics.append(agent.train_step(batch))
-                last_train += cfg.train_every
-            if agent.updates > updates_before:
-                forecast.trained(step, time.time())
-            if step >= next_log:
-                next_log += cfg.log_every
-                if train_metrics:
-                    log(
-                        "train",
-                        {
-                            k: float(np.mean([m[k] for m in train_metrics]))
-                            for k in train_metrics[0]
-                        },
-                    )
-                    train_metrics = []
-                elapsed = max(time.time() - start_time, 1e-9)
-                perf = {
-                    "steps_per_s": (step - start_step) / elapsed,
-                    "updates_per_s": (agent.updates - start_updates) / elapsed,
+        if cfg.select_every > 0 and step - sel < self.stride and self.last_select < sel:
+            self.select()
+        missing = not kept_path(self.r.logdir, "checkpoint", kept).exists()
+        if cfg.keep_every > 0 and 0 < kept and step - kept < self.stride and missing:
+            keep_models(self.r.logdir, kept)
+
+    def reset_envs(self) -> None:
+        """The batch's first observations and an episode builder per env."""
+        cfg, keys = self.cfg, self.r.sensors
+        self.obs, _ = self.r.env.reset(seed=cfg.seed + self.step)
+        self.builders = [
+            EpisodeBuilder({k: self.obs[k][i] for k in keys}, keys) for i in range(cfg.num_envs)
+        ]
+        self.is_first = np.ones(cfg.num_envs, bool)
+        self.pending_reset = np.zeros(cfg.num_envs, bool)
+        self.policy_state = None
+
+    def collect(self) -> None:
+        """One env step of the batch (random actions in the prefill, else the exploring
+        policy); each finished episode goes to the replay and logs an `episode` row."""
+        from dreamer.agent import to_env_action
+
+        cfg, agent, keys = self.cfg, self.agent, self.r.sensors
+        if self.step < cfg.prefill:
+            action = self.r.rng.uniform(-1.0, 1.0, (cfg.num_envs, 2)).astype(np.float32)
+        else:
+            action, self.policy_state = agent.policy(
+                {k: self.obs[k] for k in agent.wm.sensors},
+                self.policy_state,
+                self.is_first,
+                explore=True,
+            )
+        env_action = to_env_action(action, self.low, self.high)
+        self.obs, reward, term, trunc, info = self.r.env.step(env_action)
+        self.step += self.stride
+        self.bar.update(self.stride)
+        for i in range(cfg.num_envs):
+            o = {k: self.obs[k][i] for k in keys}
+            if self.pending_reset[i]:  # NEXT_STEP autoreset: this is the new episode's first obs
+                self.builders[i] = EpisodeBuilder(o, keys)
+                self.is_first[i] = True
+                continue
+            self.is_first[i] = False
+            builder = self.builders[i]
+            builder.add(o, action[i], float(reward[i]), False, bool(term[i]))
+            if term[i] or trunc[i]:
+                self.replay.add(builder.finish())
+                progress = float(info["progress"][i]) if "progress" in info else float("nan")
+                stats = {
+                    "return": builder.ret,
+                    "progress": progress,
+                    "collision": float(term[i]),
+                    "length": float(len(builder.data["reward"]) * self.repeat),
                 }
-                log("perf", perf)
-                if recent:
-                    bar.set_postfix(
-                        ret=f"{np.mean([r['return'] for r in recent]):.1f}",
-                        prog=f"{np.mean([r['progress'] for r in recent]):.2f}",
-                        best=f"{best_progress:.2f}",
-                        crash=f"{np.mean([r['collision'] for r in recent]):.0%}",
-                        ups=f"{perf['updates_per_s']:.2f}",
-                        refresh=False,
-                    )
-            if cfg.eval_every > 0 and step >= next_eval:
-                next_eval += cfg.eval_every
-                with isolated_rng(run.device, cfg.seed + 10_000 + step):
-                    scalars, frames = evaluate(agent, eval_env, cfg.eval_episodes, cfg.video_frames)
-                log("eval", scalars)
-                if frames:
-                    write_video(logdir / "videos" / f"eval_{step:09d}.gif", frames)
-            if cfg.select_every > 0 and step >= next_select:
-                next_select = next_multiple(step, cfg.select_every)
-                select()
-            if cfg.keep_every > 0 and step >= next_keep:
-                budget, next_keep = next_keep, next_multiple(step, cfg.keep_every)
-                checkpoint()
-                keep_models(logdir, budget)
-            if step >= next_ckpt:
-                next_ckpt = next_multiple(step, cfg.checkpoint_every)
-                checkpoint()
-    except KeyboardInterrupt as err:  # a stop: Stopped from the signals, or Ctrl-C elsewhere
-        stopped = err if isinstance(err, Stopped) else Stopped(signal.SIGINT)
-    finally:
-        signals.hold()  # the final checkpoint is written whatever arrives meanwhile
+                if np.isfinite(lap_time(info, i)):
+                    stats["lap_time"] = lap_time(info, i)
+                self.log("episode", stats)
+                self.recent.append(stats)
+                self.best_progress = max(self.best_progress, progress)
+        self.pending_reset = term | trunc
+
+    def train(self) -> None:
+        """The updates due: none in the prefill, the pretrain once after it, then
+        `train_steps` updates per `train_every` physics steps collected."""
+        cfg, agent = self.cfg, self.agent
+        updates_before = agent.updates
+        if self.step < cfg.prefill or not self.replay.episodes:
+            self.last_train = self.step  # no catch-up for the prefill phase
+        elif agent.updates == 0 and cfg.pretrain > 0:  # Dreamer v1: pretrain after prefill
+            for batch in prefetched(self.sample_batch, cfg.pretrain, cfg.prefetch):
+                self.train_metrics.append(agent.train_step(batch))
+            self.last_train = self.step
+        while self.step - self.last_train >= cfg.train_every:
+            for batch in prefetched(self.sample_batch, cfg.train_steps, cfg.prefetch):
+                self.train_metrics.append(agent.train_step(batch))
+            self.last_train += cfg.train_every
+        if agent.updates > updates_before:
+            self.forecast.trained(self.step, time.time())
+
+    def report(self) -> None:
+        """Every `log_every` steps: the mean of the updates' metrics, the speed, the bar."""
+        if self.step < self.next_log:
+            return
+        self.next_log += self.cfg.log_every
+        if self.train_metrics:
+            names = self.train_metrics[0]
+            self.log(
+                "train", {k: float(np.mean([m[k] for m in self.train_metrics])) for k in names}
+            )
+            self.train_metrics = []
+        elapsed = max(time.time() - self.start_time, 1e-9)
+        perf = {
+            "steps_per_s": (self.step - self.start_step) / elapsed,
+            "updates_per_s": (self.agent.updates - self.start_updates) / elapsed,
+        }
+        self.log("perf", perf)
+        if self.recent:
+            recent = self.recent
+            self.bar.set_postfix(
+                ret=f"{np.mean([r['return'] for r in recent]):.1f}",
+                prog=f"{np.mean([r['progress'] for r in recent]):.2f}",
+                best=f"{self.best_progress:.2f}",
+                crash=f"{np.mean([r['collision'] for r in recent]):.0%}",
+                ups=f"{perf['updates_per_s']:.2f}",
+                refresh=False,
+            )
+
+    def periodic(self) -> None:
+        """What falls due at this step: an evaluation (and its video), a selection, the kept
+        models of a budget, a checkpoint."""
+        cfg, step = self.cfg, self.step
+        if cfg.eval_every > 0 and step >= self.next_eval:
+            self.next_eval += cfg.eval_every
+            with isolated_rng(self.r.device, cfg.seed + 10_000 + step):
+                scalars, frames = evaluate(
+                    self.agent, self.r.eval_env, cfg.eval_episodes, cfg.video_frames
+                )
+            self.log("eval", scalars)
+            if frames:
+                write_video(self.r.logdir / "videos" / f"eval_{step:09d}.gif", frames)
+        if cfg.select_every > 0 and step >= self.next_select:
+            self.next_select = next_multiple(step, cfg.select_every)
+            self.select()
+        if cfg.keep_every > 0 and step >= self.next_keep:
+            budget, self.next_keep = self.next_keep, next_multiple(step, cfg.keep_every)
+            self.checkpoint()
+            keep_models(self.r.logdir, budget)
+        if step >= self.next_ckpt:
+            self.next_ckpt = next_multiple(step, cfg.checkpoint_every)
+            self.checkpoint()
+
+    def run(self) -> dict[str, Any]:
+        """Iterate until a budget ends or a stop arrives; the final checkpoint either way."""
+        cfg = self.cfg
+        if self.r.resumed:
+            self.log("resume", self.r.resumed)
+            self.make_up_after_resume()
+        self.reset_envs()
+        deadline = self.start_time + cfg.minutes * 60.0 if cfg.minutes > 0 else float("inf")
+        stopped: Stopped | None = None
+        signals = StopSignals()  # SIGTERM and Ctrl-C unwind to the final checkpoint below
         try:
-            try:
-                checkpoint()
-            finally:
-                bar.close()
-                writer.close()
-                metrics_file.close()
-                run.close()  # the envs, then the run folder's lock
+            while self.step < cfg.steps and time.time() < deadline:
+                self.collect()
+                self.train()
+                self.report()
+                self.periodic()
+        except KeyboardInterrupt as err:  # a stop: Stopped from the signals, or Ctrl-C elsewhere
+            stopped = err if isinstance(err, Stopped) else Stopped(signal.SIGINT)
         finally:
-            signals.restore()
-    if stopped is None and signals.received is not None:  # arrived during the last checkpoint
-        stopped = Stopped(signals.received)
-    if stopped is not None:
-        stopped.step, stopped.updates, stopped.checkpoint = step, agent.updates, ckpt_path
-        raise stopped
-    return {
-        "step": step,
-        "updates": agent.updates,
-        "episodes": replay.stored,
-        "recent": list(recent),
-        "best_progress": best_progress,
-        "best_select_progress": best_select,
-        "best_select_step": best_select_step,
-    }
+            signals.hold()  # the final checkpoint is written whatever arrives meanwhile
+            try:
+                try:
+                    self.checkpoint()
+                finally:
+                    self.bar.close()
+                    self.writer.close()
+                    self.metrics_file.close()
+                    self.r.close()  # the envs, then the run folder's lock
+            finally:
+                signals.restore()
+        if stopped is None and signals.received is not None:  # arrived during the last checkpoint
+            stopped = Stopped(signals.received)
+        if stopped is not None:
+            stopped.step, stopped.updates = self.step, self.agent.updates
+            stopped.checkpoint = self.ckpt_path
+            raise stopped
+        return {
+            "step": self.step,
+            "updates": self.agent.updates,
+            "episodes": self.replay.stored,
+            "recent": list(self.recent),
+            "best_progress": self.best_progress,
+            "best_select_progress": self.best_select,
+            "best_select_step": self.best_select_step,
+        }
 
 
 def write_video(path: Path, frames: list[np.ndarray], fps: int = 25) -> None:
@@ -604,15 +664,15 @@ def main(argv: list[str] | None = None) -> None:
                 raise
             print(f"python -m dreamer.train: error: {message}", file=sys.stderr)
             raise SystemExit(2) from None
-        from dreamer.plan import measure
+        from dreamer.forecast import measure
 
         obs_space = run.env.single_observation_space
         repeat = cfg.resolved_action_repeat()
         pretrained = run.agent.updates > 0
-        plan = measure(cfg, run.device, obs_space, run.step, repeat, pretrained=pretrained)
-        print(plan.describe(), flush=True)
+        estimate = measure(cfg, run.device, obs_space, run.step, repeat, pretrained=pretrained)
+        print(estimate.describe(), flush=True)
         try:
-            summary = run_loop(run, plan)
+            summary = run_loop(run, estimate)
         except Exception as err:  # a full disk, a vanished folder, no memory left: one line
             if (message := user_error(err)) is None or isinstance(err, ValueError):
                 raise

@@ -1,10 +1,11 @@
-"""The CPU a benchmark or a training plan ran on, in the words that decide its numbers, and
+"""The CPU a benchmark or a training estimate ran on, in the words that decide its numbers, and
 how to read a benchmark run on a shared machine.
 
 The simulator's LiDAR and camera use AVX2 where the CPU has it; the Dreamer learner's bf16
 autocast needs AVX512-BF16 or AMX (`--precision auto` resolves to fp32 without them): the
 learner that ran lidar 2.36x the older one on a CPU with AMX ran it 1.65x on one without
-(dreamer/README.md, "Performance"). Every benchmark and plan names the CPU with these flags.
+(docs/learner_performance.md). Every benchmark and training estimate names the CPU with
+these flags.
 """
 
 from __future__ import annotations

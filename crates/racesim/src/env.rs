@@ -7,18 +7,18 @@
 use std::sync::Arc;
 
 use crate::camera::Camera;
-use crate::collision::Contact;
 use crate::config::{
     CameraConfig, LidarConfig, OccupancyConfig, RenderConfig, RewardConfig, SimToRealConfig,
     VehicleParams, DT_S,
 };
-use crate::contact::ContactSlot;
+use crate::contact_response::ContactSlot;
 use crate::drivers::{Driver, DriverInput};
 use crate::error::SimError;
 use crate::geometry::Obb;
 use crate::lidar::Lidar;
 use crate::noise::{noise_rng, CameraNoise, LidarNoise};
 use crate::occupancy::OccupancyMap;
+use crate::overlap::Contact;
 use crate::progress::ProgressTracker;
 use crate::render::{render_topdown, CarView, LidarView, Overlay};
 use crate::rng::Rng;
@@ -46,7 +46,7 @@ pub struct Sensors {
 pub enum CollisionMode {
     /// The seed paper's rule: an ego collision terminates the episode.
     Terminate,
-    /// Contact: rapier2d resolves the contact (see [`crate::contact`]): the car bumps off the
+    /// Contact: rapier2d resolves the contact (see [`crate::contact_response`]): the car bumps off the
     /// wall, obstacle or other car and loses speed instead of passing through; the collision
     /// penalty still applies and the episode continues.
     Contact,

@@ -1,7 +1,8 @@
 //! racesim: a vectorized F1TENTH-scale racing simulator.
 //!
 //! One step of one environment flows one way through the rooms of this crate:
-//! actions -> [`vehicle`] integrates every car -> [`collision`] checks footprints ->
+//! actions -> [`vehicle`] integrates every car -> [`overlap`] checks footprints (with
+//! `collision="contact"`, [`contact_response`] bumps the cars off instead) ->
 //! [`progress`] and [`reward`] score the step -> sensors ([`lidar`], [`camera`],
 //! [`occupancy`]) observe -> [`batch`] writes the caller's buffers.
 //! Static geometry ([`track::Track`], the sensors' acceleration structures) is
@@ -16,9 +17,8 @@
 
 pub mod batch;
 pub mod camera;
-pub mod collision;
 pub mod config;
-pub mod contact;
+pub mod contact_response;
 pub mod drivers;
 pub mod env;
 pub mod error;
@@ -28,6 +28,7 @@ pub mod lidar;
 pub mod memory;
 pub mod noise;
 pub mod occupancy;
+pub mod overlap;
 pub mod progress;
 pub mod render;
 pub mod reward;

@@ -17,11 +17,11 @@
 
 use std::str::FromStr;
 
-use crate::collision::{bodies_overlap, hits_wall};
 use crate::config::{RewardConfig, VehicleParams};
 use crate::drivers::DriverKind;
 use crate::error::SimError;
 use crate::geometry::Obb;
+use crate::overlap::{bodies_overlap, hits_wall};
 use crate::rng::Rng;
 use crate::track::Track;
 use crate::vehicle::CarState;

@@ -749,7 +749,7 @@ fn a_wall_across_the_start_line_is_refused_for_a_grid_start_and_avoided_by_rando
         let env = Env::new(&w, seed, 0).unwrap();
         let f = env.cars()[0].footprint(&w.cfg.vehicle);
         assert!(
-            !racesim::collision::hits_wall(&track, &f),
+            !racesim::overlap::hits_wall(&track, &f),
             "seed {seed}: {:?}",
             env.cars()[0]
         );

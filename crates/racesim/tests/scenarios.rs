@@ -4,11 +4,11 @@ mod common;
 
 use std::sync::Arc;
 
-use racesim::collision::{bodies_overlap, hits_wall, Contact};
 use racesim::config::{VehicleParams, DT_S};
 use racesim::drivers::{Driver, DriverKind, WaypointParams};
 use racesim::env::{Env, EnvConfig, ObsSlot, RaceResult, Sensors, World};
 use racesim::geometry::Obb;
+use racesim::overlap::{bodies_overlap, hits_wall, Contact};
 use racesim::rng::Rng;
 use racesim::scenario::{centerline_car, place, ScenarioConfig, ScenarioKind, StartMode};
 use racesim::spec::{EnvOptions, Sensor};

@@ -29,7 +29,7 @@ from dreamer.analyze.reconstruction import reconstruction, reconstruction_markdo
 from dreamer.config import EVAL_EPISODE_STEPS
 from dreamer.errors import user_error
 from dreamer.fileio import atomic_write_text, check_output
-from dreamer.rollout import DRIVERS
+from dreamer.harness import DRIVERS
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -23,7 +23,7 @@ def parse_named(value: str, what: str = "--agent") -> tuple[str, str]:
 
 def parse_agent(value: str) -> tuple[str, Path]:
     """NAME=RUN with RUN a run directory (config.json + checkpoint.pt) or a checkpoint file."""
-    from dreamer.rollout import find_checkpoint
+    from dreamer.checkpoint import find_checkpoint
 
     name, path = parse_named(value, "--agent")
     try:

@@ -11,7 +11,7 @@ import numpy as np
 
 from dreamer.analyze.inputs import AnalyzeError
 from dreamer.config import EVAL_EPISODE_STEPS
-from dreamer.rollout import DRIVER_SENSORS, DRIVERS, AgentController
+from dreamer.harness import DRIVER_SENSORS, DRIVERS, AgentController
 
 
 class FilteringController(AgentController):
@@ -47,7 +47,7 @@ class Lap:
     name: str
     controller: AgentController
     trace: Any
-    """dreamer.rollout.Trace of the lap."""
+    """dreamer.harness.Trace of the lap."""
     progress_laps: float
     collided: bool
 
@@ -63,7 +63,8 @@ def drive_lap(
 ) -> Lap:
     """Load the agent of `run` and trace one lap from the grid, stopped at the first lap or
     after `max_steps` physics steps; with `driver`, that driver steers while the agent filters."""
-    from dreamer.rollout import EvalSpec, load_agent, play
+    from dreamer.checkpoint import load_agent
+    from dreamer.harness import EvalSpec, play
 
     agent, cfg = load_agent(run, device)
     controller = (

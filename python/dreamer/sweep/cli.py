@@ -20,8 +20,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from dreamer.config import AGENTS, EVAL_EPISODE_STEPS, PAPER_TRAIN_STEPS
-from dreamer.experiments import STUDIES
+from dreamer import study as defaults
+from dreamer.config import AGENTS
+from dreamer.study import STUDIES
 from dreamer.sweep import cluster
 from dreamer.sweep.aggregate import finalize
 from dreamer.sweep.commands import check_train_flags, device_flags
@@ -49,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--study", choices=sorted(STUDIES), default=None, help="a study's grid")
     g.add_argument("--file", type=Path, default=None, help="TOML sweep file (flags override it)")
     g.add_argument("--agents", default=None, help=f"comma-separated, of {', '.join(AGENTS)}")
-    g.add_argument("--seeds", default=None, help="e.g. 0-4 or 0,2,7 (default 0-4)")
+    g.add_argument("--seeds", default=None, help=f"e.g. 0-4 or 0,2,7 (default {defaults.SEEDS})")
     g.add_argument("--tracks", default=None, help="training tracks, comma-separated (training)")
     g.add_argument("--scenarios", default=None, help="training scenarios (single)")
     g.add_argument(
@@ -57,21 +58,28 @@ def build_parser() -> argparse.ArgumentParser:
         help="sweep a dreamer.train flag, e.g. horizon=10,15 (repeatable)",
     )  # fmt: skip
     g.add_argument(
-        "--steps", type=int, default=None, help=f"physics steps per trial ({PAPER_TRAIN_STEPS})"
+        "--steps", type=int, default=None, help=f"physics steps per trial ({defaults.STEPS})"
     )
-    g.add_argument("--preset", default=None, help="dreamer.train preset (auto)")
+    g.add_argument("--preset", default=None, help=f"dreamer.train preset ({defaults.PRESET})")
     g.add_argument(
         "--train-args",
         default=None,
         help='fixed dreamer.train flags: "--num-envs 8" (one flag: --train-args=--compile)',
     )
-    g.add_argument("--episodes", type=int, default=None, help="evaluation episodes (30)")
     g.add_argument(
-        "--max-episode-steps", type=int, default=None, help=f"evaluation ({EVAL_EPISODE_STEPS})"
+        "--episodes", type=int, default=None, help=f"evaluation episodes ({defaults.EPISODES})"
+    )
+    g.add_argument(
+        "--max-episode-steps",
+        type=int,
+        default=None,
+        help=f"evaluation ({defaults.MAX_EPISODE_STEPS})",
     )
     g.add_argument("--eval-tracks", default=None, help="(study's, else the training tracks)")
     g.add_argument("--eval-scenario", default=None, help="(study's, else the first scenario)")
-    g.add_argument("--eval-seed", type=int, default=None, help="evaluation seed (0)")
+    g.add_argument(
+        "--eval-seed", type=int, default=None, help=f"evaluation seed ({defaults.EVAL_SEED})"
+    )
     g.add_argument("--drivers", default=None, help="driver baselines, comma-separated, or none")
     r = p.add_argument_group("running")
     r.add_argument("--dir", type=Path, default=None, help="sweep directory (runs/sweep-<time>)")

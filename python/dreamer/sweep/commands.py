@@ -9,12 +9,12 @@ import shlex
 from collections import namedtuple
 from pathlib import Path
 
-from dreamer.experiments import Study, Trial, evaluate_command, train_command
+from dreamer.study import Study, Trial, evaluate_command, train_command
 from dreamer.sweep.grid import Sweep, SweepError, SweepTrial
 
 
 def _study_of(sweep: Sweep, trial: SweepTrial | None, drivers: tuple[str, ...] = ()) -> Study:
-    """The experiments.Study one trial trains and is evaluated in (for the shared commands)."""
+    """The dreamer.study.Study one trial trains and is evaluated in (for the shared commands)."""
     return Study(
         agents=(trial.agent,) if trial else (),
         train_track=trial.track if trial else "",
@@ -47,7 +47,7 @@ def trial_train_command(
 
 
 _Named = namedtuple("_Named", "name logdir")
-"""What experiments.evaluate_command reads of a trial: its entry name and run directory."""
+"""What dreamer.study.evaluate_command reads of a trial: its entry name and run directory."""
 
 
 def trial_eval_command(

@@ -13,19 +13,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dreamer import study as defaults
 from dreamer.config import (
     ENV_DEFAULTS,
-    EVAL_EPISODE_STEPS,
-    PAPER_TRAIN_STEPS,
     Config,
     build_parser,
 )
-from dreamer.experiments import STUDIES, Study, parse_agents, parse_seeds
-from dreamer.rollout import DRIVERS
+from dreamer.harness import DRIVERS
+from dreamer.study import STUDIES, Study, parse_agents, parse_seeds
 from racesim import SCENARIOS
 
-DEFAULT_DRIVERS = ("waypoint-follower", "follow-the-gap")
-"""Driver baselines without a study (both studies use these)."""
 RESERVED_AXES = {
     "agent": "--agents",
     "seed": "--seeds",
@@ -73,14 +70,14 @@ class Sweep:
     scenarios: list[str]
     axes: dict[str, list[str]] = field(default_factory=dict)
     """Config field name -> normalized values, in the order given."""
-    steps: int = PAPER_TRAIN_STEPS
-    preset: str = "auto"
+    steps: int = defaults.STEPS
+    preset: str = defaults.PRESET
     train_args: str = ""
-    episodes: int = 30
-    max_episode_steps: int = EVAL_EPISODE_STEPS
+    episodes: int = defaults.EPISODES
+    max_episode_steps: int = defaults.MAX_EPISODE_STEPS
     eval_tracks: list[str] = field(default_factory=list)
     eval_scenario: str = ENV_DEFAULTS["scenario"]
-    eval_seed: int = 0
+    eval_seed: int = defaults.EVAL_SEED
     drivers: list[str] = field(default_factory=list)
     study: str | None = None
 
@@ -284,7 +281,7 @@ def resolve(raw: dict[str, Any]) -> Sweep:
             None if raw.get("agents") is None else ",".join(_listed(raw["agents"], "agents"))
         )
         agents = list(parse_agents(agents_text, study or STUDIES["single-agent"]))
-        seeds_raw = raw.get("seeds", "0-4")
+        seeds_raw = raw.get("seeds", defaults.SEEDS)
         if isinstance(seeds_raw, list):
             seeds_raw = ",".join(str(s) for s in seeds_raw)
         seeds = parse_seeds(str(seeds_raw))
@@ -299,7 +296,7 @@ def resolve(raw: dict[str, Any]) -> Sweep:
     default_eval_tracks = list(study.eval_tracks) if study else list(dict.fromkeys(tracks))
     eval_tracks = _listed(raw.get("eval_tracks", default_eval_tracks), "eval_tracks")
     eval_scenario = raw.get("eval_scenario") or (study.eval_scenario if study else scenarios[0])
-    drivers_raw = raw.get("drivers", list(study.drivers) if study else list(DEFAULT_DRIVERS))
+    drivers_raw = raw.get("drivers", list(study.drivers) if study else list(defaults.DRIVERS))
     drivers = [] if drivers_raw == "none" else _listed(drivers_raw, "drivers")
     for what, items in (("tracks", tracks), ("scenarios", scenarios), ("eval_tracks", eval_tracks)):
         if not items:
@@ -313,10 +310,10 @@ def resolve(raw: dict[str, Any]) -> Sweep:
             raise SweepError(f"driver {d!r} is not one of {DRIVERS}")
     ints = {}
     for key, default, low in (
-        ("steps", PAPER_TRAIN_STEPS, 1),
-        ("episodes", 30, 1),
-        ("max_episode_steps", EVAL_EPISODE_STEPS, 1),
-        ("eval_seed", 0, 0),
+        ("steps", defaults.STEPS, 1),
+        ("episodes", defaults.EPISODES, 1),
+        ("max_episode_steps", defaults.MAX_EPISODE_STEPS, 1),
+        ("eval_seed", defaults.EVAL_SEED, 0),
     ):
         value = raw.get(key, default)
         if isinstance(value, bool) or not isinstance(value, int) or value < low:

@@ -3,11 +3,11 @@
 //! episode's end; then the agent step's reward.
 
 use super::{CollisionMode, Env, RaceResult, World, MAX_CARS, STATE_FIELDS};
-use crate::collision::car_contacts;
 use crate::config::DT_S;
-use crate::contact::tolerant_footprint;
+use crate::contact_response::tolerant_footprint;
 use crate::error::SimError;
 use crate::geometry::Obb;
+use crate::overlap::car_contacts;
 use crate::reward::step_reward;
 use crate::vehicle::{CarState, Control};
 
@@ -175,7 +175,7 @@ impl Env {
     }
 
     /// Contact mode: rapier resolves this physics step's moves from `before` (see
-    /// [`crate::contact`]). A car whose resolved pose still overlaps something it was clear of
+    /// [`crate::contact_response`]). A car whose resolved pose still overlaps something it was clear of
     /// before the step falls back to its pose before the step, stopped.
     fn resolve_contacts(&mut self, world: &World, before: &[CarState], touched: &[bool]) {
         let n = self.cars.len();

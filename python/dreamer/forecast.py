@@ -35,7 +35,7 @@ STEP_TOLERANCE = 0.025
 
 
 @dataclass(frozen=True)
-class Plan:
+class Estimate:
     """A run's budget, its measured cost and the measured curve that applies to it."""
 
     agent: str
@@ -93,11 +93,11 @@ class Plan:
         return float(self.steps)
 
     def describe(self) -> str:
-        """The plan in a few lines, for the terminal."""
+        """The estimate in a few lines, for the terminal."""
         est = self.estimate_s()
         lines = [
-            f"plan: train {self.agent!r} (preset {self.preset}) on {self.device}, physics steps "
-            f"{self.start_step:,} -> {self.steps:,}",
+            f"estimate: train {self.agent!r} (preset {self.preset}) on {self.device}, "
+            f"physics steps {self.start_step:,} -> {self.steps:,}",
         ]
         if self.cpu:
             precision = f"; {self.precision}" if self.precision else ""
@@ -217,14 +217,14 @@ class Forecast:
     """Where the run stops (the `--steps` budget or the `--minutes` one, whichever comes first)
     and how long until then, for the progress bar.
 
-    Until the run has measured a training cycle of its own, the plan's cost model says (from
+    Until the run has measured a training cycle of its own, the estimate's cost model says (from
     the current step: the prefill free, the pretrain once); from then on the run's own speed
     between the end of its first training phase in this invocation and the end of its latest
     one (whole cycles of collection and updates, so the bursts of updates average out).
     """
 
-    def __init__(self, plan: Plan | None, steps: int, minutes: float, start_time: float):
-        self.plan, self.steps = plan, steps
+    def __init__(self, estimate: Estimate | None, steps: int, minutes: float, start_time: float):
+        self.estimate, self.steps = estimate, steps
         self.minutes = minutes
         self.deadline = start_time + minutes * 60.0 if minutes > 0 else math.inf
         self.anchor: tuple[float, int] | None = None
@@ -238,18 +238,18 @@ class Forecast:
             self.latest = (now, step)
 
     def rate(self) -> float | None:
-        """Physics steps per second while training: measured, else the plan's, else None."""
+        """Physics steps per second while training: measured, else the estimate's, else None."""
         if self.anchor is not None and self.latest is not None:
             (t0, s0), (t1, s1) = self.anchor, self.latest
             if s1 > s0 and t1 > t0:
                 return (s1 - s0) / (t1 - t0)
-        return self.plan.steps_per_s if self.plan is not None else None
+        return self.estimate.steps_per_s if self.estimate is not None else None
 
-    def _model(self, step: int) -> Plan | None:
-        """The plan's cost model from `step` on, while the run has not trained yet."""
-        if self.anchor is not None or self.plan is None:
+    def _model(self, step: int) -> Estimate | None:
+        """The estimate's cost model from `step` on, while the run has not trained yet."""
+        if self.anchor is not None or self.estimate is None:
             return None
-        return dataclasses.replace(self.plan, start_step=step)
+        return dataclasses.replace(self.estimate, start_step=step)
 
     def stop_step(self, step: int, now: float) -> float | None:
         """The step the run is expected to stop at (None: unknown yet)."""
@@ -345,9 +345,9 @@ def measure(
     repeat: int,
     budget_s: float = 5.0,
     pretrained: bool = False,
-) -> Plan:
+) -> Estimate:
     """Time a few updates (up to 3, fewer past `budget_s`) and policy calls of a throwaway
-    agent; return the plan, with the measured curve that applies to `cfg` (if any).
+    agent; return the estimate, with the measured curve that applies to `cfg` (if any).
     `pretrained`: the run has done its pretrain updates (a resumed run)."""
     import torch
 
@@ -377,7 +377,7 @@ def measure(
         policy_s = (time.perf_counter() - t0) / 5
         precision = agent.precision
     measured, unmatched = find(cfg)
-    return Plan(
+    return Estimate(
         agent=cfg.agent,
         preset=cfg.preset,
         device=device,

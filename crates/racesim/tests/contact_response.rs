@@ -6,10 +6,10 @@ use std::f64::consts::FRAC_PI_2;
 use std::sync::Arc;
 
 use racesim::batch::{AutoReset, Batch, ObsBuffers, StepBuffers};
-use racesim::collision::car_contacts;
-use racesim::contact::tolerant_footprint;
+use racesim::contact_response::tolerant_footprint;
 use racesim::env::{CollisionMode, Env, EnvConfig, EnvInfo, Sensors, World, STATE_DIM};
 use racesim::geometry::Obb;
+use racesim::overlap::car_contacts;
 use racesim::scenario::{ScenarioConfig, ScenarioKind};
 use racesim::vehicle::{CarState, Control};
 

@@ -1,4 +1,6 @@
-//! Exact footprint collisions: car rectangles against wall segments and each other.
+//! Exact footprint overlaps (what a car touched): car rectangles against wall segments,
+//! obstacles and each other. The `collision="contact"` response to them is
+//! [`crate::contact_response`].
 //!
 //! No time-to-collision guess from the scan: the footprint rectangle itself is
 //! tested (separating axes) against every wall segment in the grid cells it

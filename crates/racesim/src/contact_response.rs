@@ -1,9 +1,9 @@
-//! Contact resolution for `collision = contact`: cars bump off walls, obstacles and each other
+//! The contact response for `collision = contact`: cars bump off walls, obstacles and each other
 //! and lose speed instead of passing through (or ending the episode).
 //!
 //! **Model.** The cars stay kinematic bicycles; rapier2d only resolves the physics steps in
 //! which a car's exact move (the bicycle's arc) would overlap something, as found by the exact
-//! SAT tests of [`crate::collision`]. Then every car becomes a rapier dynamic box at its pose
+//! SAT tests of [`crate::overlap`]. Then every car becomes a rapier dynamic box at its pose
 //! before the step, moving with the velocity that would carry it to its desired pose (linear at
 //! the footprint's center, angular from the heading change); the walls are fixed polylines and
 //! the obstacles fixed boxes. One rapier step later a car that was in contact takes the resolved

@@ -14,55 +14,17 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import racesim
-from dreamer.config import ENV_DEFAULTS, EVAL_EPISODE_STEPS, Config, load_config
+from dreamer.config import ENV_DEFAULTS, EVAL_EPISODE_STEPS, Config
 from racesim import DRIVER_SENSORS, DRIVERS
 
 __all__ = ["DRIVERS", "DRIVER_SENSORS"]  # re-exported: the rule-based drivers, from racesim
 MAX_PARALLEL_ENVS = 32
 """Episodes played side by side in one env batch (more are played in further batches)."""
-
-
-def find_checkpoint(path: str | Path) -> tuple[Path, Path]:
-    """(checkpoint.pt, config.json) of a run directory, of a checkpoint file beside its config,
-    or of a model the run kept in its `kept/` folder."""
-    from dreamer.runfolder import KEPT_DIR
-
-    path = Path(path)
-    ckpt = path / "checkpoint.pt" if path.is_dir() else path
-    config = ckpt.parent / "config.json"
-    if ckpt.parent.name == KEPT_DIR and not config.is_file():  # a model a run kept at a budget
-        config = ckpt.parent.parent / "config.json"
-    if not ckpt.is_file():
-        raise FileNotFoundError(f"no checkpoint at {ckpt} (give a run directory or a .pt file)")
-    if not config.is_file():
-        raise FileNotFoundError(f"checkpoint {ckpt} has no config.json beside it ({config})")
-    return ckpt, config
-
-
-def load_agent(path: str | Path, device: str = "cpu", overrides: dict[str, Any] | None = None):
-    """Rebuild the Agent of a run from its config.json and load its checkpoint (weights only).
-
-    `overrides` replaces config fields that do not change the network shapes (e.g. `horizon`).
-    Returns (agent, cfg).
-    """
-    from dreamer.agent import Agent, load_checkpoint
-
-    ckpt, config = find_checkpoint(path)
-    cfg: Config = load_config(config)
-    for k, v in (overrides or {}).items():
-        if not hasattr(cfg, k):
-            raise ValueError(f"unknown config field {k!r} to override")
-        setattr(cfg, k, v)
-    agent = Agent(cfg, device)
-    load_checkpoint(ckpt, agent)
-    agent.eval()
-    return agent, cfg
 
 
 class DriverController:
