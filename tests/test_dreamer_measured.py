@@ -29,18 +29,25 @@ def _section(start: str) -> str:
 
 
 @pytest.mark.parametrize(
-    "agent, date, start",
+    "name, start",
     [
-        ("multimodal", "2026-12-15", "The multimodal run again with the learner of 2026-12-15"),
-        ("lidar", "2026-12-20", "## `make train` on a CPU without AMX"),
+        (
+            "multimodal, 60 min, 2026-12-15 learner",
+            "The multimodal run again with the learner of 2026-12-15",
+        ),
+        ("lidar, 60 min, 2026-12-20, no AMX (make train)", "## `make train` on a CPU without AMX"),
+        (
+            "lidar, single_track_drift, 60 min, 2026-12-20, no AMX",
+            "## The LiDAR agent's hour on the friction-limited car",
+        ),
     ],
 )
-def test_each_checkpoint_curve_is_its_published_table(agent, date, start):
+def test_each_checkpoint_curve_is_its_published_table(name, start):
     table = [
         (float(m[1]), int(m[2]), int(m[3].replace(",", "")), float(m[4]), float(m[5]))
         for m in ROW.finditer(_section(start))
     ]
-    run = next(r for r in RUNS if r.agent == agent and r.date == date)
+    (run,) = [r for r in RUNS if r.name == name]
     curve = [(c.minutes, c.steps // 1000, c.updates, c.laps, round(100 * c.crashed, 1))
              for c in run.checkpoints]  # fmt: skip
     assert table and curve == table

@@ -225,6 +225,36 @@ RUNS: tuple[MeasuredRun, ...] = (
             Checkpoint(183_040, 60.0, 9_000, 0.93, 0.0, "last"),
         ),
     ),
+    MeasuredRun(
+        name="lidar, single_track_drift, 60 min, 2026-12-20, no AMX",
+        agent="lidar",
+        preset="cpu",
+        command=(
+            "python -m dreamer.train --agent lidar --preset cpu --vehicle-model "
+            "single_track_drift --minutes 60 --seed 0 --keep-every 20000"
+        ),
+        evaluation=EVALUATE + " --vehicle-model single_track_drift",
+        date="2026-12-20",
+        cpu=ZEN3_EPYC,
+        conditions="idle but for editing, test runs and builds at nice 19 (~1/4 of a core)",
+        precision="fp32",
+        learner="the 2026-12-19",
+        fingerprint="aefebfbb2f4f",
+        source="docs/agents.md",
+        checkpoints=(
+            Checkpoint(20_000, 5.1, 825, 0.26, 0.475),
+            Checkpoint(40_000, 11.8, 1_825, 0.08, 0.875),
+            Checkpoint(60_000, 19.0, 2_825, 0.46, 0.175),
+            Checkpoint(80_000, 26.6, 3_825, 0.36, 0.25),
+            Checkpoint(100_000, 34.5, 4_825, 0.48, 0.20),
+            Checkpoint(120_000, 42.0, 5_825, 0.32, 0.55),
+            Checkpoint(130_016, 45.6, 6_325, 0.52, 0.20, "best.pt, chosen by the selection"),
+            Checkpoint(140_000, 48.7, 6_825, 0.37, 0.50),
+            Checkpoint(160_000, 55.9, 7_825, 0.41, 0.325),
+            Checkpoint(170_528, 60.0, 8_375, 0.39, 0.375, "last"),
+        ),
+        options={"vehicle_model": "single_track_drift"},
+    ),
 )
 """Every measured run, oldest first."""
 
