@@ -76,7 +76,7 @@ test-rust:
 	cargo test --workspace --quiet
 
 test-python: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
 
 # The bit-for-bit tests again with the ISA capped as on a CPU without AVX-512, AVX512-BF16 or AMX
 # (oneDNN, ATen and MKL each read their cap; `--precision auto` then picks fp32, as there): a
