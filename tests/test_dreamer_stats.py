@@ -71,3 +71,22 @@ def test_permutation_test_by_hand():
     # [0, 1] vs [1, 3]: observed |0.5 - 2| = 1.5; splits (means a, b): {0,1}{1,3} 1.5,
     # {0,1}{1,3} (the other 1) 1.5, {0,3}{1,1} 0.5, {1,1}{0,3} 0.5, {1,3}{0,1} 1.5 (twice)
     assert permutation_test([0, 1], [1, 3]) == pytest.approx(4 / 6)
+
+
+def test_the_study_tables_give_one_seed_no_interval_and_say_how_small_p_can_be():
+    """One seed per variant: the bootstrap 'interval' is that seed's value and the permutation
+    test cannot go below 1, so the table says so instead of printing [x, x] and p = 1 as if
+    they were results; two seeds each can reach 2 / C(4, 2) = 0.333 at best."""
+    from dreamer.report import RATES, over_seeds, pvalue_table, variant_table
+
+    def rows(per_variant):
+        return {v: {key: over_seeds(vals) for key, _ in RATES} for v, vals in per_variant.items()}
+
+    one = rows({"multimodal": [100.0], "lidar": [0.0]})
+    table = variant_table(one)
+    assert "[one seed: no interval]" in table and "[100.0, 100.0]" not in table
+    assert pvalue_table(one).splitlines()[-1].endswith("| 1.000 | 1.000 |")
+    two = rows({"multimodal": [100.0, 90.0], "lidar": [0.0, 10.0]})
+    assert "95.0 [90.0, 100.0]" in variant_table(two)
+    # the observed split is the most extreme of C(4, 2) = 6: p = 2/6, the floor
+    assert pvalue_table(two).splitlines()[-1].endswith("| 0.333 | 0.333 |")

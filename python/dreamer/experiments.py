@@ -167,8 +167,10 @@ def results_markdown(results: dict[str, Any], summary: dict[str, Any], race: boo
         rows = {}
         for variant, per_track in summary.items():
             entry = per_track[track]
-            rows[f"{variant} (mean of {entry['seeds']} seeds)"] = entry["mean"]
-            rows[f"{variant} (95% CI over seeds)"] = entry["ci"]
+            n = entry["seeds"]
+            rows[f"{variant} (mean of {n} seed{'s' if n != 1 else ''})"] = entry["mean"]
+            if n > 1:  # a bootstrap over one seed is that seed: no interval
+                rows[f"{variant} (95% CI over seeds)"] = entry["ci"]
         parts.append(f"### Variants over seeds: {track}\n")
         parts.append(markdown_table(rows, columns))
     return "\n".join(parts)

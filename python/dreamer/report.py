@@ -16,7 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from dreamer.stats import bootstrap_interval, interquartile_mean, permutation_test
+from dreamer.stats import (
+    bootstrap_interval,
+    interquartile_mean,
+    permutation_test,
+    smallest_p_value,
+)
 
 RATES = (
     ("race_wins_pct", "wins (%)"),
@@ -68,6 +73,8 @@ def _cell(entry: dict[str, Any]) -> str:
     """`mean [lo, hi]` (IQM x) (per-seed values)."""
     if entry["mean"] is None:
         return "n/a"
+    if len(entry["values"]) < 2:  # a bootstrap over one seed is that seed: no interval
+        return f"{entry['mean']:.1f} [one seed: no interval]"
     lo, hi = entry["ci"]
     text = f"{entry['mean']:.1f} [{lo:.1f}, {hi:.1f}]"
     if entry["iqm"] is not None:
@@ -96,16 +103,19 @@ def variant_table(rows: dict[str, dict[str, Any]], paper: bool = True) -> str:
 
 def pvalue_table(rows: dict[str, dict[str, Any]], key: str = "race_wins_pct") -> str:
     """Markdown: the exact two-sided permutation p-value over seeds of every pair of variants'
-    mean `key` (the smallest possible with n seeds each: 2 / C(2n, n))."""
+    mean `key`, beside the smallest p its seed counts allow (2 / C(2n, n) with n seeds each:
+    1.0 with one, 0.33 with two, 0.008 with five), so a p of 1 from too few seeds reads as what
+    it is."""
     names = [v for v in rows if rows[v][key]["values"]]
     lines = [
-        "| variant A | variant B | mean A | mean B | p (two-sided, exact) |",
-        "|---|---|---:|---:|---:|",
+        "| variant A | variant B | mean A | mean B | p (two-sided, exact) | smallest possible p |",
+        "|---|---|---:|---:|---:|---:|",
     ]
     for a, b in itertools.combinations(names, 2):
         va, vb = rows[a][key]["values"], rows[b][key]["values"]
-        p = permutation_test(va, vb)
-        lines.append(f"| {a} | {b} | {np.mean(va):.1f} | {np.mean(vb):.1f} | {p:.3f} |")
+        p, floor = permutation_test(va, vb), smallest_p_value(len(va), len(vb))
+        means = f"{np.mean(va):.1f} | {np.mean(vb):.1f}"
+        lines.append(f"| {a} | {b} | {means} | {p:.3f} | {floor:.3f} |")
     return "\n".join(lines) + "\n"
 
 
