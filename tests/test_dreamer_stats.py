@@ -77,7 +77,7 @@ def test_the_study_tables_give_one_seed_no_interval_and_say_how_small_p_can_be()
     """One seed per variant: the bootstrap 'interval' is that seed's value and the permutation
     test cannot go below 1, so the table says so instead of printing [x, x] and p = 1 as if
     they were results; two seeds each can reach 2 / C(4, 2) = 0.333 at best."""
-    from dreamer.report import RATES, over_seeds, pvalue_table, variant_table
+    from dreamer.report import RATES, mean_interval, over_seeds, pvalue_table, variant_table
 
     def rows(per_variant):
         return {v: {key: over_seeds(vals) for key, _ in RATES} for v, vals in per_variant.items()}
@@ -90,3 +90,6 @@ def test_the_study_tables_give_one_seed_no_interval_and_say_how_small_p_can_be()
     assert "95.0 [90.0, 100.0]" in variant_table(two)
     # the observed split is the most extreme of C(4, 2) = 6: p = 2/6, the floor
     assert pvalue_table(two).splitlines()[-1].endswith("| 0.333 | 0.333 |")
+    # the pace tables' cells (wins and collisions against the opponent's speed) alike
+    assert mean_interval(over_seeds([30.0]), digits=0) == "30.0 [one seed: no interval]"
+    assert mean_interval(over_seeds([30.0, 50.0]), digits=0) == "40.0 [30, 50]"

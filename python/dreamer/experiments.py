@@ -577,11 +577,7 @@ def _pace_table(by_speed, variants, track, key, drivers) -> str:
         cells = []
         for sp in speeds:
             st = report.over_seeds(report.seed_values(by_speed[sp], runs, track, key))
-            cells.append(
-                "n/a"
-                if st["mean"] is None
-                else f"{st['mean']:.1f} [{st['ci'][0]:.0f}, {st['ci'][1]:.0f}]"
-            )
+            cells.append(report.mean_interval(st, digits=0))
         lines.append(f"| {v} | " + " | ".join(cells) + " |")
     for d in drivers:
         vals = [by_speed[sp]["agents"][d]["tracks"][track][key] for sp in speeds]

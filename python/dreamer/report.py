@@ -69,14 +69,24 @@ def variant_rows(
     }
 
 
+def mean_interval(entry: dict[str, Any], digits: int = 1) -> str:
+    """`mean [lo, hi]` of an `over_seeds` entry; from one seed `mean [one seed: no interval]`
+    (a bootstrap over one seed is that seed's value, not an interval)."""
+    if entry["mean"] is None:
+        return "n/a"
+    if len(entry["values"]) < 2:
+        return f"{entry['mean']:.1f} [one seed: no interval]"
+    lo, hi = entry["ci"]
+    return f"{entry['mean']:.1f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
 def _cell(entry: dict[str, Any]) -> str:
     """`mean [lo, hi]` (IQM x) (per-seed values)."""
     if entry["mean"] is None:
         return "n/a"
-    if len(entry["values"]) < 2:  # a bootstrap over one seed is that seed: no interval
-        return f"{entry['mean']:.1f} [one seed: no interval]"
-    lo, hi = entry["ci"]
-    text = f"{entry['mean']:.1f} [{lo:.1f}, {hi:.1f}]"
+    text = mean_interval(entry)
+    if len(entry["values"]) < 2:
+        return text
     if entry["iqm"] is not None:
         text += f", IQM {entry['iqm']:.1f}"
     return text + " (" + ", ".join(f"{x:.0f}" for x in entry["values"]) + ")"
