@@ -348,7 +348,11 @@ def test_ctrl_c_stops_a_long_camera_build(tmp_path: Path):
     track = _write(tmp_path, "big.toml", _toml(_circle_rows(n=2000, r=300.0, w=3.0)))
     code = SETUP + textwrap.dedent(
         f"""
-        import sys, time
+        import signal, sys, time
+        # Python keeps SIGINT ignored when it starts with it ignored (a suite started in the
+        # background by a non-interactive shell, or under nohup): install Ctrl-C's handler,
+        # as an interactive session has it.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         t = Track.load({track!r})
         print("READY", flush=True)
         start = time.perf_counter()

@@ -246,7 +246,10 @@ def test_finalize_merges_the_drivers_and_aggregates_over_seeds(tmp_path, capsys)
     camera = summary["camera_training_single"]["training"]
     assert camera["seeds"] == 1 and camera["mean"]["mean_progress_pct"] == pytest.approx(30.0)
     results = (tmp_path / "results.md").read_text()
-    assert "follow-the-gap" in results and "camera_training_single (mean of 1 seeds)" in results
+    assert "follow-the-gap" in results and "camera_training_single (mean of 1 seed)" in results
+    # one seed has no interval over seeds; two do
+    assert "camera_training_single (95% CI" not in results
+    assert "lidar_training_single (95% CI over seeds)" in results
     assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
     assert "lidar_training_single (mean of 2 seeds)" in capsys.readouterr().out
