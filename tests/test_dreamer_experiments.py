@@ -88,7 +88,8 @@ def test_tiny_race_study_end_to_end(tmp_path):
     summary = main(["multi-agent", "--agents", "lidar", "--seeds", "0-1", "--preset", "tiny",
                     "--steps", "400", "--keep-every", "200", "--budgets", "200",
                     "--opponent-speeds", "3.4,4.0", "--episodes", "2",
-                    "--max-episode-steps", "200", "--root", str(root)])  # fmt: skip
+                    "--max-episode-steps", "200", "--jobs", "2",  # the two seeds side by side
+                    "--root", str(root)])  # fmt: skip
     for run in ("lidar_s0", "lidar_s1"):
         kept = sorted(p.name for p in (root / run / "kept").iterdir())
         assert kept == [f"{w}_{b:09d}.pt" for w in ("best", "checkpoint") for b in (200, 400)]
