@@ -59,15 +59,14 @@ from typing import Any
 
 import numpy as np
 
+from dreamer.config import EVAL_EPISODE_STEPS, PAPER_TRAIN_STEPS
 from dreamer.evaluate import CHECKPOINTS
 from dreamer.fileio import atomic_write_text, check_folder, check_output, reading, regular_file
 from dreamer.study import (
     EPISODES,
     EVAL_SEED,
-    MAX_EPISODE_STEPS,
     PRESET,
     SEEDS,
-    STEPS,
     STUDIES,
     Study,
     Trial,
@@ -313,12 +312,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("study", choices=sorted(STUDIES))
     p.add_argument("--agents", default=None, help="comma-separated variants (default: study's)")
     p.add_argument("--seeds", default=SEEDS, help="e.g. 0-4 or 0,2,7")
-    p.add_argument("--steps", type=int, default=STEPS, help="physics steps per run")
+    p.add_argument("--steps", type=int, default=PAPER_TRAIN_STEPS, help="physics steps per run")
     p.add_argument("--preset", default=PRESET, help="dreamer.train preset (auto: GPU or CPU)")
     p.add_argument("--root", type=Path, default=None, help="directory (default runs/<study>)")
     p.add_argument("--episodes", type=int, default=EPISODES, help="evaluation episodes")
     p.add_argument(
-        "--max-episode-steps", type=int, default=MAX_EPISODE_STEPS, help="evaluation, physics"
+        "--max-episode-steps", type=int, default=EVAL_EPISODE_STEPS, help="evaluation, physics"
     )
     p.add_argument("--eval-seed", type=int, default=EVAL_SEED)
     p.add_argument(

@@ -81,9 +81,8 @@ def mean_interval(entry: dict[str, Any], digits: int = 1) -> str:
 
 
 def _cell(entry: dict[str, Any]) -> str:
-    """`mean [lo, hi]` (IQM x) (per-seed values)."""
-    if entry["mean"] is None:
-        return "n/a"
+    """`mean [lo, hi]` (IQM x) (per-seed values); for one seed or none, `mean_interval`'s text
+    alone."""
     text = mean_interval(entry)
     if len(entry["values"]) < 2:
         return text

@@ -10,7 +10,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dreamer.config import AGENTS, EVAL_EPISODE_STEPS, PAPER_TRAIN_STEPS, SEED_MAX
+from dreamer.config import AGENTS, SEED_MAX
 
 SEEDS = "0-4"
 """The seeds of a study by default: the paper's 5 per variant."""
@@ -18,12 +18,9 @@ EPISODES = 30
 """Evaluation episodes (races) per model and driver: the paper's 30."""
 EVAL_SEED = 0
 """The evaluation seed by default (it draws every race's start; the same races for every run)."""
-DRIVERS = ("waypoint-follower", "follow-the-gap")
-"""The rule-based baselines evaluated beside the learned agents (both studies')."""
-STEPS = PAPER_TRAIN_STEPS
-"""Physics steps per trial by default: the paper's budget."""
-MAX_EPISODE_STEPS = EVAL_EPISODE_STEPS
-"""Physics steps of an evaluation episode by default (40 s)."""
+BASELINE_DRIVERS = ("waypoint-follower", "follow-the-gap")
+"""The rule-based baselines evaluated beside the learned agents (both studies'). A trial trains
+for `config.PAPER_TRAIN_STEPS` and is evaluated over `config.EVAL_EPISODE_STEPS` by default."""
 PRESET = "auto"
 """The dreamer.train preset of a trial by default (auto: the GPU's where one is, else cpu)."""
 
@@ -52,7 +49,7 @@ STUDIES: dict[str, Study] = {
         train_scenario="single",
         eval_tracks=("oval_chicane", "technical", "head_to_head"),
         eval_scenario="single",
-        drivers=DRIVERS,
+        drivers=BASELINE_DRIVERS,
     ),
     "multi-agent": Study(
         agents=("multimodal", "multi-rssm", "camera", "lidar"),
@@ -60,7 +57,7 @@ STUDIES: dict[str, Study] = {
         train_scenario="obstacles",
         eval_tracks=("head_to_head",),
         eval_scenario="head_to_head",
-        drivers=DRIVERS,
+        drivers=BASELINE_DRIVERS,
         # 3.4 m/s: the waypoint follower's own pace, its 22.5 s lap the paper's 22.54 s
         opponent_speeds=(3.4, 4.0, 4.5),
         zero_shot_tracks=("training", "oval_chicane", "technical"),

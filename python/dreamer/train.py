@@ -302,8 +302,11 @@ class TrainLoop:
     def __init__(self, run: Run, estimate: Any = None) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
+        from dreamer.agent import to_env_action
         from dreamer.forecast import BudgetBar, Forecast
 
+        self.to_env_action = to_env_action  # imported with torch, once, not at every step
+        # self.r: the opened run (runfolder.Run: its folder, envs, agent, replay and RNG)
         self.r, self.cfg, self.agent, self.replay = run, run.cfg, run.agent, run.replay
         cfg, logdir = run.cfg, run.logdir
         self.ckpt_path, self.best_path = logdir / "checkpoint.pt", logdir / "best.pt"
@@ -426,8 +429,6 @@ class TrainLoop:
     def collect(self) -> None:
         """One env step of the batch (random actions in the prefill, else the exploring
         policy); each finished episode goes to the replay and logs an `episode` row."""
-        from dreamer.agent import to_env_action
-
         cfg, agent, keys = self.cfg, self.agent, self.r.sensors
         if self.step < cfg.prefill:
             action = self.r.rng.uniform(-1.0, 1.0, (cfg.num_envs, 2)).astype(np.float32)
@@ -438,7 +439,7 @@ class TrainLoop:
                 self.is_first,
                 explore=True,
             )
-        env_action = to_env_action(action, self.low, self.high)
+        env_action = self.to_env_action(action, self.low, self.high)
         self.obs, reward, term, trunc, info = self.r.env.step(env_action)
         self.step += self.stride
         self.bar.update(self.stride)
@@ -460,8 +461,9 @@ class TrainLoop:
                     "collision": float(term[i]),
                     "length": float(len(builder.data["reward"]) * self.repeat),
                 }
-                if np.isfinite(lap_time(info, i)):
-                    stats["lap_time"] = lap_time(info, i)
+                lap_s = lap_time(info, i)
+                if np.isfinite(lap_s):
+                    stats["lap_time"] = lap_s
                 self.log("episode", stats)
                 self.recent.append(stats)
                 self.best_progress = max(self.best_progress, progress)

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from dreamer import study as defaults
-from dreamer.config import AGENTS
+from dreamer.config import AGENTS, EVAL_EPISODE_STEPS, PAPER_TRAIN_STEPS
 from dreamer.study import STUDIES
 from dreamer.sweep import cluster
 from dreamer.sweep.aggregate import finalize
@@ -58,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="sweep a dreamer.train flag, e.g. horizon=10,15 (repeatable)",
     )  # fmt: skip
     g.add_argument(
-        "--steps", type=int, default=None, help=f"physics steps per trial ({defaults.STEPS})"
+        "--steps", type=int, default=None, help=f"physics steps per trial ({PAPER_TRAIN_STEPS})"
     )
     g.add_argument("--preset", default=None, help=f"dreamer.train preset ({defaults.PRESET})")
     g.add_argument(
@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-episode-steps",
         type=int,
         default=None,
-        help=f"evaluation ({defaults.MAX_EPISODE_STEPS})",
+        help=f"evaluation ({EVAL_EPISODE_STEPS})",
     )
     g.add_argument("--eval-tracks", default=None, help="(study's, else the training tracks)")
     g.add_argument("--eval-scenario", default=None, help="(study's, else the first scenario)")

@@ -16,6 +16,8 @@ from typing import Any
 from dreamer import study as defaults
 from dreamer.config import (
     ENV_DEFAULTS,
+    EVAL_EPISODE_STEPS,
+    PAPER_TRAIN_STEPS,
     Config,
     build_parser,
 )
@@ -70,11 +72,11 @@ class Sweep:
     scenarios: list[str]
     axes: dict[str, list[str]] = field(default_factory=dict)
     """Config field name -> normalized values, in the order given."""
-    steps: int = defaults.STEPS
+    steps: int = PAPER_TRAIN_STEPS
     preset: str = defaults.PRESET
     train_args: str = ""
     episodes: int = defaults.EPISODES
-    max_episode_steps: int = defaults.MAX_EPISODE_STEPS
+    max_episode_steps: int = EVAL_EPISODE_STEPS
     eval_tracks: list[str] = field(default_factory=list)
     eval_scenario: str = ENV_DEFAULTS["scenario"]
     eval_seed: int = defaults.EVAL_SEED
@@ -296,7 +298,9 @@ def resolve(raw: dict[str, Any]) -> Sweep:
     default_eval_tracks = list(study.eval_tracks) if study else list(dict.fromkeys(tracks))
     eval_tracks = _listed(raw.get("eval_tracks", default_eval_tracks), "eval_tracks")
     eval_scenario = raw.get("eval_scenario") or (study.eval_scenario if study else scenarios[0])
-    drivers_raw = raw.get("drivers", list(study.drivers) if study else list(defaults.DRIVERS))
+    drivers_raw = raw.get(
+        "drivers", list(study.drivers) if study else list(defaults.BASELINE_DRIVERS)
+    )
     drivers = [] if drivers_raw == "none" else _listed(drivers_raw, "drivers")
     for what, items in (("tracks", tracks), ("scenarios", scenarios), ("eval_tracks", eval_tracks)):
         if not items:
@@ -310,9 +314,9 @@ def resolve(raw: dict[str, Any]) -> Sweep:
             raise SweepError(f"driver {d!r} is not one of {DRIVERS}")
     ints = {}
     for key, default, low in (
-        ("steps", defaults.STEPS, 1),
+        ("steps", PAPER_TRAIN_STEPS, 1),
         ("episodes", defaults.EPISODES, 1),
-        ("max_episode_steps", defaults.MAX_EPISODE_STEPS, 1),
+        ("max_episode_steps", EVAL_EPISODE_STEPS, 1),
         ("eval_seed", defaults.EVAL_SEED, 0),
     ):
         value = raw.get(key, default)
