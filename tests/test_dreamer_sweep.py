@@ -280,11 +280,58 @@ def _train_pids(logdir: Path) -> list[int]:
     return pids
 
 
+def _stopped(pid: int, timeout: float = 5.0) -> bool:
+    """Wait until `pid` is stopped (SIGSTOP is delivered asynchronously); False if it exited."""
+    end = time.time() + timeout
+    while time.time() < end:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            return False
+        if state in ("T", "t"):
+            return True
+        if state in ("Z", "X"):
+            return False
+        time.sleep(0.001)
+    return False
+
+
+def _kill_after_its_first_checkpoint(
+    victim: Path, alive, deadline: float
+) -> tuple[dict | None, str]:
+    """SIGKILL the trainer of `victim` once its first checkpoint exists, as a lost process
+    would die. No race with the trainer finishing first: at every look the trainer is held
+    (SIGSTOP, then SIGCONT if there is nothing to see yet), so it cannot write its last
+    checkpoint and exit between the look and the kill. Returns the pid and the checkpoint's
+    step (None if the sweep ended or the deadline passed first), and what it saw."""
+    seen = []
+    while alive() and time.time() < deadline:
+        for pid in _train_pids(victim):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGSTOP)
+            if not _stopped(pid):
+                seen.append(f"{pid} exited before it could be held")
+                continue
+            try:
+                if (victim / "checkpoint.pt").exists():
+                    step = trial_steps(victim)
+                    os.kill(pid, signal.SIGKILL)
+                    return {"pid": pid, "checkpoint_step": step}, "; ".join(seen)
+            finally:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGCONT)
+            if not seen or seen[-1] != f"{pid} held, no checkpoint yet":
+                seen.append(f"{pid} held, no checkpoint yet")
+        time.sleep(0.02)
+    return None, "; ".join(seen) or f"no trainer of {victim}"
+
+
 @pytest.fixture(scope="module")
 def killed_sweep(ray_local, tmp_path_factory):
     """A 1 agent x 2 seeds tiny sweep (the aggregate over seeds; several variants' aggregates:
     the tests above); once lidar_s0's first checkpoint exists its train
-    subprocess is SIGKILLed (from outside, as a lost process would be). No driver baseline here
+    subprocess is SIGKILLed (from outside, as a lost process would be; held at each look, so
+    the trial cannot finish first however loaded the machine is). No driver baseline here
     (one process less on 2 cores): test_finalize_merges_the_drivers covers that part."""
     import torch  # noqa: F401  (imported before the race against the trial, not during it)
 
@@ -302,19 +349,16 @@ def killed_sweep(ray_local, tmp_path_factory):
             result["rc"] = cli.main(argv)
 
     thread = threading.Thread(target=run)
-    t0 = time.time()
     thread.start()
-    victim = root / "lidar_s0_training_single"
-    killed = None
-    while thread.is_alive() and killed is None and time.time() - t0 < 150:
-        pids = _train_pids(victim)
-        if pids and (victim / "checkpoint.pt").exists():
-            os.kill(pids[0], signal.SIGKILL)
-            killed = {"pid": pids[0], "checkpoint_step": trial_steps(victim)}  # as it died
-        time.sleep(0.02)
+    killed, watcher = _kill_after_its_first_checkpoint(
+        root / "lidar_s0_training_single", thread.is_alive, deadline=time.time() + 150
+    )
     thread.join(timeout=240)
     assert not thread.is_alive(), "the sweep did not finish"
-    return {"root": root, "rc": result.get("rc"), "out": out.getvalue(), "killed": killed}
+    return {
+        "root": root, "rc": result.get("rc"), "out": out.getvalue(), "killed": killed,
+        "watcher": watcher,
+    }  # fmt: skip
 
 
 def test_sweep_trains_evaluates_and_aggregates_every_trial(killed_sweep):
@@ -349,7 +393,7 @@ def test_sweep_trains_evaluates_and_aggregates_every_trial(killed_sweep):
 
 def test_a_killed_trial_is_retried_and_resumes_from_its_checkpoint(killed_sweep):
     killed = killed_sweep["killed"]
-    assert killed is not None, "the trial finished before it could be killed"
+    assert killed is not None, f"not killed; the watcher saw: {killed_sweep['watcher']}"
     run = killed_sweep["root"] / "lidar_s0_training_single"
     log = (run / "train.log").read_text()
     assert "=== attempt 1 of 4" in log and "=== attempt 2 of 4 (resuming at step" in log
