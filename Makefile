@@ -54,10 +54,12 @@ $(UV):
 	fi
 	@test -x $(UV) || { echo "could not bootstrap uv into $(TOOLS)" >&2; exit 1; }
 
-# The locked Python dependencies (uv links them from its cache: fast after the first time).
+# The locked Python dependencies (uv links them from its cache: fast after the first time),
+# compiled to bytecode once here (uv leaves that to the first import, which cannot keep it where
+# PYTHONDONTWRITEBYTECODE is set: then every process compiled torch again, ~10 s each).
 $(VENV)/.deps: pyproject.toml uv.lock | $(UV)
 	test -x $(PY) || $(UV) venv --quiet --clear --python $(PYTHON_REAL) $(VENV)
-	$(UV) sync --quiet --locked --no-install-project $(EXTRAS) --python $(PY)
+	$(UV) sync --quiet --locked --no-install-project --compile-bytecode $(EXTRAS) --python $(PY)
 	touch $@
 
 # The extension, built in release mode into the venv (maturin installs with uv: --uv).

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from dreamer.agent import Agent
-from dreamer.checkpoint import load_checkpoint, save_checkpoint
+from dreamer.checkpoint import load_agent, load_checkpoint, save_checkpoint
 from dreamer.config import PRESETS, Config
 from dreamer.fileio import read_jsonl
 from dreamer.replay import Replay
@@ -55,6 +55,34 @@ def test_checkpoint_roundtrip_gives_identical_parameters_and_optimizer(tmp_path,
     rng_b.bit_generator.state = json.loads(extra["np_rng"])
     batch_a, batch_b = dreamer_replay.sample(2, 6, rng), dreamer_replay.sample(2, 6, rng_b)
     assert all(np.array_equal(batch_a[k], batch_b[k]) for k in batch_a)
+
+
+def test_load_agent_acts_with_the_saved_weights_and_refuses_to_train(tmp_path, dreamer_replay):
+    """load_agent builds an agent that only acts (no optimizers): every tensor of the trained
+    agent's state, its update count, and nothing that could train or overwrite the run."""
+    torch.manual_seed(0)
+    cfg = _cfg(tmp_path)
+    agent = Agent(cfg)
+    agent.train_step(dreamer_replay.sample(2, 6, np.random.default_rng(0)))
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text(cfg.to_json())
+    save_checkpoint(run / "checkpoint.pt", agent, {"step": 7})
+    before = (run / "checkpoint.pt").read_bytes()
+    torch.manual_seed(1)  # a different initialization, which the load must replace everywhere
+    acting, loaded_cfg = load_agent(run)
+    assert acting.model_opt is None and acting.actor_opt is None and acting.value_opt is None
+    assert loaded_cfg == cfg and acting.updates == 1 and not acting.training
+    for (name, a), (_, b) in zip(
+        agent.state_dict().items(), acting.state_dict().items(), strict=True
+    ):
+        assert torch.equal(a, b), name
+    batch = dreamer_replay.sample(2, 6, np.random.default_rng(1))
+    with pytest.raises(RuntimeError, match="built to act only"):
+        acting.train_step(batch)
+    with pytest.raises(RuntimeError, match="built to act only"):
+        save_checkpoint(run / "checkpoint.pt", acting, {"step": 8})
+    assert (run / "checkpoint.pt").read_bytes() == before
 
 
 def test_replay_files_reload_identically_and_sampling_marks_episode_starts(tmp_path):

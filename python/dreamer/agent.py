@@ -17,6 +17,11 @@ from dreamer.networks import (
 from dreamer.rssm import RSSM, State
 from dreamer.world_model import ACT_DIM, WorldModel
 
+ACTING_ONLY = (
+    "this Agent was built to act only (Agent(train=False), as load_agent builds it for "
+    "evaluation): it has no optimizers, so it cannot update or save a checkpoint"
+)
+
 
 class Agent(nn.Module):
     """World model + actor-critic, their optimizers, and the acting policy.
@@ -27,7 +32,10 @@ class Agent(nn.Module):
     on a second thread, see `update`; the same numbers either way).
     """
 
-    def __init__(self, cfg: Config, device: torch.device | str = "cpu") -> None:
+    def __init__(self, cfg: Config, device: torch.device | str = "cpu", train: bool = True) -> None:
+        """`train=False` builds an agent that only acts (evaluation): no optimizers, which also
+        spares the process torch's import of its compiler stack (~2.5 s on a 2-core CPU), which
+        every `torch.optim` optimizer's first construction pulls in."""
         super().__init__()
         self.cfg = cfg
         self.device = torch.device(device)
@@ -42,10 +50,16 @@ class Agent(nn.Module):
                     module.to(memory_format=torch.channels_last)
                 if isinstance(module, ConvDecoder):
                     module.channels_last = True
-        eps = cfg.adam_eps
-        self.model_opt = torch.optim.Adam(self.wm.parameters(), cfg.model_lr, eps=eps)
-        self.actor_opt = torch.optim.Adam(self.behavior.actor.parameters(), cfg.actor_lr, eps=eps)
-        self.value_opt = torch.optim.Adam(self.behavior.value.parameters(), cfg.value_lr, eps=eps)
+        self.model_opt = self.actor_opt = self.value_opt = None
+        if train:
+            eps = cfg.adam_eps
+            self.model_opt = torch.optim.Adam(self.wm.parameters(), cfg.model_lr, eps=eps)
+            self.actor_opt = torch.optim.Adam(
+                self.behavior.actor.parameters(), cfg.actor_lr, eps=eps
+            )
+            self.value_opt = torch.optim.Adam(
+                self.behavior.value.parameters(), cfg.value_lr, eps=eps
+            )
         self._wm_loss = self.wm.loss
         if cfg.compile and self.device.type == "cuda":
             self._wm_loss = torch.compile(self.wm.loss)
@@ -98,6 +112,8 @@ class Agent(nn.Module):
         so with `overlap` (CPU) the backward runs on a second thread meanwhile: the same
         numbers, bit for bit, in about the time of the longer of the two.
         """
+        if self.model_opt is None:
+            raise RuntimeError(ACTING_ONLY)
         loss, post, metrics = self.world_model_loss(data)
         self.model_opt.zero_grad(set_to_none=True)
         start = Behavior.starts(post)  # (B T, ...)

@@ -9,7 +9,7 @@ from typing import Any
 
 import torch
 
-from dreamer.agent import Agent
+from dreamer.agent import ACTING_ONLY, Agent
 from dreamer.config import Config, load_config
 from dreamer.fileio import atomic_write, regular_file
 
@@ -18,6 +18,8 @@ def save_checkpoint(path: str | Path, agent: Agent, extra: dict[str, Any]) -> No
     """Atomically write parameters, optimizer states and `extra` (dreamer.fileio.atomic_write:
     serialized in memory first, so a full disk is one OutputError naming the file, not torch's
     stream error, and no temp file is left)."""
+    if agent.model_opt is None:
+        raise RuntimeError(ACTING_ONLY)
     path = Path(path)
     state = {
         "agent": agent.state_dict(),
@@ -35,14 +37,17 @@ def save_checkpoint(path: str | Path, agent: Agent, extra: dict[str, Any]) -> No
 
 
 def load_checkpoint(path: str | Path, agent: Agent) -> dict[str, Any]:
-    """Load a checkpoint with torch.load(weights_only=True); returns the remaining entries."""
+    """Load a checkpoint with torch.load(weights_only=True); returns the remaining entries.
+    An agent built to act only (`Agent(train=False)`) takes the weights, not the optimizer
+    states."""
     state = torch.load(
         regular_file(path, "checkpoint"), map_location=agent.device, weights_only=True
     )
     agent.load_state_dict(state.pop("agent"))
-    agent.model_opt.load_state_dict(state.pop("model_opt"))
-    agent.actor_opt.load_state_dict(state.pop("actor_opt"))
-    agent.value_opt.load_state_dict(state.pop("value_opt"))
+    for name in ("model_opt", "actor_opt", "value_opt"):
+        opt_state = state.pop(name)
+        if getattr(agent, name) is not None:
+            getattr(agent, name).load_state_dict(opt_state)
     agent.updates = int(state.pop("updates"))
     torch.set_rng_state(state.pop("torch_rng").cpu())
     return state
@@ -66,7 +71,8 @@ def find_checkpoint(path: str | Path) -> tuple[Path, Path]:
 
 
 def load_agent(path: str | Path, device: str = "cpu", overrides: dict[str, Any] | None = None):
-    """Rebuild the Agent of a run from its config.json and load its checkpoint (weights only).
+    """Rebuild the Agent of a run from its config.json and load its checkpoint's weights, as
+    an agent that acts only (no optimizers: evaluation and analysis never update it).
 
     `overrides` replaces config fields that do not change the network shapes (e.g. `horizon`).
     Returns (agent, cfg).
@@ -77,7 +83,7 @@ def load_agent(path: str | Path, device: str = "cpu", overrides: dict[str, Any] 
         if not hasattr(cfg, k):
             raise ValueError(f"unknown config field {k!r} to override")
         setattr(cfg, k, v)
-    agent = Agent(cfg, device)
+    agent = Agent(cfg, device, train=False)
     load_checkpoint(ckpt, agent)
     agent.eval()
     return agent, cfg
