@@ -172,6 +172,32 @@ def test_cli_json_layout_and_markdown(tmp_path, capsys):
     assert "| follow-the-gap |" in capsys.readouterr().out
 
 
+def test_a_drivers_only_evaluation_never_imports_torch(tmp_path):
+    """The rule-based drivers are evaluated without loading torch (a second of startup, not
+    four): a fresh process evaluating one never has torch in sys.modules, and writes the same
+    results as this process, which has torch loaded."""
+    import subprocess
+    import sys
+
+    argv = ["--policy", "pure-pursuit", "--episodes", "2", "--max-episode-steps", "300"]
+    script = (
+        "import sys; from dreamer.evaluate import main; "
+        f"main([*{argv!r}, '--out', sys.argv[1]]); print('TORCH', 'torch' in sys.modules)"
+    )
+    out = tmp_path / "fresh.json"
+    proc = subprocess.run(
+        [sys.executable, "-c", script, str(out)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "TORCH False" in proc.stdout
+    from dreamer.evaluate import main
+
+    main([*argv, "--out", str(tmp_path / "here.json")])
+    fresh, here = (json.loads(p.read_text()) for p in (out, tmp_path / "here.json"))
+    assert fresh["agents"] == here["agents"]
+    assert fresh["agents"]["pure-pursuit"]["tracks"]["training"]["episodes"] == 2
+
+
 def test_cli_accepts_an_f1tenth_centerline_csv(tmp_path):
     from dreamer.evaluate import main
 

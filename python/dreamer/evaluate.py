@@ -245,12 +245,13 @@ def resolve_checkpoint(path: str | Path, which: str = "best") -> Path:
 def make_controllers(args: argparse.Namespace) -> tuple[list, dict[str, str]]:
     """The agents and drivers to evaluate, in command-line order (agents first), and the
     checkpoint file each agent was loaded from."""
-    from dreamer.checkpoint import find_checkpoint, load_agent
-    from dreamer.compute import resolve_device
-    from dreamer.config import load_config
-    from dreamer.fileio import check_archive, reading
     from dreamer.harness import AgentController, DriverController
 
+    if args.agent:  # torch and the agent's modules only where there is an agent
+        from dreamer.checkpoint import find_checkpoint, load_agent
+        from dreamer.compute import resolve_device
+        from dreamer.config import load_config
+        from dreamer.fileio import check_archive, reading
     controllers, names, files = [], set(), {}
     overrides = {} if args.horizon is None else {"horizon": args.horizon}
     for value in args.agent:
@@ -399,15 +400,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     problem = check_args(args)
     if problem:
         parser.error(problem)
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
-    import torch
+    if args.agent:  # the rule-based drivers need no torch (a second or so of startup, not four)
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
+        import torch
 
+        torch.set_num_threads(max(1, args.threads))
+        torch.manual_seed(args.seed)
     from dreamer.config import EVAL_TRACKS, Config
     from dreamer.harness import EvalSpec
     from racesim import EVALUATION_STARTS
 
-    torch.set_num_threads(max(1, args.threads))
-    torch.manual_seed(args.seed)
     tracks = args.track or [EVAL_TRACKS.get(args.scenario, Config().track)]
     race_laps = args.race_laps
     if race_laps is None:
