@@ -53,7 +53,13 @@ def test_bootstrap_interval_is_the_exact_resampling_distribution():
 
 def test_interquartile_mean_drops_the_outer_quarters():
     assert interquartile_mean([1, 2, 3, 4, 100]) == 3.0  # n = 5: one dropped at each end
-    assert interquartile_mean([5, 1, 2, 3, 4, 6, 7, 100]) == 4.5  # n = 8: two each end
+    # n = 8: two dropped at each end, [3, 4, 5, 60] (one each end would give 13.83)
+    assert interquartile_mean([5, 1, 2, 3, 4, 60, 70, 100]) == 18.0
+    scipy_stats = pytest.importorskip("scipy.stats")
+    rng = np.random.default_rng(0)
+    for n in range(1, 13):  # scipy's trim_mean(x, 0.25), rliable's IQM, at every size
+        x = rng.exponential(size=n)
+        assert interquartile_mean(x) == pytest.approx(scipy_stats.trim_mean(x, 0.25), rel=1e-12)
     assert interquartile_mean([2, 9]) == 5.5  # nothing to drop
 
 
@@ -93,3 +99,30 @@ def test_the_study_tables_give_one_seed_no_interval_and_say_how_small_p_can_be()
     # the pace tables' cells (wins and collisions against the opponent's speed) alike
     assert mean_interval(over_seeds([30.0]), digits=0) == "30.0 [one seed: no interval]"
     assert mean_interval(over_seeds([30.0, 50.0]), digits=0) == "40.0 [30, 50]"
+
+
+def test_variant_rows_are_the_mean_over_every_seed_of_each_runs_rate():
+    """Table II's rows from an evaluation: per variant, each rate is the mean over all of its
+    runs (not the median, not the first), with the IQM only from 5 seeds on; runs the results
+    lack are left out, not counted as 0."""
+    from dreamer.report import over_seeds, variant_rows
+
+    def run(wins, collisions):
+        row = {
+            "race_wins_pct": wins,
+            "collisions_pct": collisions,
+            "finishes_pct": 100 - collisions,
+        }
+        return {"tracks": {"head_to_head": row}}
+
+    wins = [100.0, 90.0, 0.0, 80.0, 70.0]  # mean 68, median 80, IQM (middle 3) 80
+    results = {"agents": {f"mm_s{i}": run(w, 100 - w) for i, w in enumerate(wins)}}
+    results["agents"] |= {"cam_s0": run(40.0, 50.0), "cam_s1": run(20.0, 30.0)}
+    variants = {"mm": [f"mm_s{i}" for i in range(5)], "cam": ["cam_s0", "cam_s1", "cam_s2"]}
+    rows = variant_rows(results, variants, "head_to_head")
+    mm, cam = rows["mm"]["race_wins_pct"], rows["cam"]["race_wins_pct"]
+    assert mm["seeds"] == 5 and mm["mean"] == pytest.approx(68.0) and mm["iqm"] == 80.0
+    assert mm["values"] == wins and rows["mm"]["collisions_pct"]["mean"] == pytest.approx(32.0)
+    assert cam["seeds"] == 2 and cam["mean"] == 30.0 and cam["iqm"] is None  # cam_s2 missing
+    assert rows["cam"]["finishes_pct"]["values"] == [50.0, 70.0]
+    assert over_seeds([])["mean"] is None
