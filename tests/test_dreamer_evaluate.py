@@ -54,6 +54,38 @@ def test_summarize_race_caps_progress_and_counts_wins():
         summarize([])
 
 
+def test_summarize_race_diagnostics_hand_computed():
+    """What the races did, per run: a race is finished at exactly its distance, solo laps and
+    following are means, the smallest gap a median, passes and passed-back counts sums (over
+    the duels: a race the opponent never met has none)."""
+    import dataclasses
+
+    def duel(progress, race, solo, gap, follow, passes, passed, collided=False):
+        return dataclasses.replace(
+            _ep(progress, [22.0] if progress >= 1 else [], collided, race=race),
+            solo_lap_time_s=solo, min_gap_m=gap, follow_time_s=follow, passes=passes,
+            passed=passed,
+        )  # fmt: skip
+
+    eps = [
+        duel(1.0, 1, 20.0, 0.5, 2.0, 1, 0),  # finished at exactly one lap: a finish
+        duel(1.0, -1, 23.0, 1.5, 9.0, 2, 2),
+        duel(0.999, 0, 21.0, -0.2, 0.0, 0, 0, collided=True),
+        duel(1.0, 1, 30.0, 3.0, 1.0, 3, 1),
+        _ep(1.0, [25.0], race=-1),  # never met the opponent: no duel figures, still a finish
+    ]
+    row = summarize(eps, race_laps=1)
+    assert row["finishes_pct"] == pytest.approx(80.0)  # 4 of 5 reached 1.0 lap
+    assert row["mean_solo_lap_time_s"] == pytest.approx((20 + 23 + 21 + 30) / 4)  # median 22
+    assert row["median_min_gap_m"] == pytest.approx(1.0)  # (0.5 + 1.5) / 2; the mean is 1.2
+    assert row["mean_follow_time_s"] == pytest.approx(3.0)
+    assert (row["passes"], row["passed"]) == (6, 3)
+    assert row["race_wins_pct"] == pytest.approx(40.0)
+    assert row["collisions_pct"] == pytest.approx(20.0)
+    alone = summarize([_ep(1.0, [25.0], race=-1)], race_laps=1)
+    assert alone["median_min_gap_m"] is None and alone["passes"] is None
+
+
 def test_markdown_table_marks_missing_figures():
     text = markdown_table({"a": {"x": 1.234, "y": None}}, (("x", "X", ".1f"), ("y", "Y", ".1f")))
     assert text.splitlines()[2] == "| a | 1.2 | n/a |"
