@@ -64,6 +64,16 @@ def test_duel_stats_of_a_hand_series():
     assert (stats["passes"], stats["passed"]) == (2, 1)
     assert duel_stats(np.array([3.0, 3.1, 3.2]), 0.04, 0.58)["passes"] == 0
 
+    def passes(lead):
+        stats = duel_stats(np.array(lead), 0.04, 0.58)
+        return stats["passes"], stats["passed"]
+
+    # side-by-side jitter inside the 0.3 m band, before a pass and after one, counts nothing
+    assert passes([1.0, -0.2, 0.4, -0.2, 0.4, -0.5]) == (1, 0)
+    assert passes([1.0, -0.5, 0.2, -0.1, 0.2, -0.5]) == (1, 0)
+    # the ego starting ahead: the opponent's getting ahead is the first change of order
+    assert passes([-1.0, -0.8, 0.5, -0.5]) == (1, 1)
+
 
 def test_a_faster_car_starting_ahead_never_passes_and_its_gap_only_grows():
     length = racesim.Track.load("head_to_head").length_m
