@@ -48,6 +48,12 @@ def test_aggregate_mean_over_seeds_with_the_bootstrap_interval_over_seeds():
     assert summary["values"]["mean_progress_pct"] == [80.0, 100.0]
     assert summary["mean"]["race_wins_pct"] == pytest.approx(50.0)  # None is not averaged
     assert summary["ci"]["race_wins_pct"] == [50.0, 50.0]
+    # a figure the first seed lacks (no lap: lap time None) is the mean of the seeds that have it
+    results["agents"]["mm_s0"]["tracks"]["t"]["mean_lap_time_s"] = None
+    results["agents"]["mm_s1"]["tracks"]["t"]["mean_lap_time_s"] = 24.0
+    summary = aggregate(results, trials)["mm"]["t"]
+    assert summary["mean"]["mean_lap_time_s"] == 24.0
+    assert summary["values"]["mean_lap_time_s"] == [24.0]
 
 
 def test_dry_run_prints_the_plan(capsys):

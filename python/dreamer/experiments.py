@@ -136,7 +136,13 @@ def aggregate(results: dict[str, Any], trials: list[Trial]) -> dict[str, dict[st
         per_track = {}
         for track in results["settings"]["tracks"]:
             rows = [agents[n]["tracks"][track] for n in names]
-            keys = [k for k, v in rows[0].items() if isinstance(v, int | float) and k != "episodes"]
+            # every figure any seed has (a seed without a lap has lap times of None: the
+            # others' still count)
+            keys = [
+                k
+                for k in dict.fromkeys(k for r in rows for k in r)
+                if k != "episodes" and any(isinstance(r.get(k), int | float) for r in rows)
+            ]
             mean, ci, values = {}, {}, {}
             for k in keys:
                 vals = [float(r[k]) for r in rows if r.get(k) is not None]
