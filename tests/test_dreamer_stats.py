@@ -126,3 +126,29 @@ def test_variant_rows_are_the_mean_over_every_seed_of_each_runs_rate():
     assert cam["seeds"] == 2 and cam["mean"] == 30.0 and cam["iqm"] is None  # cam_s2 missing
     assert rows["cam"]["finishes_pct"]["values"] == [50.0, 70.0]
     assert over_seeds([])["mean"] is None
+
+
+def test_diagnostics_table_means_every_seed_and_counts_zeros():
+    """What the races did, per variant: the mean over all seeds (a 0 is a value, a None is not)
+    beside the per-seed values; a variant without results is left out of the p-value table
+    rather than tested."""
+    from dreamer.report import RATES, diagnostics_table, over_seeds, pvalue_table
+
+    def run(solo, passes):
+        return {"tracks": {"h": {"mean_solo_lap_time_s": solo, "passes": passes}}}
+
+    results = {"agents": {"a_s0": run(20.0, 0), "a_s1": run(21.0, 3), "a_s2": run(28.0, None)}}
+    table = diagnostics_table(results, {"a": ["a_s0", "a_s1", "a_s2"]}, "h")
+    row = next(line for line in table.splitlines() if line.startswith("| a |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    header = [c.strip() for c in table.splitlines()[0].strip("|").split("|")]
+    assert cells[header.index("solo lap (s)")] == "23.00 (20.00, 21.00, 28.00)"  # median 21
+    assert cells[header.index("passes")] == "2 (0, 3)"  # the 0 counts; a_s2's None does not
+    assert cells[header.index("min gap (m)")] == "n/a"
+    rows = {
+        "a": {key: over_seeds([10.0, 20.0]) for key, _ in RATES},
+        "b": {key: over_seeds([]) for key, _ in RATES},
+        "c": {key: over_seeds([0.0, 0.0]) for key, _ in RATES},
+    }
+    lines = pvalue_table(rows).splitlines()[2:]
+    assert [line.split("|")[1:3] for line in lines] == [[" a ", " c "]]
