@@ -173,7 +173,8 @@ def pace_curves(
     out: Path,
 ) -> None:
     """Wins and collisions against the opponent's speed: per variant the mean over seeds with
-    its 95% bootstrap interval as a band, the rule-based drivers as dashed lines."""
+    its 95% bootstrap interval as a band, the rule-based drivers as gray lines (one dash
+    pattern each)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -193,13 +194,13 @@ def pace_curves(
             ax.fill_between(
                 x, [stats[i]["ci"][0] for i in have], [stats[i]["ci"][1] for i in have], alpha=0.2
             )
-        for d in drivers:
+        for d, style in zip(drivers, itertools.cycle(("--", ":", "-.")), strict=False):
             vals = [
                 by_speed[s]["agents"].get(d, {}).get("tracks", {}).get(track, {}).get(key)
                 for s in speeds
             ]
             if all(val is not None for val in vals):
-                ax.plot(speeds, vals, linestyle="--", color="gray", alpha=0.7, label=d)
+                ax.plot(speeds, vals, linestyle=style, color="gray", alpha=0.8, label=d)
         ax.set_xlabel("opponent cruise speed (m/s)")
         ax.set_ylabel(label)
         ax.set_ylim(-5, 105)
