@@ -54,6 +54,29 @@ def test_curves_binned_mean_and_band_follow_the_known_progress_law(tmp_path):
     assert img[..., :3].std() > 0.01  # something is drawn
 
 
+def test_curves_band_is_the_95_percent_bootstrap_interval_over_the_seeds(tmp_path):
+    """Per bin, the band is the mean's exact 95% bootstrap interval over the runs with data
+    there: five seeds at 0, 1, 2, 3, 4 give [0.8, 3.2] (the resample means' 2.5% and 97.5%
+    quantiles, hand-checked below), narrower than their [0, 4] range; one seed, no band."""
+    for seed in range(5):
+        run = tmp_path / f"s{seed}"
+        run.mkdir()
+        steps = range(100, 1001, 100) if seed else range(100, 401, 100)  # s0 stops at 400
+        rows = [{"kind": "episode", "step": s, "time_s": 1.0, "progress": float(seed)}
+                for s in steps]  # fmt: skip
+        (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    binned = bin_curves({"v": [tmp_path / f"s{k}" for k in range(5)]}, bins=2)
+    v = binned["variants"]["v"]
+    assert v["n"] == [5, 4] and v["min"][0] == 0.0 and v["max"][0] == 4.0
+    # the exact bootstrap of the mean of [0, 1, 2, 3, 4]: 5^5 equally likely resamples; the
+    # sum S of 5 draws has P(S <= 3) = C(8, 5) / 3125 = 0.018 < 0.025 <= P(S <= 4) = C(9, 5) /
+    # 3125 = 0.040, so the 2.5% quantile of the mean is 4 / 5 = 0.8, by symmetry 97.5%: 3.2
+    assert (v["ci_lo"][0], v["ci_hi"][0]) == pytest.approx((0.8, 3.2))
+    assert v["ci_lo"][1] > 1.0 - 1e-12 and v["ci_hi"][1] < 4.0  # s1-s4 in the second bin
+    alone = bin_curves({"v": [tmp_path / "s3"]}, bins=2)["variants"]["v"]
+    assert alone["ci_lo"] == [None, None] and alone["mean"] == [3.0, 3.0]
+
+
 def test_curves_of_different_lengths_count_only_runs_with_data(tmp_path):
     make_tiny_run(tmp_path / "a", "lidar", seed=0, episodes=12)  # steps up to 12000
     make_tiny_run(tmp_path / "b", "lidar", seed=1, episodes=6)  # steps up to 6000

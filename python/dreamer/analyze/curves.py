@@ -1,5 +1,6 @@
-"""`curves`: learning curves over seeds, the mean and min/max band per variant of a metric of
-the runs' metrics.jsonl rows on a common grid of env steps or of training wall minutes."""
+"""`curves`: learning curves over seeds, per variant the mean and its 95% bootstrap band over
+seeds (min and max in the JSON) of a metric of the runs' metrics.jsonl rows on a common grid of
+env steps or of training wall minutes."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import numpy as np
 from dreamer.analyze.figures import FIG_DPI, save_figure
 from dreamer.analyze.inputs import AnalyzeError, parse_named
 from dreamer.fileio import read_jsonl
+from dreamer.stats import bootstrap_interval
 
 X_AXES = {"steps": "env steps (physics)", "minutes": "training wall time (minutes)"}
 """What `--x` may put on the horizontal axis, with its label."""
@@ -87,7 +89,8 @@ def bin_curves(
     """Per run the mean `metric` per bin of a common grid of `x` (env steps or minutes, see
     `read_metrics`; bins over [0, the largest x of any run]; a row at x goes to bin
     floor(x / width), the last bin closed); per variant the mean, min and max over the runs that
-    have data in each bin (others are NaN)."""
+    have data in each bin (others are NaN), and the mean's 95% bootstrap interval over those
+    runs (dreamer.stats: the seed is the sampling unit; None below two runs)."""
     if bins < 1:
         raise AnalyzeError(f"--bins must be >= 1, got {bins}")
     data = {
@@ -122,11 +125,17 @@ def bin_curves(
             mean = np.where(n > 0, safe.sum(0) / np.maximum(n, 1), np.nan)
             lo = np.where(n > 0, np.where(np.isnan(per_run), np.inf, per_run).min(0), np.nan)
             hi = np.where(n > 0, np.where(np.isnan(per_run), -np.inf, per_run).max(0), np.nan)
+        ci = [
+            bootstrap_interval(col[~np.isnan(col)]) if k >= 2 else (np.nan, np.nan)
+            for col, k in zip(per_run.T, n, strict=True)
+        ]  # (B, 2)
         out["variants"][label] = {
             "runs": [str(r) for r, _, _ in runs],
             "mean": _nan_list(mean),
             "min": _nan_list(lo),
             "max": _nan_list(hi),
+            "ci_lo": _nan_list(np.array([c[0] for c in ci])),
+            "ci_hi": _nan_list(np.array([c[1] for c in ci])),
             "n": n.tolist(),
             "per_run": [_nan_list(r) for r in per_run],
         }
@@ -138,7 +147,8 @@ def _nan_list(x: np.ndarray) -> list[float | None]:
 
 
 def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> None:
-    """Mean line and min/max band per variant against env steps or minutes (800 x 500 px)."""
+    """Mean line and its 95% bootstrap band over seeds per variant against env steps or minutes
+    (800 x 500 px); one run: the line alone."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -149,7 +159,8 @@ def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> None:
     for k, (label, v) in enumerate(curves["variants"].items()):
         color = f"C{k % 10}"
         mean, lo, hi = (
-            np.array([np.nan if y is None else y for y in v[key]]) for key in ("mean", "min", "max")
+            np.array([np.nan if y is None else y for y in v[key]])
+            for key in ("mean", "ci_lo", "ci_hi")
         )
         runs = len(v["runs"])
         ok = np.isfinite(mean)  # bins without rows are skipped, the line joins their neighbours
@@ -163,12 +174,15 @@ def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> None:
             ms=4,
             label=f"{label} ({runs} run{'s' * (runs > 1)})",
         )
-        if runs > 1:
-            ax.fill_between(x[ok], lo[ok], hi[ok], color=color, alpha=0.2, lw=0)
+        band = np.isfinite(lo)  # bins with at least two runs
+        if band.any():
+            ax.fill_between(x[band], lo[band], hi[band], color=color, alpha=0.2, lw=0)
     ax.set_xlabel(X_AXES[curves.get("x_axis", "steps")])
     unit = " (laps)" if curves["metric"] == "progress" else ""
     ax.set_ylabel(f"mean {curves['metric']}{unit}")
-    ax.set_title(title or f"{curves['kind']} {curves['metric']}: mean and min/max over seeds")
+    ax.set_title(
+        title or f"{curves['kind']} {curves['metric']}: mean and 95% bootstrap interval over seeds"
+    )
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
     fig.tight_layout()

@@ -43,8 +43,9 @@ def _has_episodes(run: Path) -> bool:
 
 
 def draw_curves(sweep_dir: Path, trials: list[SweepTrial]) -> None:
-    """DIR/curves.png with dreamer.analyze's learning curves: per variant the mean and min/max
-    band over its seeds of the training episodes' progress (trials without episodes left out)."""
+    """DIR/curves.png with dreamer.analyze's learning curves: per variant the mean and its
+    95% bootstrap band over its seeds of the training episodes' progress (trials without
+    episodes left out)."""
     from dreamer.analyze.curves import bin_curves, plot_curves
     from dreamer.analyze.inputs import AnalyzeError
 
