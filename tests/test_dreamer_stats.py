@@ -7,6 +7,7 @@ import pytest
 
 from dreamer.stats import (
     bootstrap_interval,
+    holm_adjusted,
     interquartile_mean,
     permutation_test,
     smallest_p_value,
@@ -91,11 +92,11 @@ def test_the_study_tables_give_one_seed_no_interval_and_say_how_small_p_can_be()
     one = rows({"multimodal": [100.0], "lidar": [0.0]})
     table = variant_table(one)
     assert "[one seed: no interval]" in table and "[100.0, 100.0]" not in table
-    assert pvalue_table(one).splitlines()[-1].endswith("| 1.000 | 1.000 |")
+    assert pvalue_table(one).splitlines()[-1].endswith("| 1.000 | 1.000 | 1.000 |")
     two = rows({"multimodal": [100.0, 90.0], "lidar": [0.0, 10.0]})
     assert "95.0 [90.0, 100.0]" in variant_table(two)
     # the observed split is the most extreme of C(4, 2) = 6: p = 2/6, the floor
-    assert pvalue_table(two).splitlines()[-1].endswith("| 0.333 | 0.333 |")
+    assert pvalue_table(two).splitlines()[-1].endswith("| 0.333 | 0.333 | 0.333 |")  # one pair
     # the pace tables' cells (wins and collisions against the opponent's speed) alike
     assert mean_interval(over_seeds([30.0]), digits=0) == "30.0 [one seed: no interval]"
     assert mean_interval(over_seeds([30.0, 50.0]), digits=0) == "40.0 [30, 50]"
@@ -152,3 +153,24 @@ def test_diagnostics_table_means_every_seed_and_counts_zeros():
     }
     lines = pvalue_table(rows).splitlines()[2:]
     assert [line.split("|")[1:3] for line in lines] == [[" a ", " c "]]
+
+
+def test_holm_adjustment_by_hand_and_in_the_study_table():
+    # m = 3: sorted 0.01, 0.03, 0.04 -> 3 x 0.01 = 0.03, 2 x 0.03 = 0.06, max(0.06, 1 x 0.04)
+    assert holm_adjusted([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm_adjusted([0.5, 0.9]) == pytest.approx([1.0, 1.0])  # capped at 1
+    assert holm_adjusted([]) == []
+    with pytest.raises(ValueError, match=r"p-values in \[0, 1\]"):
+        holm_adjusted([0.2, 1.5])
+    from dreamer.report import RATES, over_seeds, pvalue_table
+
+    # four variants of five seeds, two of them fully separated from the others: the raw p of
+    # a fully separated pair is 2 / 252 = 0.0079, Holm over 6 pairs makes the smallest 0.048
+    seeds = {"a": [90, 95, 100, 92, 97], "b": [91, 96, 99, 93, 98], "c": [0, 5, 2, 8, 3],
+             "d": [1, 4, 6, 7, 9]}  # fmt: skip
+    rows = {v: {key: over_seeds([float(x) for x in vals]) for key, _ in RATES}
+            for v, vals in seeds.items()}  # fmt: skip
+    table = pvalue_table(rows).splitlines()
+    assert table[0].endswith("| Holm-adjusted p |") and len(table) == 2 + 6
+    ac = next(line for line in table if line.startswith("| a | c |"))
+    assert ac.endswith("| 0.008 | 0.008 | 0.048 |")

@@ -532,7 +532,8 @@ def race_study(
             "Table II: each rate over a run's races, then mean [95% bootstrap interval] over "
             "seeds, IQM from 5 seeds, (the per-seed values):\n",
             report.variant_table(rows),
-            "Between variants, race wins (exact permutation test over seeds):\n",
+            "Between variants, race wins (exact permutation test over seeds; Holm's adjustment "
+            "over the table's pairs):\n",
             report.pvalue_table(rows, "race_wins_pct"),
             "Collisions:\n",
             report.pvalue_table(rows, "collisions_pct"),

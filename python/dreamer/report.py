@@ -18,6 +18,7 @@ import numpy as np
 
 from dreamer.stats import (
     bootstrap_interval,
+    holm_adjusted,
     interquartile_mean,
     permutation_test,
     smallest_p_value,
@@ -114,17 +115,20 @@ def pvalue_table(rows: dict[str, dict[str, Any]], key: str = "race_wins_pct") ->
     """Markdown: the exact two-sided permutation p-value over seeds of every pair of variants'
     mean `key`, beside the smallest p its seed counts allow (2 / C(2n, n) with n seeds each:
     1.0 with one, 0.33 with two, 0.008 with five), so a p of 1 from too few seeds reads as what
-    it is."""
+    it is, and Holm's adjustment over the table's pairs (dreamer.stats.holm_adjusted)."""
     names = [v for v in rows if rows[v][key]["values"]]
     lines = [
-        "| variant A | variant B | mean A | mean B | p (two-sided, exact) | smallest possible p |",
-        "|---|---|---:|---:|---:|---:|",
+        "| variant A | variant B | mean A | mean B | p (two-sided, exact) | smallest possible p "
+        "| Holm-adjusted p |",
+        "|---|---|---:|---:|---:|---:|---:|",
     ]
-    for a, b in itertools.combinations(names, 2):
-        va, vb = rows[a][key]["values"], rows[b][key]["values"]
-        p, floor = permutation_test(va, vb), smallest_p_value(len(va), len(vb))
+    pairs = list(itertools.combinations(names, 2))
+    values = [(rows[a][key]["values"], rows[b][key]["values"]) for a, b in pairs]
+    ps = [permutation_test(va, vb) for va, vb in values]
+    for (a, b), (va, vb), p, adj in zip(pairs, values, ps, holm_adjusted(ps), strict=True):
+        floor = smallest_p_value(len(va), len(vb))
         means = f"{np.mean(va):.1f} | {np.mean(vb):.1f}"
-        lines.append(f"| {a} | {b} | {means} | {p:.3f} | {floor:.3f} |")
+        lines.append(f"| {a} | {b} | {means} | {p:.3f} | {floor:.3f} | {adj:.3f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -7,7 +7,8 @@ Edge of the Statistical Precipice"): the seed is the sampling unit.
   depend on a random generator), and the interquartile mean where there are >= 5 seeds;
 - between two variants, an exact two-sided permutation test of the difference of their means over
   every relabeling of the seeds (smallest possible p-value 2 / C(2n, n): 0.33 at n = 2, 0.1 at 3,
-  0.008 at 5).
+  0.008 at 5); over several pairs, Holm's step-down adjustment for the number of pairs tested
+  (with 4 variants, 6 pairs: 5 seeds each can reach 6 x 0.008 = 0.048 at best).
 
 Pure numpy and the standard library; no torch, no simulator.
 """
@@ -136,3 +137,19 @@ def permutation_test(a: Sequence[float], b: Sequence[float]) -> float:
 def smallest_p_value(n_a: int, n_b: int) -> float:
     """The smallest two-sided p-value `permutation_test` can give with these group sizes."""
     return 2.0 / math.comb(n_a + n_b, n_a) if n_a == n_b else 1.0 / math.comb(n_a + n_b, n_a)
+
+
+def holm_adjusted(p_values: Sequence[float]) -> list[float]:
+    """Holm's (1979) step-down adjusted p-values, in the given order: with the m p-values sorted
+    ascending, the i-th (from 1) becomes the running maximum of min(1, (m - i + 1) p_(i)). It
+    controls the chance of any false rejection among the m tests at the level the adjusted p is
+    compared with, for any dependence between the tests."""
+    p = np.asarray(p_values, float)
+    if p.ndim != 1 or not ((p >= 0) & (p <= 1)).all():
+        raise ValueError(f"holm_adjusted needs p-values in [0, 1], got {p_values!r}")
+    m = p.size
+    order = np.argsort(p, kind="stable")
+    adjusted = np.minimum(1.0, (m - np.arange(m)) * p[order])
+    out = np.empty(m)
+    out[order] = np.maximum.accumulate(adjusted)
+    return out.tolist()
