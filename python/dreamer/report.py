@@ -194,7 +194,8 @@ def pace_curves(
                 continue
             x = [speeds[i] for i in have]
             mean = [stats[i]["mean"] for i in have]
-            ax.plot(x, mean, marker="o", label=f"{v} ({stats[have[0]]['seeds']} seeds)")
+            seeds = stats[have[0]]["seeds"]
+            ax.plot(x, mean, marker="o", label=f"{v} ({seeds} seed{'s' * (seeds != 1)})")
             ax.fill_between(
                 x, [stats[i]["ci"][0] for i in have], [stats[i]["ci"][1] for i in have], alpha=0.2
             )
