@@ -309,10 +309,10 @@ def _kill_after_its_first_checkpoint(
         for pid in _train_pids(victim):
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGSTOP)
-            if not _stopped(pid):
-                seen.append(f"{pid} exited before it could be held")
-                continue
-            try:
+            try:  # SIGCONT however the look ends, so no trainer is left stopped
+                if not _stopped(pid):
+                    seen.append(f"{pid} exited (or was not held) before the look")
+                    continue
                 if (victim / "checkpoint.pt").exists():
                     step = trial_steps(victim)
                     os.kill(pid, signal.SIGKILL)

@@ -125,17 +125,19 @@ def bin_curves(
             mean = np.where(n > 0, safe.sum(0) / np.maximum(n, 1), np.nan)
             lo = np.where(n > 0, np.where(np.isnan(per_run), np.inf, per_run).min(0), np.nan)
             hi = np.where(n > 0, np.where(np.isnan(per_run), -np.inf, per_run).max(0), np.nan)
-        ci = [
-            bootstrap_interval(col[~np.isnan(col)]) if k >= 2 else (np.nan, np.nan)
-            for col, k in zip(per_run.T, n, strict=True)
-        ]  # (B, 2)
+        ci = np.array(
+            [
+                bootstrap_interval(col[~np.isnan(col)]) if k >= 2 else (np.nan, np.nan)
+                for col, k in zip(per_run.T, n, strict=True)
+            ]
+        ).reshape(bins, 2)  # (B, 2)
         out["variants"][label] = {
             "runs": [str(r) for r, _, _ in runs],
             "mean": _nan_list(mean),
             "min": _nan_list(lo),
             "max": _nan_list(hi),
-            "ci_lo": _nan_list(np.array([c[0] for c in ci])),
-            "ci_hi": _nan_list(np.array([c[1] for c in ci])),
+            "ci_lo": _nan_list(ci[:, 0]),
+            "ci_hi": _nan_list(ci[:, 1]),
             "n": n.tolist(),
             "per_run": [_nan_list(r) for r in per_run],
         }
